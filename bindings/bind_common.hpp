@@ -1,0 +1,143 @@
+// Argument validation shared by every binding file. Every check names the argument, so a Python user
+// sees e.g. "belief: expected dtype int8, got float64" instead of a crash or a silent copy.
+#pragma once
+
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "macronav/grid.hpp"
+
+namespace macronav::bind {
+
+namespace py = pybind11;
+
+inline std::string dtype_name(const py::array& a) { return py::str(a.dtype()).cast<std::string>(); }
+
+/// Casts `obj` to a numpy array without converting it (no copy). TypeError when it is not an ndarray.
+inline py::array as_ndarray(const py::handle& obj, const char* name) {
+  if (!py::isinstance<py::array>(obj))
+    throw py::type_error(std::string(name) + ": expected a numpy.ndarray, got " +
+                         py::str(py::type::of(obj).attr("__name__")).cast<std::string>());
+  return py::reinterpret_borrow<py::array>(obj);
+}
+
+/// Checks dtype, rank 2, C-contiguity and non-emptiness of a grid argument; returns a zero-copy view.
+template <class T>
+GridView<const T> grid_arg(const py::handle& obj, const char* name) {
+  py::array a = as_ndarray(obj, name);
+  if (!a.dtype().is(py::dtype::of<T>()))
+    throw py::type_error(std::string(name) + ": expected dtype " + py::str(py::dtype::of<T>()).cast<std::string>() +
+                         ", got " + dtype_name(a));
+  if (a.ndim() != 2)
+    throw py::value_error(std::string(name) + ": expected a 2-D array (H, W), got " + std::to_string(a.ndim()) +
+                          "-D");
+  if (!(a.flags() & py::array::c_style))
+    throw py::value_error(std::string(name) + ": expected a C-contiguous array (use numpy.ascontiguousarray)");
+  if (a.shape(0) <= 0 || a.shape(1) <= 0)
+    throw py::value_error(std::string(name) + ": grid must be non-empty, got shape (" + std::to_string(a.shape(0)) +
+                          ", " + std::to_string(a.shape(1)) + ")");
+  if (a.shape(0) > (1 << 30) / 2 || a.shape(1) > (1 << 30) / 2)
+    throw py::value_error(std::string(name) + ": grid is too large");
+  return {static_cast<const T*>(a.data()), static_cast<int>(a.shape(0)), static_cast<int>(a.shape(1))};
+}
+
+/// As grid_arg, and also requires a writeable array; returns a mutable zero-copy view.
+template <class T>
+GridView<T> writable_grid_arg(const py::handle& obj, const char* name) {
+  GridView<const T> v = grid_arg<T>(obj, name);
+  py::array a = py::reinterpret_borrow<py::array>(obj);
+  if (!a.writeable()) throw py::value_error(std::string(name) + ": array must be writeable (it is updated in place)");
+  return {const_cast<T*>(v.data), v.rows, v.cols};
+}
+
+inline ConstOccupancyView occupancy_arg(const py::handle& obj, const char* name) {
+  return grid_arg<std::int8_t>(obj, name);
+}
+inline OccupancyView writable_occupancy_arg(const py::handle& obj, const char* name) {
+  return writable_grid_arg<std::int8_t>(obj, name);
+}
+
+/// A point `(x, y)`: any sequence or array of two real numbers, both finite.
+inline Point point_arg(const py::handle& obj, const char* name) {
+  py::array_t<double, py::array::c_style | py::array::forcecast> a;
+  try {
+    a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(obj);
+  } catch (const py::error_already_set&) {
+    a = {};
+  }
+  if (!a || a.ndim() != 1 || a.shape(0) != 2) {
+    PyErr_Clear();
+    throw py::type_error(std::string(name) + ": expected a point (x, y) of two numbers");
+  }
+  Point p(a.at(0), a.at(1));
+  if (!std::isfinite(p.x()) || !std::isfinite(p.y()))
+    throw py::value_error(std::string(name) + ": coordinates must be finite, got (" + std::to_string(p.x()) + ", " +
+                          std::to_string(p.y()) + ")");
+  return p;
+}
+
+/// As point_arg, and the point must lie inside the map area of `g`.
+template <class T>
+Point point_in_grid_arg(const py::handle& obj, const GridView<T>& g, const char* name) {
+  Point p = point_arg(obj, name);
+  if (!g.contains(p))
+    throw py::value_error(std::string(name) + ": point (" + std::to_string(p.x()) + ", " + std::to_string(p.y()) +
+                          ") lies outside the map [0, " + std::to_string(g.cols) + ") x [0, " +
+                          std::to_string(g.rows) + ")");
+  return p;
+}
+
+/// An `(n, 2)` array of finite points (any real dtype; copied into Eigen points, which are small).
+inline std::vector<Point> points_arg(const py::handle& obj, const char* name) {
+  py::array_t<double, py::array::c_style | py::array::forcecast> a;
+  try {
+    a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(obj);
+  } catch (const py::error_already_set&) {
+    a = {};
+  }
+  if (!a) {
+    PyErr_Clear();
+    throw py::type_error(std::string(name) + ": expected an (n, 2) array of points");
+  }
+  if (a.ndim() != 2 || a.shape(1) != 2)
+    throw py::value_error(std::string(name) + ": expected shape (n, 2), got " +
+                          py::str(py::tuple(py::cast(std::vector<py::ssize_t>(a.shape(), a.shape() + a.ndim()))))
+                              .cast<std::string>());
+  const py::ssize_t n = a.shape(0);
+  std::vector<Point> pts(static_cast<std::size_t>(n));
+  const double* d = a.data();
+  for (py::ssize_t i = 0; i < n; ++i) {
+    pts[i] = Point(d[2 * i], d[2 * i + 1]);
+    if (!std::isfinite(pts[i].x()) || !std::isfinite(pts[i].y()))
+      throw py::value_error(std::string(name) + ": row " + std::to_string(i) + " is not finite");
+  }
+  return pts;
+}
+
+/// Copies points into a new `(n, 2)` float64 array.
+inline py::array_t<double> points_to_array(const std::vector<Point>& pts) {
+  py::array_t<double> out({static_cast<py::ssize_t>(pts.size()), static_cast<py::ssize_t>(2)});
+  auto m = out.mutable_unchecked<2>();
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    m(i, 0) = pts[i].x();
+    m(i, 1) = pts[i].y();
+  }
+  return out;
+}
+
+/// Throws ValueError naming `name` unless `v > 0` (and finite).
+inline void require_positive(double v, const char* name) {
+  if (!(std::isfinite(v) && v > 0.0))
+    throw py::value_error(std::string(name) + ": expected a positive finite number, got " + std::to_string(v));
+}
+/// Throws ValueError naming `name` unless `v >= 0` (and finite).
+inline void require_non_negative(double v, const char* name) {
+  if (!(std::isfinite(v) && v >= 0.0))
+    throw py::value_error(std::string(name) + ": expected a non-negative finite number, got " + std::to_string(v));
+}
+
+}  // namespace macronav::bind

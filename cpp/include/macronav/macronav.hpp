@@ -1,0 +1,6 @@
+/// @file macronav.hpp
+/// @brief Umbrella header of the MacroNav map core.
+#pragma once
+
+#include "macronav/grid.hpp"
+#include "macronav/version.hpp"
