@@ -1,0 +1,103 @@
+"""Timing and input helpers shared by the benchmark suites.
+
+Every suite times MacroNav against a peer in the same run and reports the ratio of medians
+(peer time / ours), since these machines are noisy.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+
+@dataclass
+class Row:
+    """One benchmark line: our median time, the peer's, and the ratio peer/ours."""
+
+    op: str
+    ours_ms: float
+    peer: str
+    peer_ms: float | None
+    target: float | None = None  # required ratio, from the issue
+    note: str = ""
+
+    @property
+    def ratio(self) -> float | None:
+        return None if self.peer_ms is None else self.peer_ms / self.ours_ms
+
+
+def median_ms(fn: Callable[[], object], repeats: int = 20, warmup: int = 2, min_total_s: float = 0.0) -> float:
+    """Median wall time of ``fn()`` in milliseconds over ``repeats`` calls (after ``warmup`` calls)."""
+    for _ in range(warmup):
+        fn()
+    times = []
+    start = time.perf_counter()
+    while len(times) < repeats or time.perf_counter() - start < min_total_s:
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times) * 1e3)
+
+
+def dungeon_root() -> Path | None:
+    """The dungeon-nav dataset folder, if present (``MACRONAV_DUNGEON_ROOT`` overrides the search)."""
+    env = os.environ.get("MACRONAV_DUNGEON_ROOT")
+    candidates = [Path(env)] if env else []
+    here = Path(__file__).resolve()
+    candidates += [p / "shared" / "datasets" / "dungeon-nav" for p in here.parents]
+    candidates += [Path.cwd().parent / "shared" / "datasets" / "dungeon-nav"]
+    for c in candidates:
+        if (c / "test").is_dir():
+            return c
+    return None
+
+
+def _standin_map(seed: int, height: int = 480, width: int = 640) -> np.ndarray:
+    """A seeded room-and-corridor grid used when neither the dataset nor the generator is available."""
+    rng = np.random.default_rng(seed)
+    g = np.zeros((height, width), dtype=np.int8)
+    g[:4, :] = g[-4:, :] = g[:, :4] = g[:, -4:] = 100
+    for x in range(80, width - 4, 80):
+        g[4:-4, x : x + 3] = 100
+        for y0 in rng.choice(np.arange(10, height - 40, 40), size=3, replace=False):
+            g[y0 : y0 + 20, x : x + 3] = 0
+    for y in range(120, height - 4, 120):
+        g[y : y + 3, 4:-4] = 100
+        for x0 in rng.choice(np.arange(10, width - 40, 40), size=4, replace=False):
+            g[y : y + 3, x0 : x0 + 20] = 0
+    return g
+
+
+def bench_maps(n: int = 3, seed: int = 0) -> tuple[list[np.ndarray], str]:
+    """``n`` 640 x 480 ground-truth grids: dungeon-nav test maps when present, else procedural ones."""
+    root = dungeon_root()
+    if root is not None:
+        from macronav.maps import read_dungeon  # noqa: PLC0415
+
+        maps = [read_dungeon(root / "test" / f"{i + 1}.png")[0].grid for i in range(n)]
+        return maps, f"dungeon-nav test maps 1..{n}"
+    try:
+        from macronav.core import generate_map  # noqa: PLC0415
+
+        return [generate_map(640, 480, seed + i) for i in range(n)], "procedural (generate_map)"
+    except ImportError:
+        return [_standin_map(seed + i) for i in range(n)], "seeded stand-in maps"
+
+
+def format_table(rows: list[Row]) -> str:
+    """A markdown table of rows, with the ratio and whether it meets its target."""
+    lines = [
+        "| operation | ours (ms) | peer | peer (ms) | ratio peer/ours | target | note |",
+        "|---|---:|---|---:|---:|---:|---|",
+    ]
+    for r in rows:
+        ratio = "–" if r.ratio is None else f"{r.ratio:.1f}×"
+        target = "–" if r.target is None else f"≥{r.target:g}×" + ("" if r.ratio is None or r.ratio >= r.target else " (missed)")
+        peer_ms = "–" if r.peer_ms is None else f"{r.peer_ms:.3f}"
+        lines.append(f"| {r.op} | {r.ours_ms:.3f} | {r.peer} | {peer_ms} | {ratio} | {target} | {r.note} |")
+    return "\n".join(lines)
