@@ -1,0 +1,39 @@
+"""The package, the extension and the command line hang together."""
+
+import subprocess
+import sys
+
+import macronav
+import macronav.core as core
+from macronav import cli
+
+
+def test_version_matches_extension():
+    assert macronav.__version__ == core.__version__ == "0.1.0"
+
+
+def test_occupancy_constants_follow_ros_convention():
+    assert (core.UNKNOWN, core.FREE, core.OCCUPIED) == (-1, 0, 100)
+    assert (core.FREE_THRESHOLD, core.OCCUPIED_THRESHOLD) == (25, 65)
+
+
+def test_cli_lists_its_commands(capsys):
+    try:
+        cli.main(["--help"])
+    except SystemExit as e:
+        assert e.code == 0
+    out = capsys.readouterr().out
+    for name in cli._available():
+        assert name in out
+
+
+def test_cli_rejects_unknown_command():
+    proc = subprocess.run([sys.executable, "-m", "macronav.cli", "no-such-command"], capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert "invalid choice" in proc.stderr
+
+
+def test_bench_entry_rejects_unknown_suite():
+    proc = subprocess.run([sys.executable, "-m", "macronav.bench", "nope"], capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert "usage" in proc.stderr
