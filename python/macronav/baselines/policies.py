@@ -1,0 +1,197 @@
+"""Classical baselines on the NavEnv observation and environment API.
+
+Every policy chooses among the nodes that ``obs["action_mask"]`` allows. Those that need more than the observation
+read the environment's public state (``env.unwrapped.belief``, ``node_xy``, ``robot_xy``, ``goal_xy``); only the
+oracle reads the ground truth.
+"""
+
+from __future__ import annotations
+
+import zlib
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from macronav import core
+
+
+@runtime_checkable
+class Policy(Protocol):
+    """What the evaluation harness and the trainer call.
+
+    - ``name``: short identifier used in tables and file names.
+    - ``reset(env)``: called after ``env.reset()``, at the start of every episode.
+    - ``act(obs, env) -> int``: the node index to drive to; must be allowed by ``obs["action_mask"]``.
+    """
+
+    name: str
+
+    def reset(self, env) -> None: ...
+
+    def act(self, obs: dict, env) -> int: ...
+
+
+def _valid(obs: dict) -> np.ndarray:
+    return np.flatnonzero(np.asarray(obs["action_mask"]))
+
+
+def _pick_min(obs: dict, cost: np.ndarray) -> int:
+    """The valid node of lowest cost (ties: lowest index; non-finite costs lose to finite ones)."""
+    valid = _valid(obs)
+    c = np.where(np.isfinite(cost[valid]), cost[valid], np.inf)
+    if np.isinf(c).all():
+        return int(valid[0])
+    return int(valid[np.argmin(c)])
+
+
+def _field_at(field: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Field values at the cells containing ``points`` (NaN rows -> inf)."""
+    h, w = field.shape
+    out = np.full(len(points), np.inf)
+    ok = np.isfinite(points).all(axis=1)
+    cols = np.clip(np.floor(points[ok, 0]).astype(int), 0, w - 1)
+    rows = np.clip(np.floor(points[ok, 1]).astype(int), 0, h - 1)
+    out[ok] = field[rows, cols]
+    return out
+
+
+def _step_lengths(env) -> np.ndarray:
+    """Straight-line length from the robot to every node slot, cells (inf in padding)."""
+    d = np.hypot(*(env.node_xy - env.robot_xy[None, :]).T)
+    return np.where(np.isfinite(d), d, np.inf)
+
+
+class GreedyPolicy:
+    """The candidate closest to the goal in straight-line distance."""
+
+    name = "greedy"
+
+    def reset(self, env) -> None:
+        pass
+
+    def act(self, obs: dict, env) -> int:
+        env = env.unwrapped
+        return _pick_min(obs, np.hypot(*(env.node_xy - env.goal_xy[None, :]).T))
+
+
+class RandomPolicy:
+    """A uniformly random valid node; reseeded per episode from the episode id, so evaluation is deterministic."""
+
+    name = "random"
+
+    def __init__(self, seed: int = 0):
+        self.seed = seed
+        self.rng = np.random.default_rng(seed)
+
+    def reset(self, env) -> None:
+        episode_id = env.unwrapped.episode.episode_id
+        self.rng = np.random.default_rng([self.seed, zlib.crc32(episode_id.encode())])
+
+    def act(self, obs: dict, env) -> int:
+        return int(self.rng.choice(_valid(obs)))
+
+
+class _CostToGoPolicy:
+    """Picks the node minimising ``|robot - node| + h(node)`` for a cost-to-go field ``h`` (cells).
+
+    A revisit penalty breaks the loops that a stale field could otherwise cause: each time the robot returns within
+    ``loop_radius`` of a pose it already chose from, nodes there get more expensive.
+    """
+
+    name = "cost-to-go"
+    loop_penalty = 2.0  # cells per earlier visit
+    tie_tolerance = 0.5  # cells: costs this close to the best count as ties
+
+    def reset(self, env) -> None:
+        self._history: list[np.ndarray] = []
+
+    def field(self, env) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def act(self, obs: dict, env) -> int:
+        env = env.unwrapped
+        nodes = env.node_xy
+        if obs["action_mask"][-1]:  # the goal is visible and in reach
+            return len(nodes) - 1
+        h = _field_at(self.field(env), nodes)
+        cost = _step_lengths(env) + h
+        if self._history:
+            past = np.asarray(self._history)
+            ok = np.isfinite(nodes).all(axis=1)
+            near = np.zeros(len(nodes))
+            d2 = ((nodes[ok, None, :] - past[None, :, :]) ** 2).sum(axis=2)
+            near[ok] = (d2 <= (0.5 * env.config.local_radius_m / env.resolution) ** 2).sum(axis=1)
+            cost = cost + self.loop_penalty * near
+        self._history.append(env.robot_xy)
+        # Nodes on one shortest path tie on d + h; of those, the one furthest along it saves steps.
+        valid = _valid(obs)
+        c = np.where(np.isfinite(cost[valid]), cost[valid], np.inf)
+        if np.isinf(c).all():
+            return int(valid[0])
+        near_best = valid[c <= c.min() + self.tie_tolerance]
+        return int(near_best[np.argmin(h[near_best])])
+
+
+class OptimisticPolicy(_CostToGoPolicy):
+    """The classical planner: a geodesic field to the goal on the belief with unknown treated as free (with robot
+    clearance), recomputed every step; picks the candidate minimising path-to-node + optimistic cost-to-go.
+    This is planning under the free-space assumption (as in D* Lite / FAR-style planners)."""
+
+    name = "optimistic"
+
+    def field(self, env) -> np.ndarray:
+        f = core.geodesic_field(env.belief, env.goal_xy, True, env.clearance_cells)
+        if not np.isfinite(_field_at(f, env.robot_xy[None, :])[0]):
+            f = core.geodesic_field(env.belief, env.goal_xy, True, 0.0)  # the robot sits in a tight spot
+        return f
+
+
+class OraclePolicy(_CostToGoPolicy):
+    """Ground-truth cost-to-go: the SPL ceiling of this action space (candidates on the known free space)."""
+
+    name = "oracle"
+    loop_penalty = 0.0
+
+    def field(self, env) -> np.ndarray:
+        return env.goal_field
+
+
+class FrontierPolicy:
+    """Goal-biased frontier exploration: head for the frontier cell ``f`` minimising the known-free geodesic
+    distance robot -> f plus ``goal_weight`` x the straight-line distance f -> goal, via the candidate that is
+    closest to ``f`` along known free space. Takes the goal as soon as it is a node."""
+
+    name = "frontier"
+    goal_weight = 1.0
+
+    def reset(self, env) -> None:
+        pass
+
+    def act(self, obs: dict, env) -> int:
+        env = env.unwrapped
+        nodes = env.node_xy
+        if obs["action_mask"][-1]:
+            return len(nodes) - 1
+        belief = env.belief
+        frontier = env._frontier
+        rows, cols = np.nonzero(frontier)
+        if rows.size == 0:  # nothing left to explore: fall back to greedy
+            return _pick_min(obs, np.hypot(*(nodes - env.goal_xy[None, :]).T))
+        cells = np.column_stack([cols + 0.5, rows + 0.5])
+        from_robot = core.geodesic_field(belief, env.robot_xy, False, 0.0)
+        reach = from_robot[rows, cols]
+        score = reach + self.goal_weight * np.hypot(*(cells - env.goal_xy[None, :]).T)
+        if not np.isfinite(score).any():
+            return _pick_min(obs, np.hypot(*(nodes - env.goal_xy[None, :]).T))
+        target = cells[np.argmin(np.where(np.isfinite(score), score, np.inf))]
+        to_target = core.geodesic_field(belief, target, False, 0.0)
+        return _pick_min(obs, _step_lengths(env) + _field_at(to_target, nodes))
+
+
+POLICIES = {
+    "greedy": GreedyPolicy,
+    "optimistic": OptimisticPolicy,
+    "frontier": FrontierPolicy,
+    "random": RandomPolicy,
+    "oracle": OraclePolicy,
+}

@@ -1,0 +1,63 @@
+"""``python -m macronav.bench env``: environment steps per second with no network, and where the time goes.
+
+Random valid actions (no policy network) on the default NavConfig (procedural 640 x 480 maps, 720-beam 20 m LiDAR,
+K = 20, kNN k = 10, 64 x 64 context). Steps/s counts step() calls only; reset time is reported separately.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections import defaultdict
+
+import numpy as np
+
+# SPEC §10: one ARiADNE environment step, one HD Planner planning step without the network
+PEER_STEP_MS = (100.0, 162.0)
+
+
+def main(argv: list[str] | None = None) -> int:
+    from macronav.envs import NavConfig, NavEnv  # noqa: PLC0415
+
+    parser = argparse.ArgumentParser(prog="python -m macronav.bench env", description=__doc__)
+    parser.add_argument("--steps", type=int, default=2000, help="timed environment steps")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--map-size", default="640x480", help="procedural map size WxH")
+    args = parser.parse_args(argv)
+    width, height = (int(v) for v in args.map_size.split("x"))
+    env = NavEnv(NavConfig(map_width=width, map_height=height))
+    rng = np.random.default_rng(args.seed)
+    stage = defaultdict(float)
+    reset_times = []
+    step_times = []
+    episode = 0
+    t_reset = time.perf_counter()
+    obs, info = env.reset(seed=args.seed + episode)
+    reset_times.append(time.perf_counter() - t_reset)
+    while len(step_times) < args.steps:
+        action = int(rng.choice(np.flatnonzero(obs["action_mask"])))
+        t0 = time.perf_counter()
+        obs, _, terminated, truncated, info = env.step(action)
+        step_times.append(time.perf_counter() - t0)
+        for name, seconds in info["timings"].items():
+            stage[name] += seconds
+        if terminated or truncated:
+            episode += 1
+            t_reset = time.perf_counter()
+            obs, info = env.reset(seed=args.seed + episode)
+            reset_times.append(time.perf_counter() - t_reset)
+    total = float(np.sum(step_times))
+    n = len(step_times)
+    print(f"maps: procedural {width}x{height}, {n} steps over {episode + 1} episodes, random valid actions, no network")
+    print(f"env step: {n / total:.0f} steps/s (mean {1e3 * total / n:.3f} ms, median {1e3 * np.median(step_times):.3f} ms)")
+    print(f"reset: mean {1e3 * np.mean(reset_times):.2f} ms ({len(reset_times)} resets: map, start/goal, truth field)")
+    lo, hi = PEER_STEP_MS
+    print(f"peers (SPEC §10, ARiADNE / HD Planner step): {lo:.0f}-{hi:.0f} ms -> {lo * n / (1e3 * total):.0f}-"
+          f"{hi * n / (1e3 * total):.0f}x faster")
+    print("| stage | ms / step | share |")
+    print("|---|---:|---:|")
+    accounted = sum(stage.values())
+    for name, seconds in sorted(stage.items(), key=lambda kv: -kv[1]):
+        print(f"| {name} | {1e3 * seconds / n:.4f} | {100 * seconds / total:.1f}% |")
+    print(f"| python glue (rest) | {1e3 * (total - accounted) / n:.4f} | {100 * (total - accounted) / total:.1f}% |")
+    return 0

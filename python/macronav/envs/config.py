@@ -1,0 +1,188 @@
+"""Configuration of the navigation environment (SPEC §4, metric defaults from SPEC §2).
+
+Every length is in metres; the environment converts to cells with ``resolution``. Checkpoints store this dataclass
+(``NavConfig.to_dict`` / ``NavConfig.from_dict``) so evaluation uses the sensor range and feature normalisation the
+policy was trained with (SPEC §8 [avoid]).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+MAP_SOURCES = ("procedural", "dungeon", "episodes")
+
+# Procedural training maps use seeds >= this, so they never overlap test / validation seeds (CONTRACTS.md).
+TRAINING_SEED_OFFSET = 1_000_000
+
+
+@dataclass
+class NavConfig:
+    """All knobs of :class:`macronav.envs.NavEnv`.
+
+    Map source
+    ----------
+    map_source:
+        ``"procedural"`` (default): a fresh ``macronav.core.generate_map`` map per episode, seeded from the reset
+        seed as ``procedural_seed_offset + episode seed``; ``"dungeon"``: a random map of the dungeon-nav folder
+        ``dungeon_root/dungeon_split`` with its marked start and goal; ``"episodes"``: the episode list ``episodes``
+        (a JSON file of ``macronav.maps.episodes``), iterated in order unless ``reset(options={"episode_index": i})``.
+        Setting ``episodes`` implies ``map_source="episodes"``.
+    episodes:
+        Path of an episode list, or ``None``.
+    dungeon_root:
+        dungeon-nav folder; ``None`` uses ``macronav.maps.dungeon_root()``.
+    dungeon_split:
+        ``"train"`` or ``"test"`` sub-folder of the dungeon-nav data.
+    map_width, map_height:
+        Size in cells of procedural maps (640 x 480 matches dungeon-nav).
+    map_style:
+        ``generate_map`` style (``"dungeon"`` by default).
+    map_params:
+        Extra ``generate_map`` keyword parameters.
+    procedural_seed_offset:
+        Added to the episode seed to get the map seed; training seeds start at 1_000_000 (never test seeds).
+    min_goal_distance_m, max_goal_distance_m:
+        Range of ground-truth geodesic start-goal lengths when the environment draws its own start and goal
+        (procedural maps); ``max_goal_distance_m=None`` means no upper bound.
+
+    Robot and sensor
+    ----------------
+    resolution:
+        Metres per cell (0.2 m/px like DungeonMaps). Episode lists and map files override it per map.
+    sensor_range_m:
+        LiDAR range (20 m).
+    n_beams:
+        LiDAR beams over 360 degrees (720, i.e. 0.5 degree).
+    robot_radius_m:
+        Robot radius (0.2 m), applied as clearance when sampling candidates and planning paths.
+    scan_spacing_m:
+        The robot scans at the end of every step, at every vertex of the driven path, and at interpolated poses no
+        more than this far apart along it (1.5 m, i.e. about two scans per full 3 m step).
+
+    Graph
+    -----
+    num_candidates:
+        ``K``, candidate waypoints sampled per step (20).
+    local_radius_m:
+        ``r_local``, sampling radius around the robot (3.0 m). The goal becomes a node when it is this close and
+        visible through known free space.
+    knn_k:
+        ``k`` of the line-of-sight kNN graph (10).
+    visited_radius_m:
+        A node is flagged visited (``δ_i = 1``) when a pose the robot has occupied (any scan pose) lies this close.
+
+    Episode
+    -------
+    success_radius_m:
+        Success when the robot ends a step this close to the goal (0.2 m).
+    max_steps:
+        Decision steps before truncation (128).
+
+    Reward ``r = r_goal·1[success] + λ_s·r_s + λ_h·r_h`` with ``r_s = -1`` and ``r_h`` the decrease of the
+    ground-truth geodesic distance to the goal, in metres
+    ---------------------------------------------------------------------------------------------------------
+    reward_goal:
+        ``r_goal`` (20).
+    reward_step_weight:
+        ``λ_s`` (1).
+    reward_progress_weight:
+        ``λ_h`` (2).
+
+    Observation
+    -----------
+    context_size:
+        Side ``S`` of the context map, pixels (64 for the small encoder preset; the paper uses 224).
+    context_window_m:
+        Side of the square belief window, centred on the robot, that the context map shows (51.2 m = 256 cells at
+        0.2 m/px, so each pixel of a 64 px map averages 4 x 4 cells and the whole sensor disk is inside).
+    utility_norm:
+        Utilities (visible frontier cells) are divided by this and clipped to [0, 1] in the node features.
+    goal_distance_clip_m:
+        Euclidean goal distances are divided by this and clipped to [0, 1] in the node features.
+    """
+
+    # map source
+    map_source: str = "procedural"
+    episodes: str | None = None
+    dungeon_root: str | None = None
+    dungeon_split: str = "train"
+    map_width: int = 640
+    map_height: int = 480
+    map_style: str = "dungeon"
+    map_params: dict[str, Any] = field(default_factory=dict)
+    procedural_seed_offset: int = TRAINING_SEED_OFFSET
+    min_goal_distance_m: float = 10.0
+    max_goal_distance_m: float | None = None
+    # robot and sensor
+    resolution: float = 0.2
+    sensor_range_m: float = 20.0
+    n_beams: int = 720
+    robot_radius_m: float = 0.2
+    scan_spacing_m: float = 1.5
+    # graph
+    num_candidates: int = 20
+    local_radius_m: float = 3.0
+    knn_k: int = 10
+    visited_radius_m: float = 0.5
+    # episode
+    success_radius_m: float = 0.2
+    max_steps: int = 128
+    # reward
+    reward_goal: float = 20.0
+    reward_step_weight: float = 1.0
+    reward_progress_weight: float = 2.0
+    # observation
+    context_size: int = 64
+    context_window_m: float = 51.2
+    utility_norm: float = 200.0
+    goal_distance_clip_m: float = 100.0
+
+    def __post_init__(self) -> None:
+        if self.episodes is not None and self.map_source == "procedural":
+            self.map_source = "episodes"
+        if self.map_source not in MAP_SOURCES:
+            raise ValueError(f"map_source must be one of {MAP_SOURCES}, got {self.map_source!r}")
+        if self.map_source == "episodes" and self.episodes is None:
+            raise ValueError("map_source='episodes' needs episodes=<path of an episode list>")
+        if self.dungeon_split not in ("train", "test"):
+            raise ValueError(f"dungeon_split must be 'train' or 'test', got {self.dungeon_split!r}")
+        positive = (
+            "resolution", "sensor_range_m", "robot_radius_m", "scan_spacing_m", "local_radius_m", "visited_radius_m",
+            "success_radius_m", "context_window_m", "utility_norm", "goal_distance_clip_m",
+        )
+        for name in positive:
+            value = getattr(self, name)
+            if not (value > 0):  # also rejects NaN
+                raise ValueError(f"{name} must be > 0, got {value!r}")
+        for name in ("map_width", "map_height", "n_beams", "num_candidates", "knn_k", "max_steps", "context_size"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value <= 0:
+                raise ValueError(f"{name} must be a positive int, got {value!r}")
+        if self.min_goal_distance_m < 0:
+            raise ValueError(f"min_goal_distance_m must be >= 0, got {self.min_goal_distance_m!r}")
+        if self.max_goal_distance_m is not None and self.max_goal_distance_m < self.min_goal_distance_m:
+            raise ValueError("max_goal_distance_m must be >= min_goal_distance_m")
+
+    @property
+    def max_nodes(self) -> int:
+        """``K_max = K + 2``: robot, ``K`` candidate slots, goal slot."""
+        return self.num_candidates + 2
+
+    def replace(self, **changes: Any) -> "NavConfig":
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-JSON form, e.g. for checkpoints."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "NavConfig":
+        """Inverse of :meth:`to_dict`; unknown keys raise ``ValueError``."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise ValueError(f"unknown NavConfig fields: {unknown}")
+        return cls(**data)

@@ -1,0 +1,470 @@
+"""The MacroNav navigation episode (SPEC §4) as a Gymnasium environment.
+
+At every decision step the robot drives the shortest known-free path to the chosen node, scanning along the way;
+then the belief, frontiers, candidates, kNN graph, utilities and context map are recomputed for the next choice.
+All map work happens in ``macronav.core``; this module glues it together and keeps the bookkeeping.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import weakref
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from macronav import core
+from macronav.envs.config import NavConfig
+from macronav.envs.sources import DungeonSource, EpisodeListSource, EpisodeSetup, ProceduralSource, cell_value
+
+UNKNOWN = -1
+
+
+class NodeActionSpace(spaces.Discrete):
+    """``Discrete(K_max)`` whose ``sample()`` without a mask draws among the currently valid nodes.
+
+    A plain ``Discrete.sample()`` would often pick padding or the robot, which ``step`` rejects; random rollouts
+    (and gymnasium's ``check_env``) want a valid node. An explicit ``mask`` behaves as in ``Discrete``.
+    """
+
+    def __init__(self, n: int, env: "NavEnv | None" = None, seed: int | None = None):
+        super().__init__(n, seed=seed)
+        self._env_ref = weakref.ref(env) if env is not None else None
+
+    def sample(self, mask: np.ndarray | None = None, probability: np.ndarray | None = None) -> np.int64:
+        if mask is None and probability is None and self._env_ref is not None:
+            env = self._env_ref()
+            current = None if env is None else env._action_mask
+            if current is not None and current.any():
+                mask = current.astype(np.int8)
+        return super().sample(mask=mask, probability=probability)
+
+    def __getstate__(self):  # weak references do not pickle (vector envs, Ray send spaces between processes)
+        state = dict(self.__dict__)
+        state["_env_ref"] = None
+        return state
+
+
+class NavEnv(gym.Env):
+    """Navigation among sampled waypoints toward a goal in an initially unknown map.
+
+    Observation (``spaces.Dict``), with ``K_max = K + 2`` node slots (0 robot, 1..K candidates, K+1 goal):
+
+    - ``context``: float32 (1, S, S) in [-1, 1], the belief in a ``context_window_m`` square centred on the robot,
+      area-resampled to S x S (free +1, unknown 0, occupied -1; outside the map counts as unknown). Image rows run
+      along +y, columns along +x.
+    - ``nodes``: float32 (K_max, F), features named by :attr:`NODE_FEATURES` (zeros in padding slots).
+    - ``node_mask``: int8 (K_max,), 1 where a node exists (robot included).
+    - ``action_mask``: int8 (K_max,), 1 where the node may be chosen (candidates, and the goal when visible).
+    - ``adjacency``: int8 (K_max, K_max), symmetric, the line-of-sight kNN edges on the belief.
+    - ``robot_index``: always 0.
+
+    Action: a node index; one that ``action_mask`` forbids raises ``ValueError``. If no candidate survives (the robot
+    is boxed in by what it knows), the robot node becomes the only valid action: stay and scan again.
+
+    ``terminated`` is True only on success (ending a step within ``success_radius_m`` of the goal); ``truncated`` is
+    True at ``max_steps`` without success. A success on the last step is a success.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+
+    NODE_FEATURES: tuple[str, ...] = (
+        "goal_dir_x",  # n_i: x of the unit vector from the node toward the goal (0 at the goal)
+        "goal_dir_y",  # n_i: y of that unit vector
+        "utility",  # u_i: frontier cells within sensor range with line of sight, / utility_norm, clipped to [0, 1]
+        "visited",  # δ_i: 1 when a pose the robot occupied lies within visited_radius_m
+        "context_x",  # position in the context-map frame: (x - robot_x) / (context_window_m / 2), in [-1, 1]
+        "context_y",  # (y - robot_y) / (context_window_m / 2), same frame as the context map's rows
+        "goal_distance",  # Euclidean node-goal distance / goal_distance_clip_m, clipped to [0, 1]
+        "is_robot",  # 1 for the robot node
+        "is_goal",  # 1 for the goal node
+    )
+
+    def __init__(self, config: NavConfig | None = None, render_mode: str | None = None):
+        self.config = config if config is not None else NavConfig()
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        self.render_mode = render_mode
+        cfg = self.config
+        k_max = cfg.max_nodes
+        f = len(self.NODE_FEATURES)
+        s = cfg.context_size
+        self.observation_space = spaces.Dict(
+            {
+                "context": spaces.Box(-1.0, 1.0, shape=(1, s, s), dtype=np.float32),
+                "nodes": spaces.Box(-1.0, 1.0, shape=(k_max, f), dtype=np.float32),
+                "node_mask": spaces.MultiBinary(k_max),
+                "action_mask": spaces.MultiBinary(k_max),
+                "adjacency": spaces.MultiBinary((k_max, k_max)),
+                "robot_index": spaces.Discrete(k_max),
+            }
+        )
+        self.action_space = NodeActionSpace(k_max, env=self)
+        if cfg.map_source == "procedural":
+            self._source: Any = ProceduralSource(cfg)
+        elif cfg.map_source == "dungeon":
+            self._source = DungeonSource(cfg)
+        else:
+            self._source = EpisodeListSource(cfg)
+        self._next_index = 0
+        self._action_mask: np.ndarray | None = None
+        self._setup: EpisodeSetup | None = None
+        self._done = True
+
+    # ------------------------------------------------------------------ public read-only state (for baselines)
+    @property
+    def truth(self) -> np.ndarray:
+        """Ground truth int8 (H, W) of the current episode (privileged: oracle baselines and rendering only)."""
+        return self._setup.truth
+
+    @property
+    def belief(self) -> np.ndarray:
+        """The robot's belief int8 (H, W) (do not modify)."""
+        return self._belief
+
+    @property
+    def goal_field(self) -> np.ndarray:
+        """float32 (H, W): ground-truth geodesic distance to the goal in cells, with robot clearance (privileged)."""
+        return self._goal_field
+
+    @property
+    def resolution(self) -> float:
+        return self._res
+
+    @property
+    def robot_xy(self) -> np.ndarray:
+        """Robot position (x, y), cells."""
+        return self._robot.copy()
+
+    @property
+    def goal_xy(self) -> np.ndarray:
+        return self._setup.goal.copy()
+
+    @property
+    def node_xy(self) -> np.ndarray:
+        """float64 (K_max, 2) node positions in cells (NaN in padding slots)."""
+        return self._node_xy.copy()
+
+    @property
+    def trajectory(self) -> np.ndarray:
+        """float64 (n, 2): every pose driven through (path vertices), start first."""
+        return np.asarray(self._trajectory)
+
+    @property
+    def episode(self) -> EpisodeSetup:
+        return self._setup
+
+    @property
+    def clearance_cells(self) -> float:
+        return self.config.robot_radius_m / self._res
+
+    # ------------------------------------------------------------------ gymnasium API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        options = options or {}
+        cfg = self.config
+        timings: dict[str, float] = {}
+        t0 = time.perf_counter()
+        if isinstance(self._source, EpisodeListSource):
+            if "episode_index" in options:
+                index = int(options["episode_index"])
+                if not 0 <= index < len(self._source):
+                    raise ValueError(f"options['episode_index'] must be in [0, {len(self._source)}), got {index}")
+            elif seed is not None:
+                index = int(seed) % len(self._source)
+            else:
+                index = self._next_index
+            self._next_index = (index + 1) % len(self._source)
+            setup = self._source.setup(index)
+        else:
+            if "episode_seed" in options:
+                episode_seed = int(options["episode_seed"])
+            elif seed is not None:
+                episode_seed = int(seed)
+            else:
+                episode_seed = int(self.np_random.integers(0, 2**31 - 1))
+            setup = self._source.setup(episode_seed, self.np_random)
+        self._setup = setup
+        self._res = setup.resolution
+        res = self._res
+        self._range_cells = cfg.sensor_range_m / res
+        self._local_cells = cfg.local_radius_m / res
+        self._success_cells = cfg.success_radius_m / res
+        self._window_cells = max(int(round(cfg.context_window_m / res)), 1)
+        if setup.goal_field is None:
+            setup.goal_field = core.geodesic_field(setup.truth, setup.goal, False, self.clearance_cells)
+        self._goal_field = setup.goal_field
+        self._loose_goal_field: np.ndarray | None = None
+        self._optimal_length = setup.optimal_length_m
+        if self._optimal_length is None:
+            self._optimal_length = self._truth_distance_m(setup.start)
+        timings["setup"] = time.perf_counter() - t0
+
+        self._belief = np.full(setup.truth.shape, UNKNOWN, dtype=np.int8)
+        self._frontier = np.zeros(setup.truth.shape, dtype=bool)
+        self._robot = setup.start.astype(np.float64).copy()
+        self._trajectory = [self._robot.copy()]
+        self._visited = [self._robot.copy()]
+        self._path_length_m = 0.0
+        self._steps = 0
+        self._success = False
+        self._done = False
+        self._last_reward = 0.0
+
+        t = time.perf_counter()
+        core.simulate_scan(setup.truth, self._belief, self._robot, self._range_cells, cfg.n_beams)
+        timings["scan"] = time.perf_counter() - t
+        t = time.perf_counter()
+        self._frontier = core.frontier_mask(self._belief)
+        timings["frontiers"] = time.perf_counter() - t
+        obs = self._observe(timings)
+        return obs, self._info(timings)
+
+    def step(self, action):
+        if self._done:
+            raise RuntimeError("episode is over: call reset() before step()")
+        try:
+            index = int(action)
+        except (TypeError, ValueError):
+            raise ValueError(f"action must be an integer node index, got {action!r}") from None
+        if np.ndim(action) != 0 or index != action:
+            raise ValueError(f"action must be an integer node index, got {action!r}")
+        if not 0 <= index < self.config.max_nodes or not self._action_mask[index]:
+            raise ValueError(
+                f"action {index} is not a valid node (valid: {np.flatnonzero(self._action_mask).tolist()})"
+            )
+        cfg = self.config
+        timings: dict[str, float] = {}
+        t = time.perf_counter()
+        target = self._node_xy[index].copy()
+        path = self._drive_path(index, target)
+        seg = np.diff(path, axis=0)
+        length_cells = float(np.sqrt((seg**2).sum(axis=1)).sum()) if len(path) > 1 else 0.0
+        poses = self._scan_poses(path)
+        timings["drive"] = time.perf_counter() - t
+
+        t = time.perf_counter()
+        changed = 0
+        for pose in poses:
+            changed += core.simulate_scan(self._setup.truth, self._belief, pose, self._range_cells, cfg.n_beams)
+        timings["scan"] = time.perf_counter() - t
+        t = time.perf_counter()
+        if changed:
+            self._update_frontiers(poses)
+        timings["frontiers"] = time.perf_counter() - t
+
+        d_before = self._truth_distance_m(self._robot)
+        self._robot = target
+        self._trajectory.extend(p.copy() for p in path[1:])
+        self._visited.extend(p.copy() for p in poses)
+        self._path_length_m += length_cells * self._res
+        self._steps += 1
+        d_after = self._truth_distance_m(self._robot)
+        self._success = bool(np.hypot(*(self._robot - self._setup.goal)) <= self._success_cells + 1e-9)
+        reward = (
+            cfg.reward_goal * float(self._success)
+            - cfg.reward_step_weight
+            + cfg.reward_progress_weight * (d_before - d_after)
+        )
+        terminated = self._success
+        truncated = (not terminated) and self._steps >= cfg.max_steps
+        self._done = terminated or truncated
+        self._last_reward = reward
+        obs = self._observe(timings)
+        return obs, float(reward), terminated, truncated, self._info(timings)
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        return self.render_frame()
+
+    def render_frame(self, scale: int | None = None) -> np.ndarray:
+        """RGB uint8 (H', W', 3) picture of the current state, whatever ``render_mode`` is."""
+        from macronav.envs.render import render_state  # noqa: PLC0415
+
+        return render_state(self, scale=scale)
+
+    # ------------------------------------------------------------------ internals
+    def _truth_distance_m(self, point: np.ndarray) -> float:
+        """Ground-truth geodesic distance (m) from ``point`` to the goal. Falls back to the field without clearance
+        for the rare point closer to a wall than the robot radius (e.g. a goal reached on a straight line)."""
+        d = cell_value(self._goal_field, point)
+        if not math.isfinite(d):
+            if self._loose_goal_field is None:
+                self._loose_goal_field = core.geodesic_field(self._setup.truth, self._setup.goal, False, 0.0)
+            d = cell_value(self._loose_goal_field, point)
+        if not math.isfinite(d):
+            raise RuntimeError(f"robot at {point} cannot reach the goal in the ground truth")
+        return d * self._res
+
+    def _drive_path(self, index: int, target: np.ndarray) -> np.ndarray:
+        """float64 (m, 2) polyline from the robot to ``target``: straight when the segment is known free, else
+        the geodesic on the belief (unknown blocks) in a local window, with robot clearance."""
+        start = self._robot
+        if index == 0 or np.array_equal(start, target):
+            return start[None, :].copy()
+        if core.line_of_sight(self._belief, start, target):
+            return np.stack([start, target])
+        h, w = self._belief.shape
+        margin = self._local_cells + 4.0
+        c0 = max(int(math.floor(min(start[0], target[0]) - margin)), 0)
+        c1 = min(int(math.ceil(max(start[0], target[0]) + margin)), w)
+        r0 = max(int(math.floor(min(start[1], target[1]) - margin)), 0)
+        r1 = min(int(math.ceil(max(start[1], target[1]) + margin)), h)
+        window = np.ascontiguousarray(self._belief[r0:r1, c0:c1])
+        offset = np.array([c0, r0], dtype=np.float64)
+        for clearance in (self.clearance_cells, 0.0):
+            field = core.geodesic_field(window, target - offset, False, clearance)
+            if math.isfinite(cell_value(field, start - offset)):
+                path = core.shortest_path(field, start - offset) + offset
+                path[0] = start
+                path[-1] = target
+                return path
+        # Candidates are sampled reachable through known free space, so this only happens on a core inconsistency.
+        raise RuntimeError(f"no known-free path from {start} to node {index} at {target}")
+
+    def _scan_poses(self, path: np.ndarray) -> list[np.ndarray]:
+        """Scan poses along ``path`` (start excluded, it was scanned): every vertex, plus interpolated poses at most
+        ``scan_spacing_m`` apart; the end pose always."""
+        if len(path) == 1:
+            return [path[0].copy()]
+        spacing = self.config.scan_spacing_m / self._res
+        poses = []
+        for a, b in zip(path[:-1], path[1:]):
+            length = float(np.hypot(*(b - a)))
+            n = max(int(math.ceil(length / spacing - 1e-9)), 1)
+            for i in range(1, n + 1):
+                poses.append(a + (b - a) * (i / n))
+        return poses
+
+    def _update_frontiers(self, poses: list[np.ndarray]) -> None:
+        """Recompute the frontier mask only in the bounding box the scans could have changed (+1 cell)."""
+        h, w = self._belief.shape
+        pts = np.asarray(poses)
+        reach = self._range_cells + 2.0
+        c0 = max(int(math.floor(pts[:, 0].min() - reach)), 0)
+        c1 = min(int(math.ceil(pts[:, 0].max() + reach)) + 1, w)
+        r0 = max(int(math.floor(pts[:, 1].min() - reach)), 0)
+        r1 = min(int(math.ceil(pts[:, 1].max() + reach)) + 1, h)
+        # compute on a window one cell larger so every written cell sees all its 8 neighbours
+        a0, a1, b0, b1 = max(r0 - 1, 0), min(r1 + 1, h), max(c0 - 1, 0), min(c1 + 1, w)
+        local = core.frontier_mask(np.ascontiguousarray(self._belief[a0:a1, b0:b1]))
+        self._frontier[r0:r1, c0:c1] = local[r0 - a0 : r1 - a0, c0 - b0 : c1 - b0]
+
+    def _observe(self, timings: dict[str, float]) -> dict[str, np.ndarray]:
+        cfg = self.config
+        k = cfg.num_candidates
+        k_max = cfg.max_nodes
+        robot = self._robot
+        goal = self._setup.goal
+
+        t = time.perf_counter()
+        seed = int(self.np_random.integers(0, 2**31 - 1))
+        cand = core.sample_waypoints(self._belief, robot, self._local_cells, k, self.clearance_cells, seed)
+        cand = np.asarray(cand, dtype=np.float64).reshape(-1, 2)
+        goal_gap = float(np.hypot(*(goal - robot)))
+        goal_node = goal_gap <= self._local_cells and (
+            goal_gap <= self._success_cells or core.line_of_sight(self._belief, robot, goal)
+        )
+        timings["sample"] = time.perf_counter() - t
+
+        node_xy = np.full((k_max, 2), np.nan)
+        node_xy[0] = robot
+        node_xy[1 : 1 + len(cand)] = cand
+        slots = [0, *range(1, 1 + len(cand))]
+        if goal_node:
+            node_xy[k_max - 1] = goal
+            slots.append(k_max - 1)
+        slots = np.asarray(slots)
+        points = np.ascontiguousarray(node_xy[slots])
+
+        t = time.perf_counter()
+        adjacency = np.zeros((k_max, k_max), dtype=np.int8)
+        if len(points) > 1:
+            edges = np.asarray(core.knn_graph(points, cfg.knn_k, self._belief)).reshape(-1, 2)
+            if len(edges):
+                i, j = slots[edges[:, 0]], slots[edges[:, 1]]
+                adjacency[i, j] = 1
+                adjacency[j, i] = 1
+        timings["graph"] = time.perf_counter() - t
+
+        t = time.perf_counter()
+        utility = self._utilities(points)
+        timings["utility"] = time.perf_counter() - t
+
+        t = time.perf_counter()
+        context = core.render_context(self._belief, robot, self._window_cells, cfg.context_size)
+        timings["context"] = time.perf_counter() - t
+
+        t = time.perf_counter()
+        visited_pts = np.asarray(self._visited)
+        d2 = ((points[:, None, :] - visited_pts[None, :, :]) ** 2).sum(axis=2).min(axis=1)
+        visited = d2 <= (cfg.visited_radius_m / self._res) ** 2
+        to_goal = goal[None, :] - points
+        dist = np.sqrt((to_goal**2).sum(axis=1))
+        direction = np.divide(to_goal, dist[:, None], out=np.zeros_like(to_goal), where=dist[:, None] > 1e-9)
+        half = self._window_cells / 2.0
+        feats = np.zeros((k_max, len(self.NODE_FEATURES)), dtype=np.float32)
+        rows = np.column_stack(
+            [
+                direction,
+                np.clip(utility / cfg.utility_norm, 0.0, 1.0),
+                visited,
+                np.clip((points - robot[None, :]) / half, -1.0, 1.0),
+                np.clip(dist * self._res / cfg.goal_distance_clip_m, 0.0, 1.0),
+                slots == 0,
+                slots == k_max - 1,
+            ]
+        )
+        feats[slots] = rows
+        node_mask = np.zeros(k_max, dtype=np.int8)
+        node_mask[slots] = 1
+        action_mask = node_mask.copy()
+        action_mask[0] = 0
+        if not action_mask.any():
+            action_mask[0] = 1  # boxed in: staying and scanning again is the only move
+        timings["features"] = time.perf_counter() - t
+
+        self._node_xy = node_xy
+        self._node_utility = np.zeros(k_max)
+        self._node_utility[slots] = utility
+        self._adjacency = adjacency
+        self._action_mask = action_mask
+        self._last_obs_slots = slots
+        return {
+            "context": np.asarray(context, dtype=np.float32).reshape(1, cfg.context_size, cfg.context_size),
+            "nodes": feats,
+            "node_mask": node_mask,
+            "action_mask": action_mask.copy(),
+            "adjacency": adjacency.copy(),
+            "robot_index": np.int64(0),
+        }
+
+    def _utilities(self, points: np.ndarray) -> np.ndarray:
+        """u_i: frontier cells within sensor range of each node with a clear line of sight."""
+        h, w = self._belief.shape
+        reach = self._range_cells + self._local_cells + 1.0
+        r = self._robot
+        c0, c1 = max(int(r[0] - reach), 0), min(int(r[0] + reach) + 1, w)
+        r0, r1 = max(int(r[1] - reach), 0), min(int(r[1] + reach) + 1, h)
+        rows, cols = np.nonzero(self._frontier[r0:r1, c0:c1])
+        if rows.size == 0:
+            return np.zeros(len(points))
+        targets = np.column_stack([cols + c0, rows + r0]).astype(np.int32)
+        return np.asarray(core.count_visible(self._belief, points, targets, self._range_cells), dtype=np.float64)
+
+    def _info(self, timings: dict[str, float]) -> dict[str, Any]:
+        info = {
+            "path_length": self._path_length_m,
+            "optimal_length": float(self._optimal_length),
+            "is_success": self._success,
+            "steps": self._steps,
+            "episode_id": self._setup.episode_id,
+            "timings": dict(timings),
+        }
+        if self._setup.level is not None:
+            info["level"] = self._setup.level
+        return info

@@ -1,0 +1,151 @@
+"""Where the environment's worlds come from: procedural maps, the dungeon-nav folder, or an episode list.
+
+Each source turns a reset into an :class:`EpisodeSetup` (ground truth, start, goal, resolution). Sources that do
+not carry a start and goal (procedural maps) draw them with the environment's seeded generator.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from macronav import core
+from macronav.envs.config import NavConfig
+
+
+@dataclass
+class EpisodeSetup:
+    """One episode's world. Points are (x, y) in cell units; lengths in metres."""
+
+    episode_id: str
+    truth: np.ndarray  # int8 (H, W), ground truth occupancy
+    resolution: float  # m / cell
+    start: np.ndarray  # float64 (2,)
+    goal: np.ndarray  # float64 (2,)
+    level: str | None = None
+    optimal_length_m: float | None = None  # ground-truth geodesic start-goal length when the source knows it
+    goal_field: np.ndarray | None = None  # float32 (H, W) geodesic field to the goal (cells), if already computed
+
+
+def cell_value(field: np.ndarray, point: np.ndarray) -> float:
+    """``field`` at the cell containing ``point`` (x, y), clamped to the grid."""
+    h, w = field.shape
+    col = min(max(int(math.floor(point[0])), 0), w - 1)
+    row = min(max(int(math.floor(point[1])), 0), h - 1)
+    return float(field[row, col])
+
+
+def draw_start_goal(
+    truth: np.ndarray, clearance: float, min_dist: float, max_dist: float | None, rng: np.random.Generator, tries: int = 8
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A reachable (start, goal) pair of cell centres with robot clearance whose ground-truth geodesic length (cells)
+    lies in ``[min_dist, max_dist]``; returns ``(start, goal, goal_field)``.
+
+    The goal is drawn uniformly among clear free cells, then the start uniformly among the cells at an admissible
+    geodesic distance from it; the goal is redrawn when none qualifies. Raises RuntimeError when the map has no
+    such pair after ``tries`` goals.
+    """
+    clear = core.distance_to_obstacle(truth, True) >= max(clearance, 1e-9)
+    free_rows, free_cols = np.nonzero(clear)
+    if free_rows.size < 2:
+        raise RuntimeError("map has fewer than two free cells with robot clearance")
+    for _ in range(tries):
+        i = int(rng.integers(free_rows.size))
+        goal = np.array([free_cols[i] + 0.5, free_rows[i] + 0.5])
+        field = core.geodesic_field(truth, goal, False, clearance)
+        ok = np.isfinite(field) & (field >= min_dist) & clear
+        if max_dist is not None:
+            ok &= field <= max_dist
+        rows, cols = np.nonzero(ok)
+        if rows.size:
+            j = int(rng.integers(rows.size))
+            return np.array([cols[j] + 0.5, rows[j] + 0.5]), goal, field
+    raise RuntimeError(f"no start-goal pair with geodesic length in [{min_dist}, {max_dist}] cells after {tries} goals")
+
+
+class ProceduralSource:
+    """``generate_map`` worlds; map seed = ``procedural_seed_offset + episode seed``, start and goal drawn by the env."""
+
+    def __init__(self, config: NavConfig):
+        self.config = config
+
+    def setup(self, episode_seed: int, rng: np.random.Generator) -> EpisodeSetup:
+        cfg = self.config
+        map_seed = cfg.procedural_seed_offset + int(episode_seed)
+        truth = core.generate_map(cfg.map_width, cfg.map_height, map_seed, cfg.map_style, **cfg.map_params)
+        res = cfg.resolution
+        max_cells = None if cfg.max_goal_distance_m is None else cfg.max_goal_distance_m / res
+        start, goal, field = draw_start_goal(truth, cfg.robot_radius_m / res, cfg.min_goal_distance_m / res, max_cells, rng)
+        return EpisodeSetup(
+            episode_id=f"procedural-{cfg.map_style}-{map_seed}",
+            truth=truth,
+            resolution=res,
+            start=start,
+            goal=goal,
+            level=None,
+            optimal_length_m=cell_value(field, start) * res,
+            goal_field=field,
+        )
+
+
+class DungeonSource:
+    """A random dungeon-nav map of ``dungeon_root/dungeon_split`` with its marked start and goal."""
+
+    def __init__(self, config: NavConfig):
+        from macronav.maps import dungeon_root  # noqa: PLC0415
+
+        root = Path(config.dungeon_root) if config.dungeon_root else dungeon_root()
+        if root is None or not (root / config.dungeon_split).is_dir():
+            raise FileNotFoundError(
+                f"dungeon-nav folder not found (dungeon_root={config.dungeon_root!r}); set NavConfig.dungeon_root "
+                "or MACRONAV_DUNGEON_ROOT"
+            )
+        self.files = sorted((root / config.dungeon_split).glob("*.png"), key=lambda p: (len(p.stem), p.stem))
+        if not self.files:
+            raise FileNotFoundError(f"no PNG maps in {root / config.dungeon_split}")
+        self.split = config.dungeon_split
+
+    def setup(self, episode_seed: int, rng: np.random.Generator) -> EpisodeSetup:
+        from macronav.maps import read_dungeon  # noqa: PLC0415
+
+        path = self.files[int(episode_seed) % len(self.files)]
+        gridmap, start, goal = read_dungeon(path)
+        return EpisodeSetup(
+            episode_id=f"dungeon-{self.split}-{path.stem}",
+            truth=np.ascontiguousarray(gridmap.grid, dtype=np.int8),
+            resolution=float(gridmap.resolution),
+            start=np.asarray(start, dtype=np.float64),
+            goal=np.asarray(goal, dtype=np.float64),
+        )
+
+
+class EpisodeListSource:
+    """An episode list of ``macronav.maps.episodes``; reset(seed=s) restarts the cycle at episode ``s % n``."""
+
+    def __init__(self, config: NavConfig):
+        from macronav.maps.episodes import load_episodes  # noqa: PLC0415
+
+        self.episodes = load_episodes(config.episodes)
+        if not self.episodes:
+            raise ValueError(f"episode list {config.episodes} is empty")
+        self.dungeon_root = config.dungeon_root
+
+    def __len__(self) -> int:
+        return len(self.episodes)
+
+    def setup(self, index: int) -> EpisodeSetup:
+        ep = self.episodes[index]
+        gridmap = ep.load_map(self.dungeon_root) if self.dungeon_root else ep.load_map()
+        truth = np.ascontiguousarray(gridmap.grid, dtype=np.int8)
+        return EpisodeSetup(
+            episode_id=str(ep.id),
+            truth=truth,
+            resolution=float(ep.resolution),
+            start=np.asarray(ep.start, dtype=np.float64),
+            goal=np.asarray(ep.goal, dtype=np.float64),
+            level=getattr(ep, "level", None),
+            optimal_length_m=float(ep.geodesic) if getattr(ep, "geodesic", None) else None,
+        )

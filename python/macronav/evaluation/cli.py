@@ -1,0 +1,69 @@
+"""``macronav eval``: SR and SPL per level of a policy on an episode list.
+
+    macronav eval --policy optimistic --episodes benchmarks/episodes/procedural_test.json --workers 2 --out out/eval
+    macronav eval --policy checkpoint:checkpoints/small-ssl.pt --episodes benchmarks/episodes/dungeon_test.json
+
+Writes ``summary.json`` ({"easy": {"sr", "spl", "n"}, ..., "all": ...}), ``summary.md``, ``episodes.csv``,
+``trajectories/*.png`` for a subset and one GIF into ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from macronav.envs.config import NavConfig
+from macronav.evaluation.metrics import markdown_table, summarize
+from macronav.evaluation.runner import EvalOptions, default_workers, evaluate
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--policy", required=True, help="greedy|optimistic|frontier|random|oracle or checkpoint:PATH")
+    parser.add_argument("--episodes", required=True, type=Path, help="episode list JSON (macronav episodes make)")
+    parser.add_argument("--workers", type=int, default=default_workers(), help="parallel processes")
+    parser.add_argument("--out", type=Path, default=None, help="output folder (default out/eval/<policy>-<list>)")
+    parser.add_argument("--limit", type=int, default=None, help="only the first N episodes")
+    parser.add_argument("--pngs", type=int, default=6, help="save trajectory PNGs of this many episodes (spread out)")
+    parser.add_argument("--gif", type=int, default=0, help="episode index recorded as a GIF (-1: none)")
+    parser.add_argument("--seed", type=int, default=0, help="base reset seed (episode i uses seed + i)")
+    parser.add_argument("--dungeon-root", default=None, help="dungeon-nav folder (default: macronav.maps.dungeon_root())")
+    parser.add_argument("--config", type=Path, default=None, help="JSON of NavConfig fields to override")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    overrides = json.loads(args.config.read_text()) if args.config else {}
+    overrides.update(map_source="episodes", episodes=str(args.episodes))
+    if args.dungeon_root:
+        overrides["dungeon_root"] = args.dungeon_root
+    nav = NavConfig(**overrides)
+    from macronav.maps.episodes import load_episodes  # noqa: PLC0415
+
+    n = len(load_episodes(args.episodes))
+    if args.limit is not None:
+        n = min(n, args.limit)
+    if n == 0:
+        print("no episodes to evaluate")
+        return 1
+    indices = list(range(n))
+    step = max(1, n // max(args.pngs, 1))
+    pngs = set(indices[::step][: args.pngs]) if args.pngs > 0 else set()
+    policy_tag = args.policy.replace("checkpoint:", "ckpt-").replace("/", "_")
+    out = args.out or Path("out") / "eval" / f"{policy_tag}-{args.episodes.stem}"
+    options = EvalOptions(
+        policy=args.policy,
+        nav_config=nav,
+        episode_indices=indices,
+        workers=max(1, args.workers),
+        out_dir=out,
+        png_indices=pngs,
+        gif_index=args.gif if 0 <= args.gif < n else None,
+        base_seed=args.seed,
+        progress=not args.no_progress,
+        title=f"{args.policy} on {args.episodes.name}",
+    )
+    results = evaluate(options)
+    print(markdown_table(summarize(results), options.title))
+    print(f"wrote {out}/summary.json, summary.md, episodes.csv, trajectories/")
+    return 0

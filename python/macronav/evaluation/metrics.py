@@ -1,0 +1,102 @@
+"""Success rate and SPL exactly as SPEC §9 defines them.
+
+- SR: the fraction of episodes that reach the goal within the step limit.
+- SPL: ``(1/N) Σ S_i · L_i / max(P_i, L_i)``, ``L_i`` the ground-truth geodesic start-goal length and ``P_i`` the
+  length actually driven. A failed episode contributes 0; so does an episode whose ``L_i`` is missing, which is an
+  error rather than a silent 0 (SPEC §9 [avoid]).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Iterable, Sequence
+
+LEVELS = ("easy", "medium", "hard")
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    """What one evaluated episode contributes to the metrics (lengths in metres)."""
+
+    episode_id: str
+    level: str | None
+    success: bool
+    path_length: float
+    optimal_length: float
+    steps: int
+
+    @property
+    def spl(self) -> float:
+        return spl_term(self.success, self.optimal_length, self.path_length)
+
+
+def spl_term(success: bool, optimal_length: float, path_length: float) -> float:
+    """``S · L / max(P, L)`` for one episode.
+
+    Raises ValueError when ``L`` is not a positive finite number or ``P`` is negative / NaN, since an
+    unknown optimal length would silently zero the metric.
+    """
+    if not (math.isfinite(optimal_length) and optimal_length > 0):
+        raise ValueError(f"optimal_length must be positive and finite, got {optimal_length!r}")
+    if not (path_length >= 0):  # rejects NaN
+        raise ValueError(f"path_length must be >= 0, got {path_length!r}")
+    if not success:
+        return 0.0
+    return optimal_length / max(path_length, optimal_length)
+
+
+def success_rate(successes: Sequence[bool]) -> float:
+    """Fraction of successes; ValueError on an empty sequence."""
+    if len(successes) == 0:
+        raise ValueError("success_rate of zero episodes is undefined")
+    return sum(bool(s) for s in successes) / len(successes)
+
+
+def spl(successes: Sequence[bool], optimal_lengths: Sequence[float], path_lengths: Sequence[float]) -> float:
+    """``(1/N) Σ S_i L_i / max(P_i, L_i)``; the three sequences must have the same non-zero length."""
+    n = len(successes)
+    if n == 0:
+        raise ValueError("spl of zero episodes is undefined")
+    if len(optimal_lengths) != n or len(path_lengths) != n:
+        raise ValueError("successes, optimal_lengths and path_lengths must have the same length")
+    return sum(spl_term(s, l, p) for s, l, p in zip(successes, optimal_lengths, path_lengths)) / n
+
+
+def summarize(results: Iterable[EpisodeResult]) -> dict[str, dict[str, float | int]]:
+    """``{"easy": {"sr", "spl", "n"}, "medium": ..., "hard": ..., "all": ...}``.
+
+    Levels with no episode are reported with ``n = 0`` and ``sr = spl = None``; any other level names found in the
+    results (e.g. ``None`` for unlabelled episodes) count toward ``"all"`` only.
+    """
+    results = list(results)
+    out: dict[str, dict[str, float | int]] = {}
+    groups = {level: [r for r in results if r.level == level] for level in LEVELS}
+    groups["all"] = results
+    for name, group in groups.items():
+        if group:
+            out[name] = {
+                "sr": success_rate([r.success for r in group]),
+                "spl": sum(r.spl for r in group) / len(group),
+                "n": len(group),
+            }
+        else:
+            out[name] = {"sr": None, "spl": None, "n": 0}
+    return out
+
+
+def markdown_table(summary: dict[str, dict[str, float | int]], title: str | None = None) -> str:
+    """One row per level (and "all"): SR and SPL in percent, and the episode count."""
+    lines = []
+    if title:
+        lines += [f"**{title}**", ""]
+    lines += ["| level | n | SR (%) | SPL (%) |", "|---|---:|---:|---:|"]
+    for name in (*LEVELS, "all"):
+        row = summary.get(name)
+        if row is None:
+            continue
+        if row["n"] == 0:
+            lines.append(f"| {name} | 0 | – | – |")
+        else:
+            lines.append(f"| {name} | {row['n']} | {100 * row['sr']:.1f} | {100 * row['spl']:.1f} |")
+    return "\n".join(lines)
