@@ -157,15 +157,20 @@ class OraclePolicy(_CostToGoPolicy):
 
 
 class FrontierPolicy:
-    """Goal-biased frontier exploration: head for the frontier cell ``f`` minimising the known-free geodesic
-    distance robot -> f plus ``goal_weight`` x the straight-line distance f -> goal, via the candidate that is
-    closest to ``f`` along known free space. Takes the goal as soon as it is a node."""
+    """Goal-biased frontier exploration. Once the goal is reachable through known free space it follows that path;
+    until then it heads for the frontier cell ``f`` minimising the known-free geodesic distance robot -> f plus
+    ``goal_weight`` x the straight-line distance f -> goal, through the candidate that is closest to ``f`` along
+    known free space. Takes the goal as soon as it is a node."""
 
     name = "frontier"
     goal_weight = 1.0
+    # A frontier the robot reached without clearing it (unknown cells hidden behind a wall corner) is dropped:
+    # frontier cells this close to an earlier target that the robot got this close to are ignored.
+    exhausted_radius_m = 1.0
 
     def reset(self, env) -> None:
-        pass
+        self._target: np.ndarray | None = None
+        self._exhausted: list[np.ndarray] = []
 
     def act(self, obs: dict, env) -> int:
         env = env.unwrapped
@@ -173,19 +178,29 @@ class FrontierPolicy:
         if obs["action_mask"][-1]:
             return len(nodes) - 1
         belief = env.belief
-        frontier = env._frontier
-        rows, cols = np.nonzero(frontier)
-        if rows.size == 0:  # nothing left to explore: fall back to greedy
-            return _pick_min(obs, np.hypot(*(nodes - env.goal_xy[None, :]).T))
-        cells = np.column_stack([cols + 0.5, rows + 0.5])
+        step = _step_lengths(env)
+        to_goal = core.geodesic_field(belief, env.goal_xy, False, 0.0)
+        if np.isfinite(_field_at(to_goal, env.robot_xy[None, :])[0]):
+            return _pick_min(obs, step + _field_at(to_goal, nodes))
+        radius = self.exhausted_radius_m / env.resolution
+        if self._target is not None and np.hypot(*(env.robot_xy - self._target)) <= radius:
+            self._exhausted.append(self._target)
+        rows, cols = np.nonzero(env.frontier)
+        if self._exhausted and rows.size:
+            pts = np.column_stack([cols + 0.5, rows + 0.5])
+            done = np.asarray(self._exhausted)
+            keep = (((pts[:, None, :] - done[None, :, :]) ** 2).sum(axis=2) > radius**2).all(axis=1)
+            rows, cols = rows[keep], cols[keep]
         from_robot = core.geodesic_field(belief, env.robot_xy, False, 0.0)
         reach = from_robot[rows, cols]
+        cells = np.column_stack([cols + 0.5, rows + 0.5])
         score = reach + self.goal_weight * np.hypot(*(cells - env.goal_xy[None, :]).T)
-        if not np.isfinite(score).any():
+        if rows.size == 0 or not np.isfinite(score).any():  # nothing left to explore: fall back to greedy
             return _pick_min(obs, np.hypot(*(nodes - env.goal_xy[None, :]).T))
         target = cells[np.argmin(np.where(np.isfinite(score), score, np.inf))]
+        self._target = target
         to_target = core.geodesic_field(belief, target, False, 0.0)
-        return _pick_min(obs, _step_lengths(env) + _field_at(to_target, nodes))
+        return _pick_min(obs, step + _field_at(to_target, nodes))
 
 
 POLICIES = {

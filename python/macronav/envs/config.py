@@ -101,6 +101,12 @@ class NavConfig:
         Utilities (visible frontier cells) are divided by this and clipped to [0, 1] in the node features.
     goal_distance_clip_m:
         Euclidean goal distances are divided by this and clipped to [0, 1] in the node features.
+
+    Diagnostics
+    -----------
+    record_timings:
+        Put per-stage wall-clock seconds of each reset/step into ``info["timings"]``. They differ between two
+        otherwise identical runs, so switch them off where infos must compare equal (gymnasium's ``check_env``).
     """
 
     # map source
@@ -138,6 +144,8 @@ class NavConfig:
     context_window_m: float = 51.2
     utility_norm: float = 200.0
     goal_distance_clip_m: float = 100.0
+    # diagnostics
+    record_timings: bool = True
 
     def __post_init__(self) -> None:
         if self.episodes is not None and self.map_source == "procedural":

@@ -18,7 +18,14 @@ from gymnasium import spaces
 
 from macronav import core
 from macronav.envs.config import NavConfig
-from macronav.envs.sources import DungeonSource, EpisodeListSource, EpisodeSetup, ProceduralSource, cell_value
+from macronav.envs.sources import (
+    DungeonSource,
+    EpisodeListSource,
+    EpisodeSetup,
+    ProceduralSource,
+    cell_value,
+    custom_setup,
+)
 
 UNKNOWN = -1
 
@@ -131,6 +138,11 @@ class NavEnv(gym.Env):
         return self._goal_field
 
     @property
+    def frontier(self) -> np.ndarray:
+        """bool (H, W): frontier cells of the belief (known free with an unknown 8-neighbour; do not modify)."""
+        return self._frontier
+
+    @property
     def resolution(self) -> float:
         return self._res
 
@@ -163,12 +175,23 @@ class NavEnv(gym.Env):
 
     # ------------------------------------------------------------------ gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """Starts an episode. ``seed`` seeds the candidate sampling and picks the episode: the procedural map
+        ``procedural_seed_offset + seed``, dungeon map ``seed % n``, or, for episode lists, restarts the cycle at
+        ``seed % n``. ``options``:
+
+        - ``episode_index``: the episode of the list to run (episode lists);
+        - ``episode_seed``: the procedural / dungeon episode, independent of the sampling seed;
+        - ``grid`` (int8 (H, W) ground truth), ``start``, ``goal`` ((x, y) cells), optional ``resolution``,
+          ``episode_id``, ``level``: a custom world, whatever the configured source.
+        """
         super().reset(seed=seed)
         options = options or {}
         cfg = self.config
         timings: dict[str, float] = {}
         t0 = time.perf_counter()
-        if isinstance(self._source, EpisodeListSource):
+        if "grid" in options:
+            setup = custom_setup(options, cfg.resolution)
+        elif isinstance(self._source, EpisodeListSource):
             if "episode_index" in options:
                 index = int(options["episode_index"])
                 if not 0 <= index < len(self._source):
@@ -463,8 +486,9 @@ class NavEnv(gym.Env):
             "is_success": self._success,
             "steps": self._steps,
             "episode_id": self._setup.episode_id,
-            "timings": dict(timings),
         }
+        if self.config.record_timings:
+            info["timings"] = dict(timings)
         if self._setup.level is not None:
             info["level"] = self._setup.level
         return info

@@ -66,6 +66,36 @@ def draw_start_goal(
     raise RuntimeError(f"no start-goal pair with geodesic length in [{min_dist}, {max_dist}] cells after {tries} goals")
 
 
+def custom_setup(options: dict, default_resolution: float) -> EpisodeSetup:
+    """An episode on a caller-supplied ground truth (``reset(options={"grid": ..., "start": ..., "goal": ...})``)."""
+    grid = options["grid"]
+    if not isinstance(grid, np.ndarray) or grid.dtype != np.int8 or grid.ndim != 2 or grid.size == 0:
+        raise ValueError("options['grid'] must be a non-empty int8 (H, W) array")
+    points = {}
+    for name in ("start", "goal"):
+        if name not in options:
+            raise ValueError(f"options['{name}'] is required with options['grid']")
+        p = np.asarray(options[name], dtype=np.float64)
+        if p.shape != (2,) or not np.isfinite(p).all():
+            raise ValueError(f"options['{name}'] must be a finite (x, y) point, got {options[name]!r}")
+        if not (0 <= p[0] < grid.shape[1] and 0 <= p[1] < grid.shape[0]):
+            raise ValueError(f"options['{name}'] {tuple(p)} lies outside the {grid.shape[1]} x {grid.shape[0]} map")
+        if not 0 <= grid[int(p[1]), int(p[0])] < 25:
+            raise ValueError(f"options['{name}'] {tuple(p)} is not on a free cell")
+        points[name] = p
+    res = float(options.get("resolution", default_resolution))
+    if not res > 0:
+        raise ValueError(f"options['resolution'] must be > 0, got {res!r}")
+    return EpisodeSetup(
+        episode_id=str(options.get("episode_id", "custom")),
+        truth=np.ascontiguousarray(grid).copy(),
+        resolution=res,
+        start=points["start"],
+        goal=points["goal"],
+        level=options.get("level"),
+    )
+
+
 class ProceduralSource:
     """``generate_map`` worlds; map seed = ``procedural_seed_offset + episode seed``, start and goal drawn by the env."""
 

@@ -1,0 +1,239 @@
+"""NavEnv: reward and termination arithmetic by hand, truncation vs termination, observation layout, determinism."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from macronav import core
+from macronav.envs import NavConfig, NavEnv
+
+RES = 0.2
+START = (5.5, 6.5)
+GOAL = (40.5, 6.5)  # 35 cells = 7 m along a straight, open corridor
+
+
+def corridor() -> np.ndarray:
+    """14 x 60 cells: a 10-cell-wide free corridor inside a 2-cell wall."""
+    g = np.full((14, 60), 100, dtype=np.int8)
+    g[2:12, 2:58] = 0
+    return g
+
+
+def reset_corridor(env: NavEnv, seed: int = 0):
+    return env.reset(seed=seed, options={"grid": corridor(), "start": START, "goal": GOAL, "resolution": RES})
+
+
+def euclid_m(a, b) -> float:
+    return math.hypot(a[0] - b[0], a[1] - b[1]) * RES
+
+
+def valid_nodes(obs) -> np.ndarray:
+    return np.flatnonzero(obs["action_mask"])
+
+
+def toward_goal(env: NavEnv, obs) -> int:
+    """The goal slot when valid, else the candidate nearest to the goal."""
+    valid = valid_nodes(obs)
+    if obs["action_mask"][-1]:
+        return len(obs["action_mask"]) - 1
+    d = np.hypot(*(env.node_xy[valid] - np.asarray(GOAL)).T)
+    return int(valid[np.argmin(d)])
+
+
+def test_reward_and_termination_arithmetic_by_hand():
+    cfg = NavConfig()
+    env = NavEnv(cfg)
+    obs, info = reset_corridor(env)
+    # the geodesic in an open corridor is the straight line: 35 cells * 0.2 m
+    assert info["optimal_length"] == pytest.approx(7.0, rel=0.01)
+    assert info["path_length"] == 0.0 and info["is_success"] is False
+    assert not obs["action_mask"][-1], "the goal is 7 m away, beyond r_local = 3 m"
+    position = np.asarray(START)
+    driven = 0.0
+    for step in range(1, cfg.max_steps + 1):
+        action = toward_goal(env, obs)
+        target = env.node_xy[action]
+        is_goal = action == cfg.max_nodes - 1
+        d_before, d_after = euclid_m(position, GOAL), euclid_m(target, GOAL)
+        obs, reward, terminated, truncated, info = env.step(action)
+        driven += euclid_m(position, target)  # open corridor: every node is in line of sight
+        expected = 20.0 * is_goal - 1.0 + 2.0 * (d_before - d_after)
+        assert reward == pytest.approx(expected, abs=0.1), f"step {step}"
+        assert info["path_length"] == pytest.approx(driven, abs=1e-9)
+        assert info["steps"] == step
+        position = target
+        if is_goal:
+            assert terminated is True and truncated is False and info["is_success"] is True
+            break
+        assert terminated is False and truncated is False
+    else:
+        pytest.fail("never reached the goal in an open corridor")
+    assert step <= 4, "7 m in steps of up to 3 m"
+    with pytest.raises(RuntimeError):
+        env.step(1)
+
+
+def test_truncation_is_not_termination():
+    env = NavEnv(NavConfig(max_steps=3))
+    obs, _ = reset_corridor(env)
+    for step in range(1, 4):
+        valid = valid_nodes(obs)
+        away = int(valid[np.argmax(np.hypot(*(env.node_xy[valid] - np.asarray(GOAL)).T))])
+        obs, reward, terminated, truncated, info = env.step(away)
+        assert terminated is False
+        assert truncated is (step == 3)
+        assert info["is_success"] is False
+    with pytest.raises(RuntimeError):
+        env.step(1)
+
+
+def test_success_on_the_last_step_is_a_success():
+    env = NavEnv(NavConfig())
+    obs, _ = reset_corridor(env)
+    steps = 0
+    terminated = False
+    while not terminated:
+        obs, _, terminated, _, _ = env.step(toward_goal(env, obs))
+        steps += 1
+    env = NavEnv(NavConfig(max_steps=steps))
+    obs, _ = reset_corridor(env)
+    for _ in range(steps):
+        obs, _, terminated, truncated, info = env.step(toward_goal(env, obs))
+    assert terminated is True and truncated is False and info["is_success"] is True
+
+
+def test_invalid_actions_raise_value_error():
+    env = NavEnv(NavConfig())
+    obs, _ = reset_corridor(env)
+    k_max = env.config.max_nodes
+    assert obs["action_mask"][0] == 0 and obs["action_mask"][k_max - 1] == 0
+    for bad in (0, k_max - 1, k_max, -1, 1.5, "3", np.array([1, 2])):
+        with pytest.raises(ValueError):
+            env.step(bad)
+    env.step(np.int64(valid_nodes(obs)[0]))  # numpy integers are fine
+
+
+def test_observation_layout():
+    cfg = NavConfig()
+    env = NavEnv(cfg)
+    obs, _ = reset_corridor(env)
+    assert obs in env.observation_space
+    k_max, f = cfg.max_nodes, len(NavEnv.NODE_FEATURES)
+    assert obs["nodes"].shape == (k_max, f) and obs["context"].shape == (1, cfg.context_size, cfg.context_size)
+    node_mask, action_mask, adj = obs["node_mask"], obs["action_mask"], obs["adjacency"]
+    assert node_mask[0] == 1 and int(obs["robot_index"]) == 0
+    assert np.all(action_mask <= node_mask)
+    assert np.array_equal(adj, adj.T) and not adj.diagonal().any()
+    assert not adj[node_mask == 0].any()
+    assert not obs["nodes"][node_mask == 0].any(), "padding features are zero"
+    names = NavEnv.NODE_FEATURES
+    robot = dict(zip(names, obs["nodes"][0]))
+    assert robot["is_robot"] == 1 and robot["is_goal"] == 0
+    assert robot["context_x"] == 0 and robot["context_y"] == 0
+    assert robot["goal_dir_x"] == pytest.approx(1.0) and robot["goal_dir_y"] == pytest.approx(0.0, abs=1e-6)
+    assert robot["goal_distance"] == pytest.approx(7.0 / cfg.goal_distance_clip_m, rel=1e-6)
+    assert robot["visited"] == 1
+    # candidates lie within r_local, in free space with clearance, and their features match their positions
+    cand = env.node_xy[1 : 1 + int(node_mask[1:-1].sum())]
+    assert len(cand) == cfg.num_candidates
+    assert np.all(np.hypot(*(cand - np.asarray(START)).T) <= cfg.local_radius_m / RES + 1e-9)
+    half = cfg.context_window_m / RES / 2
+    np.testing.assert_allclose(obs["nodes"][1 : 1 + len(cand), 4:6], (cand - np.asarray(START)) / half, atol=1e-6)
+    # the context map shows free space (+1) and unknown (0) around the robot, walls as -1
+    ctx = obs["context"][0]
+    assert ctx.min() >= -1 and ctx.max() <= 1 and ctx.max() > 0.5 and ctx.min() < -0.1
+
+
+def test_utilities_count_visible_frontier_cells():
+    env = NavEnv(NavConfig())
+    obs, _ = reset_corridor(env)
+    frontier = core.frontier_mask(env.belief)
+    rows, cols = np.nonzero(frontier)
+    targets = np.column_stack([cols + 0.5, rows + 0.5])
+    valid = np.flatnonzero(obs["node_mask"])
+    expected = core.count_visible(env.belief, env.node_xy[valid], targets, 20.0 / RES)
+    got = obs["nodes"][valid, NavEnv.NODE_FEATURES.index("utility")] * env.config.utility_norm
+    np.testing.assert_allclose(got, np.minimum(expected, env.config.utility_norm), atol=1e-3)
+
+
+def test_incremental_frontiers_match_a_full_recompute():
+    env = NavEnv(NavConfig(map_width=200, map_height=150))
+    obs, _ = env.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for _ in range(8):
+        obs, _, terminated, truncated, _ = env.step(int(rng.choice(valid_nodes(obs))))
+        assert np.array_equal(env._frontier, core.frontier_mask(env.belief))
+        if terminated or truncated:
+            break
+
+
+def rollout(seed: int, n: int = 6):
+    env = NavEnv(NavConfig(map_width=200, map_height=150))
+    obs, info = env.reset(seed=seed)
+    out = [(obs, 0.0, info["episode_id"])]
+    for _ in range(n):
+        valid = valid_nodes(obs)
+        obs, reward, terminated, truncated, info = env.step(int(valid[len(valid) // 2]))
+        out.append((obs, reward, info["path_length"]))
+        if terminated or truncated:
+            break
+    return out
+
+
+def test_reset_seed_is_deterministic():
+    a, b, c = rollout(5), rollout(5), rollout(6)
+    assert len(a) == len(b)
+    for (oa, ra, ia), (ob, rb, ib) in zip(a, b):
+        assert ra == rb and ia == ib
+        for key in oa:
+            assert np.array_equal(oa[key], ob[key]), key
+    assert a[0][2] != c[0][2], "another seed gives another map"
+
+
+def test_boxed_in_robot_may_stay():
+    g = np.full((9, 9), 100, dtype=np.int8)
+    g[4, 4] = 0  # a single free cell: no candidate has clearance
+    g[4, 5] = 0
+    env = NavEnv(NavConfig())
+    obs, _ = env.reset(seed=0, options={"grid": g, "start": (4.5, 4.5), "goal": (5.5, 4.5)})
+    # the goal is one cell (0.2 m) away and visible, so it is the way out
+    assert obs["action_mask"][-1] == 1
+    g[4, 5] = 100
+    g[4, 3] = 0
+    obs, _ = env.reset(seed=0, options={"grid": g, "start": (4.5, 4.5), "goal": (3.5, 4.5)})
+    assert obs["action_mask"].sum() >= 1
+
+
+def test_custom_world_errors_name_the_option():
+    env = NavEnv(NavConfig())
+    with pytest.raises(ValueError, match="start"):
+        env.reset(options={"grid": corridor(), "start": (0.5, 0.5), "goal": GOAL})  # on a wall
+    with pytest.raises(ValueError, match="grid"):
+        env.reset(options={"grid": corridor().astype(np.int16), "start": START, "goal": GOAL})
+
+
+def test_render_frame_is_rgb():
+    env = NavEnv(NavConfig(), render_mode="rgb_array")
+    obs, _ = reset_corridor(env)
+    env.step(toward_goal(env, obs))
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+    assert frame.shape[0] >= 14 and frame.shape[1] >= 60
+    assert len(np.unique(frame.reshape(-1, 3), axis=0)) >= 5  # walls, free, trajectory, nodes, goal
+
+
+def test_config_validation():
+    with pytest.raises(ValueError, match="sensor_range_m"):
+        NavConfig(sensor_range_m=0)
+    with pytest.raises(ValueError, match="map_source"):
+        NavConfig(map_source="nowhere")
+    with pytest.raises(ValueError, match="num_candidates"):
+        NavConfig(num_candidates=0)
+    cfg = NavConfig(episodes="x.json")
+    assert cfg.map_source == "episodes"
+    assert NavConfig.from_dict(NavConfig().to_dict()) == NavConfig()
+    with pytest.raises(ValueError, match="unknown"):
+        NavConfig.from_dict({"nope": 1})

@@ -1,0 +1,91 @@
+"""SR and SPL as SPEC §9 defines them (analytic cases), and the evaluation harness and demo end to end."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+
+import pytest
+
+from macronav.envs import NavConfig
+from macronav.evaluation import demo
+from macronav.evaluation.metrics import EpisodeResult, markdown_table, spl, spl_term, success_rate, summarize
+from macronav.evaluation.runner import EvalOptions, evaluate
+
+
+def test_spl_analytic_cases():
+    assert spl_term(True, 10.0, 10.0) == 1.0  # drove the optimal length
+    assert spl_term(True, 10.0, 20.0) == 0.5  # twice as long
+    assert spl_term(True, 10.0, 40.0) == 0.25
+    assert spl_term(True, 10.0, 9.0) == 1.0  # shorter than L (discretisation): capped by max(P, L)
+    assert spl_term(False, 10.0, 10.0) == 0.0  # failures count zero however short
+    # (1/N) sum S_i L_i / max(P_i, L_i)
+    assert spl([True, True, False, True], [10, 4, 7, 3], [10, 8, 7, 12]) == pytest.approx((1 + 0.5 + 0 + 0.25) / 4)
+    assert success_rate([True, False, False, True]) == 0.5
+
+
+def test_spl_rejects_unknown_optimal_length():
+    # SPEC §9 [avoid]: an optimal length that was never computed must not silently give SPL = 0
+    for bad in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="optimal_length"):
+            spl_term(True, bad, 5.0)
+    with pytest.raises(ValueError, match="path_length"):
+        spl_term(True, 5.0, float("nan"))
+    with pytest.raises(ValueError):
+        spl([], [], [])
+    with pytest.raises(ValueError):
+        spl([True], [1.0, 2.0], [1.0])
+    with pytest.raises(ValueError):
+        success_rate([])
+
+
+def test_summary_per_level():
+    results = [
+        EpisodeResult("a", "easy", True, 10.0, 10.0, 5),
+        EpisodeResult("b", "easy", False, 30.0, 10.0, 128),
+        EpisodeResult("c", "hard", True, 40.0, 20.0, 60),
+    ]
+    s = summarize(results)
+    assert s["easy"] == {"sr": 0.5, "spl": 0.5, "n": 2}
+    assert s["medium"] == {"sr": None, "spl": None, "n": 0}
+    assert s["hard"] == {"sr": 1.0, "spl": 0.5, "n": 1}
+    assert s["all"]["n"] == 3 and s["all"]["sr"] == pytest.approx(2 / 3) and s["all"]["spl"] == pytest.approx(0.5)
+    table = markdown_table(s)
+    assert "| easy | 2 | 50.0 | 50.0 |" in table and "| medium | 0 | – | – |" in table
+
+
+def small_procedural() -> NavConfig:
+    return NavConfig(map_width=160, map_height=120, map_style="field", min_goal_distance_m=5.0,
+                     max_goal_distance_m=10.0, procedural_seed_offset=800_000)
+
+
+def test_harness_is_deterministic_across_workers(tmp_path):
+    runs = {}
+    for workers in (1, 2):
+        options = EvalOptions(policy="greedy", nav_config=small_procedural(), episode_indices=[0, 1, 2, 3],
+                              workers=workers, out_dir=tmp_path / f"w{workers}", png_indices={1}, gif_index=2,
+                              progress=False)
+        runs[workers] = evaluate(options)
+    assert runs[1] == runs[2]
+    out = tmp_path / "w2"
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary) == {"easy", "medium", "hard", "all"}
+    assert summary["all"]["n"] == 4 and set(summary["all"]) == {"sr", "spl", "n"}
+    rows = list(csv.DictReader(open(out / "episodes.csv")))
+    assert [int(r["index"]) for r in rows] == [0, 1, 2, 3]
+    assert {r["episode_id"] for r in rows} == {f"procedural-field-{800_000 + i}" for i in range(4)}
+    assert len(list((out / "trajectories").glob("0001_*.png"))) == 1
+    assert (out / "episode_0002.gif").stat().st_size > 0
+    assert "| all | 4 |" in (out / "summary.md").read_text()
+
+
+def test_demo_runs_and_writes_png_and_gif(tmp_path, capsys):
+    parser = argparse.ArgumentParser()
+    demo.add_arguments(parser)
+    args = parser.parse_args(["--episodes", "2", "--workers", "1", "--map-size", "160x120", "--out", str(tmp_path)])
+    assert demo.run(args) == 0
+    printed = capsys.readouterr().out
+    assert "SR " in printed and "SPL " in printed
+    assert len(list((tmp_path / "trajectories").glob("*.png"))) == 2
+    assert list(tmp_path.glob("*.gif"))
