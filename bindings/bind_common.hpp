@@ -3,6 +3,7 @@
 #pragma once
 
 #include <pybind11/numpy.h>
+#include <pybind11/stl.h>  // points_arg formats shapes through std::vector
 #include <pybind11/pybind11.h>
 
 #include <cmath>

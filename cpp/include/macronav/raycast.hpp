@@ -1,0 +1,180 @@
+/// @file raycast.hpp
+/// @brief Cell traversals (Bresenham, supercover), the simulated 2-D LiDAR, line of sight and visibility counts.
+///
+/// **Line-of-sight rule** (used by every function here and by knn_graph):
+/// - A segment `a -> b` covers the cells produced by supercover_line(): an Amanatides–Woo traversal over the
+///   half-open cells `[c, c+1) x [r, r+1)`, starting in the cell containing `a` and ending in the cell containing `b`.
+/// - Endpoints are first snapped down to a lattice of `1 / 2^kLatticeBits` cell (`floor`, which never changes the
+///   containing cell). The traversal then runs in exact 64-bit integer arithmetic, so it does not depend on rounding,
+///   and a segment visits the same set of cells in both directions.
+/// - Where the segment passes exactly through a grid corner, the two cells that share only that corner with the path
+///   are visited too (all four cells around the corner). A segment therefore never slips between two diagonally
+///   touching walls.
+/// - A segment lying exactly on a grid line belongs to the cells on its `+x` / `+y` side (the floor convention).
+/// - `line_of_sight(grid, a, b)` holds when every covered cell is inside the map and free (`is_free`); unknown,
+///   uncertain and occupied cells block. It is symmetric in `a` and `b`.
+#pragma once
+
+#include <cmath>
+#include <cstdint>
+#include <cstdlib>
+#include <vector>
+
+#include "macronav/grid.hpp"
+
+namespace macronav {
+
+/// Integer Bresenham line over cells from `(x0, y0)` to `(x1, y1)`, both included, in the style of nav2's
+/// `raytraceLine`. Calls `visit(x, y)` for each cell in order; `visit` returns false to stop the trace.
+/// @return true when every cell of the line was visited (the functor never stopped it).
+/// Consecutive cells are 8-connected, so unlike supercover_line() it can pass diagonally between two cells that
+/// touch at a corner.
+template <class Visit>
+bool raytrace_line(int x0, int y0, int x1, int y1, Visit&& visit) {
+  const int dx = std::abs(x1 - x0), dy = std::abs(y1 - y0);
+  const int sx = x1 >= x0 ? 1 : -1, sy = y1 >= y0 ? 1 : -1;
+  int x = x0, y = y0;
+  if (dx >= dy) {
+    int err = dx / 2;  // error term of the minor axis, centred so the line is symmetric about its midpoint
+    for (int i = 0; i <= dx; ++i) {
+      if (!visit(x, y)) return false;
+      x += sx;
+      err -= dy;
+      if (err < 0) {
+        y += sy;
+        err += dx;
+      }
+    }
+  } else {
+    int err = dy / 2;
+    for (int i = 0; i <= dy; ++i) {
+      if (!visit(x, y)) return false;
+      y += sy;
+      err -= dx;
+      if (err < 0) {
+        x += sx;
+        err += dy;
+      }
+    }
+  }
+  return true;
+}
+
+/// Bits of the sub-cell lattice that segment endpoints are snapped to (see the file comment).
+constexpr int kLatticeBits = 16;
+/// Largest coordinate magnitude, in cells, that a supercover segment accepts (keeps the integer arithmetic exact).
+constexpr double kMaxSegmentCoordinate = 1099511627776.0 / 4.0;  // 2^38 cells
+
+/// A segment prepared for an exact supercover traversal (see the file comment for the rule).
+class SupercoverSegment {
+ public:
+  /// Prepares `a -> b`. Throws InvalidArgument when a coordinate is not finite or exceeds kMaxSegmentCoordinate.
+  SupercoverSegment(const Point& a, const Point& b);
+
+  /// Calls `visit(col, row)` for each covered cell from `a`'s cell to `b`'s cell; `visit` returns false to stop.
+  /// At a corner crossing the two side cells come before the diagonal cell (the `x` neighbour first).
+  /// @return true when the traversal reached `b`'s cell without being stopped.
+  template <class Visit>
+  bool walk(Visit&& visit) const {
+    int cx = c0_, cy = r0_, nx = nx_, ny = ny_;
+    std::int64_t err = err0_;
+    if (!visit(cx, cy)) return false;
+    while (nx > 0 && ny > 0) {
+      if (err < 0) {  // the next x boundary comes first
+        cx += sx_;
+        --nx;
+        err += step_x_;
+      } else if (err > 0) {
+        cy += sy_;
+        --ny;
+        err -= step_y_;
+      } else {  // exactly through a corner: the two side cells touch the segment as well
+        if (!visit(cx + sx_, cy) || !visit(cx, cy + sy_)) return false;
+        cx += sx_;
+        cy += sy_;
+        --nx;
+        --ny;
+        err += step_x_ - step_y_;
+      }
+      if (!visit(cx, cy)) return false;
+    }
+    for (; nx > 0; --nx) {
+      cx += sx_;
+      if (!visit(cx, cy)) return false;
+    }
+    for (; ny > 0; --ny) {
+      cy += sy_;
+      if (!visit(cx, cy)) return false;
+    }
+    return true;
+  }
+
+  /// Segment parameter `t` in `[0, 1]` at which the traversal enters cell `(col, row)` (0 for the first cell).
+  /// Only meaningful for cells the traversal visits, or the first cell it would visit past a stop.
+  double entry_param(int col, int row) const noexcept;
+
+  int first_col() const noexcept { return c0_; }
+  int first_row() const noexcept { return r0_; }
+  int last_col() const noexcept { return c0_ + sx_ * nx_; }
+  int last_row() const noexcept { return r0_ + sy_ * ny_; }
+
+ private:
+  std::int64_t ax_, ay_, adx_, ady_;  // lattice start and absolute lattice extent
+  int c0_, r0_, sx_, sy_, nx_, ny_;   // first cell, step directions, number of x and y steps
+  std::int64_t err0_, step_x_, step_y_;
+};
+
+/// Visits the supercover cells of `a -> b` (see SupercoverSegment::walk). @return true when not stopped.
+template <class Visit>
+bool supercover_line(const Point& a, const Point& b, Visit&& visit) {
+  return SupercoverSegment(a, b).walk(visit);
+}
+
+/// The supercover cells of `a -> b` as `(col, row)` pairs, in traversal order.
+std::vector<Eigen::Vector2i> supercover_cells(const Point& a, const Point& b);
+
+/// Simulated 2-D LiDAR scan written into a belief map.
+///
+/// Beam `i` leaves `origin` at angle `2*pi*i / n_beams` (from `+x` towards `+y`; multiples of 45 degrees are
+/// exact) and covers the supercover cells up to distance `max_range`. Along each beam, free cells of `truth` are
+/// written FREE into `belief`; the first occupied cell is written OCCUPIED and ends the beam. A beam also ends,
+/// without writing, at the map border and at a truth cell that is neither free nor occupied (unknown or uncertain).
+/// @param truth ground-truth grid; @param belief grid of the same shape, updated in place (may alias `truth`).
+/// @param origin sensor position inside the map; @param max_range range in cells (>= 0); @param n_beams > 0.
+/// @return the number of belief cells whose value changed.
+/// @throws InvalidArgument for empty or mismatched grids, an origin outside the map, a negative range or n_beams <= 0.
+int simulate_scan(ConstOccupancyView truth, OccupancyView belief, const Point& origin, double max_range,
+                  int n_beams = 720);
+
+/// Options of cast_rays().
+struct RayCastOptions {
+  int n_beams = 720;         ///< number of beams, evenly spread over 360 degrees (> 0)
+  double range_noise = 0.0;  ///< standard deviation (cells) of Gaussian noise added to ranges of beams that hit
+  double dropout = 0.0;      ///< probability in [0, 1] that a beam returns nothing (range NaN, hit false)
+  std::uint64_t seed = 0;    ///< seed of the noise and dropout draws
+};
+
+/// Ranges of simulated beams (same beam geometry as simulate_scan) against `truth`, written to `ranges[n_beams]`
+/// and `hits[n_beams]`.
+///
+/// A beam that enters an occupied cell reports the distance from `origin` to where it enters that cell and hit=true
+/// (plus noise, clamped to `[0, max_range]`). Otherwise it reports `max_range`, or the distance to where it leaves
+/// the map or enters a non-free, non-occupied cell, with hit=false (no noise). Dropped beams report NaN, hit=false.
+/// Each beam draws one uniform and one normal number in order, so results are reproducible for a seed.
+void cast_rays(ConstOccupancyView truth, const Point& origin, double max_range, const RayCastOptions& options,
+               double* ranges, bool* hits);
+
+/// Line of sight between `a` and `b` on `grid` (see the file comment). False when either point lies outside the map.
+bool line_of_sight(ConstOccupancyView grid, const Point& a, const Point& b);
+
+/// Batched line_of_sight(): `out[i] = line_of_sight(grid, a[i], b[i])` for `i < n`.
+void line_of_sight_many(ConstOccupancyView grid, const Point* a, const Point* b, std::size_t n, bool* out);
+
+/// Visibility counts (the node utility): `out[i]` is the number of targets `j` whose cell (the cell containing
+/// `targets[j]`) is inside the map, lies with its centre within `max_range` of `points[i]`, and is in line of sight
+/// of `points[i]` as line_of_sight(grid, points[i], centre of that cell) decides. Points outside the map see nothing.
+/// Repeated targets count repeatedly. Exact; accelerated by spatial buckets and free-rectangle checks.
+void count_visible(ConstOccupancyView grid, const Point* points, std::size_t n, const Point* targets, std::size_t m,
+                   double max_range, std::int32_t* out);
+
+}  // namespace macronav

@@ -1,0 +1,219 @@
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+#include <set>
+#include <utility>
+
+#include "macronav/raycast.hpp"
+
+using namespace macronav;
+
+namespace {
+
+using CellSet = std::set<std::pair<int, int>>;
+
+CellSet cell_set(const Point& a, const Point& b) {
+  CellSet s;
+  for (const auto& c : supercover_cells(a, b)) s.insert({c.x(), c.y()});
+  return s;
+}
+
+// Independent reference: does the segment a-b meet the square [c, c+1] x [r, r+1]? (Liang-Barsky clipping;
+// `open` shrinks the square slightly so that only crossings through its interior count.)
+bool segment_meets_square(const Point& a, const Point& b, int c, int r, bool open) {
+  const double eps = open ? 1e-9 : -1e-9;
+  double t0 = 0.0, t1 = 1.0;
+  const double d[2] = {b.x() - a.x(), b.y() - a.y()};
+  const double lo[2] = {c + eps, r + eps}, hi[2] = {c + 1 - eps, r + 1 - eps}, p[2] = {a.x(), a.y()};
+  for (int k = 0; k < 2; ++k) {
+    if (d[k] == 0.0) {
+      if (p[k] < lo[k] || p[k] > hi[k]) return false;
+      continue;
+    }
+    double ta = (lo[k] - p[k]) / d[k], tb = (hi[k] - p[k]) / d[k];
+    if (ta > tb) std::swap(ta, tb);
+    t0 = std::max(t0, ta);
+    t1 = std::min(t1, tb);
+    if (t0 > t1) return false;
+  }
+  return true;
+}
+
+Point snap(const Point& p) { return {std::ldexp(std::floor(std::ldexp(p.x(), 16)), -16), std::ldexp(std::floor(std::ldexp(p.y(), 16)), -16)}; }
+
+}  // namespace
+
+TEST(Bresenham, IncludesBothEndsAndIsEightConnected) {
+  std::vector<std::pair<int, int>> cells;
+  EXPECT_TRUE(raytrace_line(0, 0, 5, 2, [&](int x, int y) {
+    cells.push_back({x, y});
+    return true;
+  }));
+  ASSERT_EQ(cells.size(), 6u);
+  EXPECT_EQ(cells.front(), std::make_pair(0, 0));
+  EXPECT_EQ(cells.back(), std::make_pair(5, 2));
+  for (std::size_t i = 1; i < cells.size(); ++i) {
+    EXPECT_EQ(cells[i].first - cells[i - 1].first, 1);
+    EXPECT_LE(std::abs(cells[i].second - cells[i - 1].second), 1);
+  }
+  int visited = 0;
+  EXPECT_FALSE(raytrace_line(3, 3, -4, -9, [&](int, int) { return ++visited < 4; }));
+  EXPECT_EQ(visited, 4);
+  cells.clear();
+  raytrace_line(2, 2, 2, 2, [&](int x, int y) {
+    cells.push_back({x, y});
+    return true;
+  });
+  EXPECT_EQ(cells.size(), 1u);
+}
+
+TEST(Supercover, AxisAlignedAndCorner) {
+  EXPECT_EQ(cell_set({0.5, 0.5}, {3.5, 0.5}), (CellSet{{0, 0}, {1, 0}, {2, 0}, {3, 0}}));
+  // Exactly through the corner (1, 1): all four cells around it.
+  EXPECT_EQ(cell_set({0.5, 0.5}, {1.5, 1.5}), (CellSet{{0, 0}, {1, 0}, {0, 1}, {1, 1}}));
+  EXPECT_EQ(cell_set({1.5, 0.5}, {0.5, 1.5}), (CellSet{{1, 0}, {0, 0}, {1, 1}, {0, 1}}));
+  // On a grid line: the +y side (floor convention).
+  EXPECT_EQ(cell_set({0.5, 2.0}, {2.5, 2.0}), (CellSet{{0, 2}, {1, 2}, {2, 2}}));
+  EXPECT_EQ(cell_set({2.5, 2.5}, {2.5, 2.5}), (CellSet{{2, 2}}));
+}
+
+TEST(Supercover, MatchesClippingReferenceAndIsDirectionFree) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-3.0, 12.0);
+  for (int trial = 0; trial < 3000; ++trial) {
+    Point a(u(rng), u(rng)), b(u(rng), u(rng));
+    if (trial % 3 == 0) b = a + Point(std::round(u(rng)), std::round(u(rng)));  // many exact corner passes
+    if (trial % 5 == 0) a = Point(std::floor(a.x()) + 0.5, std::floor(a.y()) + 0.5);
+    const Point sa = snap(a), sb = snap(b);
+    const CellSet s = cell_set(a, b);
+    EXPECT_EQ(s, cell_set(b, a)) << "trial " << trial;
+    std::vector<Eigen::Vector2i> order = supercover_cells(a, b);
+    EXPECT_EQ(order.size(), s.size());  // no cell twice
+    for (std::size_t i = 1; i < order.size(); ++i)  // steps of one cell (8-neighbour at most)
+      EXPECT_LE((order[i] - order[i - 1]).cwiseAbs().maxCoeff(), 1);
+    const int c0 = static_cast<int>(std::floor(std::min(sa.x(), sb.x()))) - 1;
+    const int c1 = static_cast<int>(std::floor(std::max(sa.x(), sb.x()))) + 1;
+    const int r0 = static_cast<int>(std::floor(std::min(sa.y(), sb.y()))) - 1;
+    const int r1 = static_cast<int>(std::floor(std::max(sa.y(), sb.y()))) + 1;
+    for (int r = r0; r <= r1; ++r)
+      for (int c = c0; c <= c1; ++c) {
+        const bool in = s.count({c, r}) > 0;
+        if (segment_meets_square(sa, sb, c, r, true)) EXPECT_TRUE(in) << "missed cell " << c << "," << r;
+        if (in) EXPECT_TRUE(segment_meets_square(sa, sb, c, r, false)) << "extra cell " << c << "," << r;
+      }
+  }
+}
+
+TEST(Supercover, RejectsNonFinite) {
+  EXPECT_THROW(SupercoverSegment(Point(std::nan(""), 0), Point(1, 1)), InvalidArgument);
+  EXPECT_THROW(SupercoverSegment(Point(0, 0), Point(1e300, 1)), InvalidArgument);
+}
+
+TEST(LineOfSight, DiagonalWallsBlock) {
+  OccupancyGrid g(2, 2, kFree);
+  g(0, 1) = kOccupied;
+  g(1, 0) = kOccupied;
+  EXPECT_FALSE(line_of_sight(g.view(), {0.5, 0.5}, {1.5, 1.5}));
+  EXPECT_FALSE(line_of_sight(g.view(), {1.5, 1.5}, {0.5, 0.5}));
+  EXPECT_TRUE(line_of_sight(g.view(), {0.5, 0.5}, {0.9, 0.2}));
+}
+
+TEST(LineOfSight, BordersUnknownAndTinyMaps) {
+  OccupancyGrid one(1, 1, kFree);
+  EXPECT_TRUE(line_of_sight(one.view(), {0.1, 0.1}, {0.9, 0.9}));
+  EXPECT_FALSE(line_of_sight(one.view(), {0.1, 0.1}, {1.0, 0.5}));  // b on the far border: outside
+  OccupancyGrid unknown(5, 5, kUnknown), full(5, 5, kOccupied);
+  EXPECT_FALSE(line_of_sight(unknown.view(), {0.5, 0.5}, {0.6, 0.5}));
+  EXPECT_FALSE(line_of_sight(full.view(), {0.5, 0.5}, {4.5, 4.5}));
+  OccupancyGrid open(5, 8, kFree);
+  EXPECT_TRUE(line_of_sight(open.view(), {0.0, 0.0}, {7.999, 4.999}));
+  open(4, 0) = kOccupied;  // corner cell (row 4, col 0), touched only by segments ending there
+  EXPECT_TRUE(line_of_sight(open.view(), {0.5, 0.5}, {7.5, 4.5}));
+  EXPECT_FALSE(line_of_sight(open.view(), {0.5, 4.5}, {7.5, 4.5}));
+}
+
+TEST(SimulateScan, OpenRoomAndWall) {
+  OccupancyGrid truth(40, 40, kFree), belief(40, 40, kUnknown);
+  for (int r = 0; r < 40; ++r) truth(r, 25) = kOccupied;
+  const Point origin(10.5, 20.5);
+  const int changed = simulate_scan(truth.view(), belief.view(), origin, 30.0, 720);
+  int written = 0;
+  for (int r = 0; r < 40; ++r)
+    for (int c = 0; c < 40; ++c) {
+      if (belief(r, c) != kUnknown) ++written;
+      if (c > 25) EXPECT_EQ(belief(r, c), kUnknown) << "saw through the wall at " << c << "," << r;
+      if (belief(r, c) == kFree) EXPECT_LE(std::hypot(c + 0.5 - origin.x(), r + 0.5 - origin.y()), 31.5);
+    }
+  EXPECT_EQ(changed, written);
+  EXPECT_EQ(belief(20, 25), kOccupied);  // beam 0 marks the wall
+  for (int c = 10; c < 25; ++c) EXPECT_EQ(belief(20, c), kFree);
+  EXPECT_EQ(simulate_scan(truth.view(), belief.view(), origin, 30.0, 720), 0);  // idempotent
+}
+
+TEST(SimulateScan, ExactDiagonalBeamsDoNotSlipThroughCorners) {
+  OccupancyGrid truth(9, 9, kFree), belief(9, 9, kUnknown);
+  truth(3, 4) = kOccupied;  // (col 4, row 3) and (col 3, row 4): diagonal wall across the 45 degree beam
+  truth(4, 3) = kOccupied;
+  simulate_scan(truth.view(), belief.view(), {1.5, 1.5}, 20.0, 8);
+  EXPECT_EQ(belief(3, 3), kFree);
+  EXPECT_EQ(belief(3, 4), kOccupied);
+  EXPECT_EQ(belief(4, 4), kUnknown);  // behind the diagonal wall
+  EXPECT_EQ(belief(7, 7), kUnknown);
+}
+
+TEST(SimulateScan, RejectsBadArguments) {
+  OccupancyGrid truth(4, 4, kFree), belief(4, 4, kUnknown), other(3, 4, kUnknown);
+  EXPECT_THROW(simulate_scan(truth.view(), belief.view(), {4.0, 1.0}, 3.0), InvalidArgument);
+  EXPECT_THROW(simulate_scan(truth.view(), belief.view(), {1.0, 1.0}, -1.0), InvalidArgument);
+  EXPECT_THROW(simulate_scan(truth.view(), belief.view(), {1.0, 1.0}, 3.0, 0), InvalidArgument);
+  EXPECT_THROW(simulate_scan(truth.view(), other.view(), {1.0, 1.0}, 3.0), InvalidArgument);
+  EXPECT_THROW(simulate_scan(truth.view(), belief.view(), {std::nan(""), 1.0}, 3.0), InvalidArgument);
+}
+
+TEST(CastRays, RangesToWallAndBorder) {
+  OccupancyGrid truth(20, 30, kFree);
+  for (int r = 0; r < 20; ++r) truth(r, 20) = kOccupied;
+  std::vector<double> ranges(4);
+  bool hits[4];
+  RayCastOptions opt;
+  opt.n_beams = 4;
+  cast_rays(truth.view(), {10.5, 10.5}, 50.0, opt, ranges.data(), hits);
+  EXPECT_TRUE(hits[0]);
+  EXPECT_NEAR(ranges[0], 9.5, 1e-4);   // enters column 20 at x = 20
+  EXPECT_FALSE(hits[1]);
+  EXPECT_NEAR(ranges[1], 9.5, 1e-4);   // leaves the map at y = 20
+  EXPECT_NEAR(ranges[2], 10.5, 1e-4);  // leaves at x = 0
+  EXPECT_NEAR(ranges[3], 10.5, 1e-4);
+  cast_rays(truth.view(), {10.5, 10.5}, 5.0, opt, ranges.data(), hits);
+  for (int i = 0; i < 4; ++i) EXPECT_EQ(ranges[i], 5.0);
+  opt.dropout = 1.0;
+  cast_rays(truth.view(), {10.5, 10.5}, 50.0, opt, ranges.data(), hits);
+  for (int i = 0; i < 4; ++i) EXPECT_TRUE(std::isnan(ranges[i]) && !hits[i]);
+}
+
+TEST(CountVisible, MatchesPairwiseLineOfSight) {
+  std::mt19937 rng(11);
+  OccupancyGrid g(60, 70, kFree);
+  std::bernoulli_distribution wall(0.08), unknown(0.05);
+  for (int r = 0; r < 60; ++r)
+    for (int c = 0; c < 70; ++c) g(r, c) = wall(rng) ? kOccupied : unknown(rng) ? kUnknown : kFree;
+  std::uniform_real_distribution<double> ux(-2.0, 72.0), uy(-2.0, 62.0);
+  std::vector<Point> points(25), targets(600);
+  for (auto& p : points) p = Point(ux(rng), uy(rng));
+  for (auto& t : targets) t = Point(std::floor(ux(rng)), std::floor(uy(rng)));
+  for (double range : {0.0, 7.5, 25.0, 1e9}) {
+    std::vector<std::int32_t> counts(points.size());
+    count_visible(g.view(), points.data(), points.size(), targets.data(), targets.size(), range, counts.data());
+    for (std::size_t i = 0; i < points.size(); ++i) {
+      int expected = 0;
+      for (const auto& t : targets) {
+        const Point centre(t.x() + 0.5, t.y() + 0.5);
+        if (!g.view().contains(centre) || (centre - points[i]).squaredNorm() > range * range) continue;
+        expected += line_of_sight(g.view(), points[i], centre);
+      }
+      EXPECT_EQ(counts[i], expected) << "point " << i << " range " << range;
+    }
+  }
+}
