@@ -105,7 +105,8 @@ class _CostToGoPolicy:
     def reset(self, env) -> None:
         self._history: list[np.ndarray] = []
 
-    def field(self, env) -> np.ndarray:  # pragma: no cover - abstract
+    def cost_to_go(self, env, points: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
+        """h at each point (cells; inf where unreachable or NaN)."""
         raise NotImplementedError
 
     def act(self, obs: dict, env) -> int:
@@ -113,7 +114,7 @@ class _CostToGoPolicy:
         nodes = env.node_xy
         if obs["action_mask"][-1]:  # the goal is visible and in reach
             return len(nodes) - 1
-        h = _field_at(self.field(env), nodes)
+        h = self.cost_to_go(env, nodes)
         cost = _step_lengths(env) + h
         if self._history:
             past = np.asarray(self._history)
@@ -132,18 +133,80 @@ class _CostToGoPolicy:
         return int(near_best[np.argmin(h[near_best])])
 
 
+def coarsen_blocking(grid: np.ndarray, factor: int) -> np.ndarray:
+    """int8 (ceil(H/f), ceil(W/f)): OCCUPIED where any cell of the f x f block is occupied, else UNKNOWN
+    (traversable for ``unknown_is_free``). Blocks past the map edge count their missing cells as free."""
+    h, w = grid.shape
+    hp, wp = -(-h // factor) * factor, -(-w // factor) * factor
+    occupied = np.zeros((hp, wp), dtype=bool)
+    occupied[:h, :w] = grid >= 65
+    blocked = occupied.reshape(hp // factor, factor, wp // factor, factor).any(axis=(1, 3))
+    return np.where(blocked, np.int8(100), np.int8(-1)).astype(np.int8)
+
+
 class OptimisticPolicy(_CostToGoPolicy):
-    """The classical planner: a geodesic field to the goal on the belief with unknown treated as free (with robot
-    clearance), recomputed every step; picks the candidate minimising path-to-node + optimistic cost-to-go.
-    This is planning under the free-space assumption (as in D* Lite / FAR-style planners)."""
+    """The classical planner: a geodesic field to the goal on the belief with unknown treated as free, and picks
+    the candidate minimising path-to-node + optimistic cost-to-go (planning under the free-space assumption, as
+    D* Lite / FAR-style planners do).
+
+    ``coarsen`` > 1 plans on blocks of ``coarsen`` x ``coarsen`` cells (a block is blocked when any cell in it is
+    occupied, which also keeps a margin of up to a block from walls), for speed on large maps; where that blocks
+    the goal or the robot it falls back to the full-resolution field with robot clearance. The field is reused
+    while no new occupied cell appears (only obstacles change a field that treats unknown as free)."""
 
     name = "optimistic"
 
-    def field(self, env) -> np.ndarray:
-        f = core.geodesic_field(env.belief, env.goal_xy, True, env.clearance_cells)
-        if not np.isfinite(_field_at(f, env.robot_xy[None, :])[0]):
-            f = core.geodesic_field(env.belief, env.goal_xy, True, 0.0)  # the robot sits in a tight spot
-        return f
+    def __init__(self, coarsen: int = 2):
+        if coarsen < 1:
+            raise ValueError(f"coarsen must be >= 1, got {coarsen}")
+        self.coarsen = coarsen
+
+    def reset(self, env) -> None:
+        super().reset(env)
+        self._occupied = -1
+        self._field = None
+
+    def cost_to_go(self, env, points: np.ndarray) -> np.ndarray:
+        occupied = int(np.count_nonzero(env.belief >= 65))
+        if self._field is None or occupied != self._occupied:
+            self._field, self._field_factor = self._compute(env)
+            self._occupied = occupied
+        if self._field_factor == 1:
+            return _field_at(self._field, points)
+        return _coarse_lookup(self._field, self._field_factor, points)
+
+    def _compute(self, env) -> tuple[np.ndarray, int]:
+        f = self.coarsen
+        if f > 1:
+            coarse = core.geodesic_field(coarsen_blocking(env.belief, f), env.goal_xy / f, True, 0.0)
+            if np.isfinite(_coarse_lookup(coarse, f, env.robot_xy[None, :])[0]):
+                return coarse, f
+        full = core.geodesic_field(env.belief, env.goal_xy, True, env.clearance_cells)
+        if not np.isfinite(_field_at(full, env.robot_xy[None, :])[0]):
+            full = core.geodesic_field(env.belief, env.goal_xy, True, 0.0)  # the robot sits in a tight spot
+        return full, 1
+
+
+def _coarse_lookup(coarse: np.ndarray, factor: int, points: np.ndarray) -> np.ndarray:
+    """Cost-to-go (fine cells) of fine-grid points from a field on ``factor``-coarsened blocks: the best of the
+    3 x 3 surrounding blocks, ``factor * (field + distance to the block centre)``, so a point in a blocked block
+    (next to a wall) still gets a finite value through its free neighbours."""
+    out = np.full(len(points), np.inf)
+    ok = np.isfinite(points).all(axis=1)
+    if not ok.any():
+        return out
+    p = points[ok] / factor
+    base = np.floor(p).astype(int)
+    h, w = coarse.shape
+    best = np.full(len(p), np.inf)
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            r = np.clip(base[:, 1] + dr, 0, h - 1)
+            c = np.clip(base[:, 0] + dc, 0, w - 1)
+            hop = np.hypot(c + 0.5 - p[:, 0], r + 0.5 - p[:, 1])
+            best = np.minimum(best, coarse[r, c] + hop)
+    out[ok] = best * factor
+    return out
 
 
 class OraclePolicy(_CostToGoPolicy):
@@ -152,8 +215,8 @@ class OraclePolicy(_CostToGoPolicy):
     name = "oracle"
     loop_penalty = 0.0
 
-    def field(self, env) -> np.ndarray:
-        return env.goal_field
+    def cost_to_go(self, env, points: np.ndarray) -> np.ndarray:
+        return _field_at(env.goal_field, points)
 
 
 class FrontierPolicy:
@@ -185,7 +248,7 @@ class FrontierPolicy:
         radius = self.exhausted_radius_m / env.resolution
         if self._target is not None and np.hypot(*(env.robot_xy - self._target)) <= radius:
             self._exhausted.append(self._target)
-        rows, cols = np.nonzero(env.frontier)
+        rows, cols = np.divmod(np.flatnonzero(env.frontier), env.frontier.shape[1])
         if self._exhausted and rows.size:
             pts = np.column_stack([cols + 0.5, rows + 0.5])
             done = np.asarray(self._exhausted)

@@ -59,7 +59,9 @@ class NavConfig:
         Robot radius (0.2 m), applied as clearance when sampling candidates and planning paths.
     scan_spacing_m:
         The robot scans at the end of every step, at every vertex of the driven path, and at interpolated poses no
-        more than this far apart along it (1.5 m, i.e. about two scans per full 3 m step).
+        more than this far apart along it. The default, 3.0 m = ``r_local``, gives one scan per straight step: with
+        a 20 m range an extra scan half-way adds almost nothing, while bends of the path are scanned at their
+        vertices anyway. Lower it for a denser sweep.
 
     Graph
     -----
@@ -71,7 +73,7 @@ class NavConfig:
     knn_k:
         ``k`` of the line-of-sight kNN graph (10).
     visited_radius_m:
-        A node is flagged visited (``δ_i = 1``) when a pose the robot has occupied (any scan pose) lies this close.
+        A node is flagged visited (``δ_i = 1``) when the path the robot has driven passes this close.
 
     Episode
     -------
@@ -126,7 +128,7 @@ class NavConfig:
     sensor_range_m: float = 20.0
     n_beams: int = 720
     robot_radius_m: float = 0.2
-    scan_spacing_m: float = 1.5
+    scan_spacing_m: float = 3.0
     # graph
     num_candidates: int = 20
     local_radius_m: float = 3.0

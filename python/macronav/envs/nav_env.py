@@ -82,7 +82,7 @@ class NavEnv(gym.Env):
         "goal_dir_x",  # n_i: x of the unit vector from the node toward the goal (0 at the goal)
         "goal_dir_y",  # n_i: y of that unit vector
         "utility",  # u_i: frontier cells within sensor range with line of sight, / utility_norm, clipped to [0, 1]
-        "visited",  # δ_i: 1 when a pose the robot occupied lies within visited_radius_m
+        "visited",  # δ_i: 1 when the driven path passes within visited_radius_m
         "context_x",  # position in the context-map frame: (x - robot_x) / (context_window_m / 2), in [-1, 1]
         "context_y",  # (y - robot_y) / (context_window_m / 2), same frame as the context map's rows
         "goal_distance",  # Euclidean node-goal distance / goal_distance_clip_m, clipped to [0, 1]
@@ -162,8 +162,8 @@ class NavEnv(gym.Env):
 
     @property
     def trajectory(self) -> np.ndarray:
-        """float64 (n, 2): every pose driven through (path vertices), start first."""
-        return np.asarray(self._trajectory)
+        """float64 (n, 2): the vertices of the driven path, start first."""
+        return self._traj[: self._n_traj].copy()
 
     @property
     def episode(self) -> EpisodeSetup:
@@ -229,8 +229,9 @@ class NavEnv(gym.Env):
         self._belief = np.full(setup.truth.shape, UNKNOWN, dtype=np.int8)
         self._frontier = np.zeros(setup.truth.shape, dtype=bool)
         self._robot = setup.start.astype(np.float64).copy()
-        self._trajectory = [self._robot.copy()]
-        self._visited = [self._robot.copy()]
+        self._traj = np.empty((64, 2))  # vertices of the driven path, first _n_traj rows
+        self._traj[0] = self._robot
+        self._n_traj = 1
         self._path_length_m = 0.0
         self._steps = 0
         self._success = False
@@ -281,8 +282,7 @@ class NavEnv(gym.Env):
 
         d_before = self._truth_distance_m(self._robot)
         self._robot = target
-        self._trajectory.extend(p.copy() for p in path[1:])
-        self._visited.extend(p.copy() for p in poses)
+        self._extend_trajectory(path[1:])
         self._path_length_m += length_cells * self._res
         self._steps += 1
         d_after = self._truth_distance_m(self._robot)
@@ -348,6 +348,35 @@ class NavEnv(gym.Env):
                 return path
         # Candidates are sampled reachable through known free space, so this only happens on a core inconsistency.
         raise RuntimeError(f"no known-free path from {start} to node {index} at {target}")
+
+    def _extend_trajectory(self, vertices: np.ndarray) -> None:
+        n = self._n_traj + len(vertices)
+        if n > len(self._traj):
+            grown = np.empty((max(2 * len(self._traj), n), 2))
+            grown[: self._n_traj] = self._traj[: self._n_traj]
+            self._traj = grown
+        self._traj[self._n_traj : n] = vertices
+        self._n_traj = n
+
+    def _visited_flags(self, points: np.ndarray) -> np.ndarray:
+        """bool (n,): points within visited_radius_m of the driven path (its segments, not only its vertices)."""
+        radius = self.config.visited_radius_m / self._res
+        traj = self._traj[: self._n_traj]
+        if len(traj) == 1:
+            a = b = traj
+        else:
+            a, b = traj[:-1], traj[1:]
+            # only segments passing near the robot can pass near a node
+            reach = self._local_cells + radius
+            lo, hi = np.minimum(a, b), np.maximum(a, b)
+            near = ((lo <= self._robot + reach) & (hi >= self._robot - reach)).all(axis=1)
+            a, b = a[near], b[near]
+        ab = b - a
+        ap = points[:, None, :] - a[None, :, :]
+        denom = np.maximum((ab * ab).sum(axis=1), 1e-12)
+        t = np.clip(np.einsum("ijk,jk->ij", ap, ab) / denom, 0.0, 1.0)
+        closest = ap - t[:, :, None] * ab[None, :, :]
+        return (np.einsum("ijk,ijk->ij", closest, closest) <= radius * radius).any(axis=1)
 
     def _scan_poses(self, path: np.ndarray) -> list[np.ndarray]:
         """Scan poses along ``path`` (start excluded, it was scanned): every vertex, plus interpolated poses at most
@@ -423,9 +452,7 @@ class NavEnv(gym.Env):
         timings["context"] = time.perf_counter() - t
 
         t = time.perf_counter()
-        visited_pts = np.asarray(self._visited)
-        d2 = ((points[:, None, :] - visited_pts[None, :, :]) ** 2).sum(axis=2).min(axis=1)
-        visited = d2 <= (cfg.visited_radius_m / self._res) ** 2
+        visited = self._visited_flags(points)
         to_goal = goal[None, :] - points
         dist = np.sqrt((to_goal**2).sum(axis=1))
         direction = np.divide(to_goal, dist[:, None], out=np.zeros_like(to_goal), where=dist[:, None] > 1e-9)
@@ -473,10 +500,14 @@ class NavEnv(gym.Env):
         r = self._robot
         c0, c1 = max(int(r[0] - reach), 0), min(int(r[0] + reach) + 1, w)
         r0, r1 = max(int(r[1] - reach), 0), min(int(r[1] + reach) + 1, h)
-        rows, cols = np.nonzero(self._frontier[r0:r1, c0:c1])
-        if rows.size == 0:
+        crop = np.ascontiguousarray(self._frontier[r0:r1, c0:c1])
+        flat = np.flatnonzero(crop)  # much faster than 2-D np.nonzero
+        if flat.size == 0:
             return np.zeros(len(points))
-        targets = np.column_stack([cols + c0, rows + r0]).astype(np.int32)
+        rows, cols = np.divmod(flat, crop.shape[1])
+        targets = np.empty((flat.size, 2))
+        targets[:, 0] = cols + (c0 + 0.5)
+        targets[:, 1] = rows + (r0 + 0.5)
         return np.asarray(core.count_visible(self._belief, points, targets, self._range_cells), dtype=np.float64)
 
     def _info(self, timings: dict[str, float]) -> dict[str, Any]:

@@ -49,7 +49,7 @@ def draw_start_goal(
     such pair after ``tries`` goals.
     """
     clear = core.distance_to_obstacle(truth, True) >= max(clearance, 1e-9)
-    free_rows, free_cols = np.nonzero(clear)
+    free_rows, free_cols = np.divmod(np.flatnonzero(clear), clear.shape[1])
     if free_rows.size < 2:
         raise RuntimeError("map has fewer than two free cells with robot clearance")
     for _ in range(tries):
@@ -59,7 +59,7 @@ def draw_start_goal(
         ok = np.isfinite(field) & (field >= min_dist) & clear
         if max_dist is not None:
             ok &= field <= max_dist
-        rows, cols = np.nonzero(ok)
+        rows, cols = np.divmod(np.flatnonzero(ok), ok.shape[1])
         if rows.size:
             j = int(rng.integers(rows.size))
             return np.array([cols[j] + 0.5, rows[j] + 0.5]), goal, field
