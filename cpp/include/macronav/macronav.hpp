@@ -13,3 +13,4 @@
 #include "macronav/geodesic.hpp"
 #include "macronav/context.hpp"
 #include "macronav/raycast.hpp"
+#include "macronav/raycast.hpp"
