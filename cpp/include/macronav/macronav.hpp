@@ -4,13 +4,4 @@
 
 #include "macronav/grid.hpp"
 #include "macronav/version.hpp"
-#include "macronav/mapgen.hpp"
-#include "macronav/image_io.hpp"
-#include "macronav/logodds.hpp"
-#include "macronav/occupancy3d.hpp"
-#include "macronav/distance.hpp"
-#include "macronav/sampling.hpp"
-#include "macronav/geodesic.hpp"
-#include "macronav/context.hpp"
-#include "macronav/raycast.hpp"
 #include "macronav/raycast.hpp"
