@@ -95,6 +95,6 @@ def test_optimistic_beats_greedy_around_a_wall():
             obs, _, terminated, truncated, info = env.step(policy.act(obs, env))
             done = terminated or truncated
         outcome[name] = (info["is_success"], info["path_length"], info["optimal_length"])
-    assert outcome["optimistic"][0]
-    if outcome["greedy"][0]:
-        assert outcome["optimistic"][1] <= outcome["greedy"][1] + 1e-9
+    assert not outcome["greedy"][0], "greedy should be trapped behind the wall"
+    success, driven, optimal = outcome["optimistic"]
+    assert success and driven <= 1.25 * optimal

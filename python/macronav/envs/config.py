@@ -56,7 +56,8 @@ class NavConfig:
     n_beams:
         LiDAR beams over 360 degrees (720, i.e. 0.5 degree).
     robot_radius_m:
-        Robot radius (0.2 m), applied as clearance when sampling candidates and planning paths.
+        Robot radius (0.2 m), applied as clearance when sampling candidates and planning paths: a robot pose needs
+        ``distance_to_obstacle >= robot_radius_m / resolution + 0.5`` cells (that distance is centre to centre).
     scan_spacing_m:
         The robot scans at the end of every step, at every vertex of the driven path, and at interpolated poses no
         more than this far apart along it. The default, 3.0 m = ``r_local``, gives one scan per straight step: with

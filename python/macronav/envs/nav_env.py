@@ -24,6 +24,7 @@ from macronav.envs.sources import (
     EpisodeSetup,
     ProceduralSource,
     cell_value,
+    clearance_cells,
     custom_setup,
 )
 
@@ -171,7 +172,8 @@ class NavEnv(gym.Env):
 
     @property
     def clearance_cells(self) -> float:
-        return self.config.robot_radius_m / self._res
+        """Minimum distance_to_obstacle (cells, centre to centre) of robot poses: robot radius + half a cell."""
+        return clearance_cells(self.config.robot_radius_m, self._res)
 
     # ------------------------------------------------------------------ gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):

@@ -30,6 +30,12 @@ class EpisodeSetup:
     goal_field: np.ndarray | None = None  # float32 (H, W) geodesic field to the goal (cells), if already computed
 
 
+def clearance_cells(robot_radius_m: float, resolution: float) -> float:
+    """Minimum ``distance_to_obstacle`` (centre to centre, cells) of a cell the robot may stand in: the robot
+    radius plus half a cell, because a blocking cell's edge lies half a cell before its centre."""
+    return robot_radius_m / resolution + 0.5
+
+
 def cell_value(field: np.ndarray, point: np.ndarray) -> float:
     """``field`` at the cell containing ``point`` (x, y), clamped to the grid."""
     h, w = field.shape
@@ -38,31 +44,51 @@ def cell_value(field: np.ndarray, point: np.ndarray) -> float:
     return float(field[row, col])
 
 
+def has_clearance(grid: np.ndarray, col: int, row: int, clearance: float) -> bool:
+    """True when no blocking cell (not known free; the map border counts too) has its centre closer than
+    ``clearance`` cells to the centre of cell (row, col): ``distance_to_obstacle >= clearance`` for one cell."""
+    h, w = grid.shape
+    reach = int(math.ceil(clearance))
+    dr, dc = np.mgrid[-reach : reach + 1, -reach : reach + 1]
+    inside_disk = dr * dr + dc * dc < clearance * clearance
+    rows, cols = row + dr[inside_disk], col + dc[inside_disk]
+    on_map = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
+    if not on_map.all():
+        return False
+    values = grid[rows, cols]
+    return bool(((values >= 0) & (values < 25)).all())
+
+
 def draw_start_goal(
     truth: np.ndarray, clearance: float, min_dist: float, max_dist: float | None, rng: np.random.Generator, tries: int = 8
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A reachable (start, goal) pair of cell centres with robot clearance whose ground-truth geodesic length (cells)
     lies in ``[min_dist, max_dist]``; returns ``(start, goal, goal_field)``.
 
-    The goal is drawn uniformly among clear free cells, then the start uniformly among the cells at an admissible
-    geodesic distance from it; the goal is redrawn when none qualifies. Raises RuntimeError when the map has no
-    such pair after ``tries`` goals.
+    The goal is drawn uniformly among free cells with clearance, then the start uniformly among the cells at an
+    admissible geodesic distance from it (finite field values already imply clearance); the goal is redrawn when
+    none qualifies. Raises RuntimeError when the map has no such pair after ``tries`` goals.
     """
-    clear = core.distance_to_obstacle(truth, True) >= max(clearance, 1e-9)
-    free_rows, free_cols = np.divmod(np.flatnonzero(clear), clear.shape[1])
-    if free_rows.size < 2:
-        raise RuntimeError("map has fewer than two free cells with robot clearance")
+    free = np.flatnonzero((truth >= 0) & (truth < 25))
+    if free.size < 2:
+        raise RuntimeError("map has fewer than two free cells")
+    w = truth.shape[1]
     for _ in range(tries):
-        i = int(rng.integers(free_rows.size))
-        goal = np.array([free_cols[i] + 0.5, free_rows[i] + 0.5])
+        for _ in range(1000):  # rejection sampling of a clear goal cell
+            row, col = divmod(int(free[rng.integers(free.size)]), w)
+            if has_clearance(truth, col, row, clearance):
+                break
+        else:
+            raise RuntimeError("no free cell with robot clearance found")
+        goal = np.array([col + 0.5, row + 0.5])
         field = core.geodesic_field(truth, goal, False, clearance)
-        ok = np.isfinite(field) & (field >= min_dist) & clear
+        ok = np.isfinite(field) & (field >= min_dist)
         if max_dist is not None:
             ok &= field <= max_dist
-        rows, cols = np.divmod(np.flatnonzero(ok), ok.shape[1])
-        if rows.size:
-            j = int(rng.integers(rows.size))
-            return np.array([cols[j] + 0.5, rows[j] + 0.5]), goal, field
+        flat = np.flatnonzero(ok)
+        if flat.size:
+            r, c = divmod(int(flat[rng.integers(flat.size)]), w)
+            return np.array([c + 0.5, r + 0.5]), goal, field
     raise RuntimeError(f"no start-goal pair with geodesic length in [{min_dist}, {max_dist}] cells after {tries} goals")
 
 
@@ -108,7 +134,8 @@ class ProceduralSource:
         truth = core.generate_map(cfg.map_width, cfg.map_height, map_seed, cfg.map_style, **cfg.map_params)
         res = cfg.resolution
         max_cells = None if cfg.max_goal_distance_m is None else cfg.max_goal_distance_m / res
-        start, goal, field = draw_start_goal(truth, cfg.robot_radius_m / res, cfg.min_goal_distance_m / res, max_cells, rng)
+        clearance = clearance_cells(cfg.robot_radius_m, res)
+        start, goal, field = draw_start_goal(truth, clearance, cfg.min_goal_distance_m / res, max_cells, rng)
         return EpisodeSetup(
             episode_id=f"procedural-{cfg.map_style}-{map_seed}",
             truth=truth,
