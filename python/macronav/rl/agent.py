@@ -1,0 +1,102 @@
+"""Trained checkpoints as :class:`macronav.baselines.Policy` objects (``macronav eval --policy checkpoint:PATH``).
+
+A checkpoint stores the environment config it was trained with. :class:`CheckpointPolicy` exposes it as
+``env_config`` / ``nav_config`` so the evaluation builds its environment with the same sensor range and feature
+normalisation, and ``reset`` refuses an environment whose observation-defining fields differ (SPEC §8 [avoid]).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from macronav.rl.sac import PolicyModel
+
+# NavConfig fields that change what the policy observes; they must match between training and evaluation.
+OBSERVATION_FIELDS = (
+    "resolution", "sensor_range_m", "n_beams", "robot_radius_m", "num_candidates", "local_radius_m", "knn_k",
+    "visited_radius_m", "context_size", "context_window_m", "utility_norm", "goal_distance_clip_m", "max_steps",
+    "success_radius_m",
+)
+
+
+def read_checkpoint(path: str | Path) -> dict[str, Any]:
+    """Load a policy (``best.pt`` / ``final.pt``) or training-state (``last.pt``) checkpoint; ValueError if it is
+    neither."""
+    from macronav.rl.trainer import CHECKPOINT_FORMAT
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"checkpoint not found: {path}")
+    try:
+        data = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as exc:  # corrupt / truncated file
+        raise ValueError(f"{path}: cannot read checkpoint ({exc})") from exc
+    if not isinstance(data, dict) or data.get("format") != CHECKPOINT_FORMAT:
+        raise ValueError(f"{path}: not a MacroNav SAC checkpoint (format {CHECKPOINT_FORMAT})")
+    if data.get("kind") == "train-state":
+        data = {**data, "policy_state": data["learner"]["policy"]}
+    elif data.get("kind") != "policy":
+        raise ValueError(f"{path}: unknown checkpoint kind {data.get('kind')!r}")
+    return data
+
+
+class CheckpointPolicy:
+    """Greedy (argmax) policy from a checkpoint, with its LSTM state carried through the episode.
+
+    name: ``"checkpoint:<path>"``. label: the encoder's honest description. env_config: training env config dict;
+    nav_config: the same as a ``NavConfig`` for the real simulator (``None`` for the toy environment).
+    """
+
+    def __init__(self, path: str | Path, *, greedy: bool = True) -> None:
+        data = read_checkpoint(path)
+        # One observation at a time never profits from intra-op threads; on a busy machine extra OpenMP threads
+        # make each step ~10x slower (measured), so inference uses one.
+        torch.set_num_threads(1)
+        self.path = str(path)
+        self.name = f"checkpoint:{path}"
+        self.model = PolicyModel.from_metadata(data["model"])
+        self.model.load_state_dict(data["policy_state"])
+        self.model.eval()
+        self.label = data.get("encoder_label", "")
+        self.env_kind = data["env"]["kind"]
+        self.env_config = dict(data["env"]["config"])
+        self.greedy = greedy
+        self.metadata = {k: data.get(k) for k in ("env_steps", "updates", "validation")}
+        self._state = None
+
+    @property
+    def nav_config(self):
+        if self.env_kind != "nav":
+            return None
+        from macronav.envs import NavConfig
+
+        return NavConfig.from_dict(self.env_config)
+
+    def check_env(self, env: Any) -> None:
+        """ValueError if ``env``'s config differs from training in a field that changes observations."""
+        config = getattr(env, "config", None)
+        if config is None or self.env_kind != "nav" or not hasattr(config, "to_dict"):
+            return
+        current = config.to_dict()
+        diffs = [f"{k}: trained {self.env_config.get(k)!r}, env {current.get(k)!r}"
+                 for k in OBSERVATION_FIELDS if k in current and k in self.env_config
+                 and current[k] != self.env_config[k]]
+        if diffs:
+            raise ValueError(f"{self.name}: environment differs from training ({'; '.join(diffs)}); "
+                             "build it from policy.nav_config")
+
+    def reset(self, env: Any) -> None:
+        self.check_env(env)
+        self._state = None
+
+    def act(self, obs: dict[str, Any], env: Any = None) -> int:
+        action, self._state = self.model.act(obs, self._state, greedy=self.greedy)
+        return action
+
+
+def load_policy(path: str | Path) -> CheckpointPolicy:
+    """The Policy-protocol object for ``macronav eval --policy checkpoint:PATH``."""
+    return CheckpointPolicy(path)

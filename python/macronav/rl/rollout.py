@@ -1,0 +1,375 @@
+"""Rollout workers and the backends that run them.
+
+A :class:`RolloutWorker` owns one environment and a CPU copy of the policy. Each *round* the learner broadcasts the
+current policy weights and every worker runs ``steps`` environment steps, sampling actions from the policy (or
+uniformly among valid actions during warm-up). Episodes continue across rounds (the LSTM state too); a round returns
+the episodes that *finished* in it, whole, so the replay buffer only ever sees complete episodes.
+
+Backends:
+- ``inline``: the worker runs in the learner's process (``--workers 0``; tests, debugging).
+- ``local`` (default): worker processes (``multiprocessing`` spawn) talking over pipes; collection runs while the
+  learner does its gradient steps.
+- ``ray``: the same worker class as Ray actors (``--backend ray``); weights go through the object store once per round.
+
+A worker process / actor that dies is replaced by a fresh one (its unfinished episode is lost) and training goes on.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import time
+import traceback
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+
+from macronav.rl.sac import PolicyModel, stack_observations
+
+
+@dataclass
+class EnvSpec:
+    """How to build an environment in any process: ``kind`` ``"nav"`` (``macronav.envs.NavEnv``) or ``"toy"``
+    (:class:`macronav.rl.toy_env.ToyNavEnv`), and the config as a plain dict."""
+
+    kind: str
+    config: dict[str, Any] = field(default_factory=dict)
+
+    def make(self):
+        if self.kind == "nav":
+            from macronav.envs import NavConfig, NavEnv
+
+            return NavEnv(NavConfig.from_dict(self.config))
+        if self.kind == "toy":
+            from macronav.rl.toy_env import ToyNavConfig, ToyNavEnv
+
+            return ToyNavEnv(ToyNavConfig.from_dict(self.config))
+        raise ValueError(f"EnvSpec.kind must be 'nav' or 'toy', got {self.kind!r}")
+
+
+@dataclass
+class EpisodeRecord:
+    """One finished episode: observations (T+1 entries per field), actions, rewards (T,), how it ended, metrics."""
+
+    observations: dict[str, np.ndarray]
+    actions: np.ndarray
+    rewards: np.ndarray
+    terminated: bool
+    truncated: bool
+    success: bool
+    path_length: float
+    optimal_length: float
+    level: str | None
+    worker_id: int
+
+    @property
+    def length(self) -> int:
+        return int(len(self.actions))
+
+    @property
+    def episode_return(self) -> float:
+        return float(self.rewards.sum())
+
+
+@dataclass
+class RoundResult:
+    """What one worker returns for a round."""
+
+    worker_id: int
+    episodes: list[EpisodeRecord]
+    steps: int
+    env_seconds: float
+    policy_seconds: float
+    wall_seconds: float
+    stage_seconds: dict[str, float]
+
+
+class RolloutWorker:
+    """One environment + policy copy; see the module docstring.
+
+    model_meta: ``PolicyModel.metadata()``. seed_key: tuple mixed into the episode-seed stream, e.g.
+    ``(seed, worker_id, generation)``, so restarted or resumed workers never repeat a stream.
+    """
+
+    def __init__(self, env_spec: EnvSpec, model_meta: dict[str, Any], worker_id: int, seed_key: tuple[int, ...]) -> None:
+        torch.set_num_threads(1)
+        self.worker_id = worker_id
+        self.env = env_spec.make()
+        self.model = PolicyModel.from_metadata(model_meta)
+        self.model.eval()
+        self.with_context = self.model.uses_context
+        seq = np.random.SeedSequence(list(seed_key))
+        self.rng = np.random.default_rng(seq)
+        self.torch_gen = torch.Generator().manual_seed(int(seq.generate_state(1)[0]))
+        self._obs = None
+
+    def _start_episode(self) -> None:
+        obs, _ = self.env.reset(seed=int(self.rng.integers(0, 2**31 - 1)))
+        self._obs = obs
+        self._state = None
+        self._observations = [obs]
+        self._actions: list[int] = []
+        self._rewards: list[float] = []
+
+    def collect(self, weights: dict[str, np.ndarray] | None, steps: int, random_actions: bool) -> RoundResult:
+        """Load ``weights`` (if given) and run ``steps`` env steps; return the episodes finished meanwhile."""
+        start = time.perf_counter()
+        if weights is not None:
+            self.model.load_numpy_weights(weights)
+        episodes: list[EpisodeRecord] = []
+        env_s = policy_s = 0.0
+        stages: dict[str, float] = {}
+        for _ in range(steps):
+            if self._obs is None:
+                t0 = time.perf_counter()
+                self._start_episode()
+                env_s += time.perf_counter() - t0
+            t0 = time.perf_counter()
+            if random_actions:
+                action = int(self.rng.choice(np.flatnonzero(np.asarray(self._obs["action_mask"]))))
+            else:
+                action, self._state = self.model.act(self._obs, self._state, greedy=False, generator=self.torch_gen)
+            t1 = time.perf_counter()
+            obs, reward, terminated, truncated, info = self.env.step(action)
+            t2 = time.perf_counter()
+            policy_s += t1 - t0
+            env_s += t2 - t1
+            for stage, seconds in (info.get("timings") or {}).items():
+                stages[stage] = stages.get(stage, 0.0) + float(seconds)
+            self._actions.append(action)
+            self._rewards.append(float(reward))
+            self._observations.append(obs)
+            self._obs = obs
+            if terminated or truncated:
+                episodes.append(
+                    EpisodeRecord(
+                        observations=stack_observations(self._observations, self.with_context),
+                        actions=np.asarray(self._actions, np.int64),
+                        rewards=np.asarray(self._rewards, np.float32),
+                        terminated=bool(terminated),  # success wins over a simultaneous time-out
+                        truncated=bool(truncated and not terminated),
+                        success=bool(info.get("is_success", terminated)),
+                        path_length=float(info.get("path_length", float("nan"))),
+                        optimal_length=float(info.get("optimal_length", float("nan"))),
+                        level=info.get("level"),
+                        worker_id=self.worker_id,
+                    )
+                )
+                self._obs = None
+        return RoundResult(self.worker_id, episodes, steps, env_s, policy_s, time.perf_counter() - start, stages)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+
+
+class InlineBackend:
+    """Runs one worker in this process, synchronously in :meth:`finish_round`."""
+
+    name = "inline"
+
+    def __init__(self, env_spec: EnvSpec, model_meta: dict[str, Any], seed: int, num_workers: int = 1) -> None:
+        self.workers = [RolloutWorker(env_spec, model_meta, i, (seed, i, 0)) for i in range(max(1, num_workers))]
+        self.restarts = 0
+        self._pending: tuple[Any, int, bool] | None = None
+
+    def start_round(self, weights: dict[str, np.ndarray], steps: int, random_actions: bool) -> None:
+        self._pending = (weights, steps, random_actions)
+
+    def finish_round(self) -> list[RoundResult]:
+        weights, steps, random_actions = self._pending
+        self._pending = None
+        return [w.collect(weights, steps, random_actions) for w in self.workers]
+
+    def close(self) -> None:
+        pass
+
+
+def _worker_process(conn, env_spec: EnvSpec, model_meta: dict[str, Any], worker_id: int, seed_key) -> None:
+    try:
+        worker = RolloutWorker(env_spec, model_meta, worker_id, seed_key)
+    except Exception:  # report construction errors instead of dying silently
+        conn.send(("error", traceback.format_exc()))
+        return
+    conn.send(("ready", None))
+    while True:
+        try:
+            command, payload = conn.recv()
+        except (EOFError, KeyboardInterrupt):
+            return
+        if command == "close":
+            return
+        try:
+            conn.send(("ok", worker.collect(*payload)))
+        except Exception:
+            conn.send(("error", traceback.format_exc()))
+
+
+class LocalBackend:
+    """Worker processes over pipes. A worker that dies (killed, crashed interpreter) is restarted; a Python error
+    inside a worker is re-raised here, since restarting would only repeat it. ``max_restarts`` bounds restarts."""
+
+    name = "local"
+
+    def __init__(
+        self, env_spec: EnvSpec, model_meta: dict[str, Any], seed: int, num_workers: int, max_restarts: int = 100,
+        start_timeout: float = 300.0,
+    ) -> None:
+        if num_workers < 1:
+            raise ValueError(f"the local backend needs num_workers >= 1, got {num_workers}")
+        self.ctx = mp.get_context("spawn")
+        self.env_spec, self.model_meta, self.seed = env_spec, model_meta, seed
+        self.max_restarts, self.start_timeout = max_restarts, start_timeout
+        self.restarts = 0
+        self.generation = [0] * num_workers
+        self.procs: list[Any] = [None] * num_workers
+        self.conns: list[Any] = [None] * num_workers
+        self._sent = [False] * num_workers
+        for i in range(num_workers):
+            self._spawn(i)
+        for i in range(num_workers):
+            self._await_ready(i)
+
+    def _spawn(self, i: int) -> None:
+        parent, child = self.ctx.Pipe()
+        key = (self.seed, i, self.generation[i])
+        proc = self.ctx.Process(
+            target=_worker_process, args=(child, self.env_spec, self.model_meta, i, key), daemon=True,
+            name=f"macronav-rollout-{i}",
+        )
+        proc.start()
+        child.close()
+        self.procs[i], self.conns[i] = proc, parent
+
+    def _await_ready(self, i: int) -> None:
+        if not self.conns[i].poll(self.start_timeout):
+            raise RuntimeError(f"rollout worker {i} did not start within {self.start_timeout} s")
+        status, payload = self.conns[i].recv()
+        if status != "ready":
+            raise RuntimeError(f"rollout worker {i} failed to start:\n{payload}")
+
+    def _restart(self, i: int) -> None:
+        self.restarts += 1
+        if self.restarts > self.max_restarts:
+            raise RuntimeError(f"rollout workers died {self.restarts} times; giving up")
+        try:
+            self.procs[i].kill()
+        except Exception:
+            pass
+        self.procs[i].join(timeout=10)
+        self.conns[i].close()
+        self.generation[i] += 1
+        self._spawn(i)
+        self._await_ready(i)
+
+    def start_round(self, weights: dict[str, np.ndarray], steps: int, random_actions: bool) -> None:
+        for i, conn in enumerate(self.conns):
+            try:
+                conn.send(("collect", (weights, steps, random_actions)))
+                self._sent[i] = True
+            except (BrokenPipeError, OSError):
+                self._sent[i] = False
+
+    def finish_round(self) -> list[RoundResult]:
+        results = []
+        for i in range(len(self.conns)):
+            result = None
+            if self._sent[i]:
+                try:
+                    while not self.conns[i].poll(1.0):
+                        if not self.procs[i].is_alive():
+                            raise EOFError
+                    status, payload = self.conns[i].recv()
+                except (EOFError, OSError, ConnectionResetError):
+                    status, payload = "dead", None
+                if status == "error":
+                    raise RuntimeError(f"rollout worker {i} raised:\n{payload}")
+                if status == "ok":
+                    result = payload
+            if result is None:
+                self._restart(i)
+            else:
+                results.append(result)
+            self._sent[i] = False
+        return results
+
+    def close(self) -> None:
+        for conn in self.conns:
+            try:
+                conn.send(("close", None))
+            except Exception:
+                pass
+        for proc in self.procs:
+            proc.join(timeout=5)
+            if proc.is_alive():
+                proc.kill()
+                proc.join(timeout=5)
+
+
+class RayBackend:
+    """The same workers as Ray actors. ``ray.init`` is called here unless Ray is already initialised (tests call
+    ``ray.init(num_cpus=2)`` themselves). A dead actor (``RayActorError``) is replaced and its result skipped."""
+
+    name = "ray"
+
+    def __init__(
+        self, env_spec: EnvSpec, model_meta: dict[str, Any], seed: int, num_workers: int, cpus_per_worker: float = 1.0,
+        max_restarts: int = 100,
+    ) -> None:
+        import ray
+
+        if num_workers < 1:
+            raise ValueError(f"the ray backend needs num_workers >= 1, got {num_workers}")
+        self.ray = ray
+        if not ray.is_initialized():
+            ray.init(include_dashboard=False, log_to_driver=False)
+        self.actor_cls = ray.remote(num_cpus=cpus_per_worker, max_restarts=0)(RolloutWorker)
+        self.env_spec, self.model_meta, self.seed = env_spec, model_meta, seed
+        self.max_restarts = max_restarts
+        self.restarts = 0
+        self.generation = [0] * num_workers
+        self.actors = [self._spawn(i) for i in range(num_workers)]
+        self.futures: list[Any] = []
+
+    def _spawn(self, i: int):
+        return self.actor_cls.remote(self.env_spec, self.model_meta, i, (self.seed, i, self.generation[i]))
+
+    def start_round(self, weights: dict[str, np.ndarray], steps: int, random_actions: bool) -> None:
+        ref = self.ray.put(weights)  # one copy in the object store, shared by all actors
+        self.futures = [a.collect.remote(ref, steps, random_actions) for a in self.actors]
+
+    def finish_round(self) -> list[RoundResult]:
+        from ray.exceptions import RayActorError
+
+        results = []
+        for i, future in enumerate(self.futures):
+            try:
+                results.append(self.ray.get(future))
+            except RayActorError:
+                self.restarts += 1
+                if self.restarts > self.max_restarts:
+                    raise RuntimeError(f"rollout actors died {self.restarts} times; giving up") from None
+                self.generation[i] += 1
+                self.actors[i] = self._spawn(i)
+        self.futures = []
+        return results
+
+    def close(self) -> None:
+        for actor in self.actors:
+            try:
+                self.ray.kill(actor)
+            except Exception:
+                pass
+
+
+def make_backend(
+    name: str, env_spec: EnvSpec, model_meta: dict[str, Any], seed: int, num_workers: int
+) -> InlineBackend | LocalBackend | RayBackend:
+    """``"local"`` (``num_workers == 0`` means inline), ``"inline"`` or ``"ray"``."""
+    if name == "inline" or (name == "local" and num_workers == 0):
+        return InlineBackend(env_spec, model_meta, seed)
+    if name == "local":
+        return LocalBackend(env_spec, model_meta, seed, num_workers)
+    if name == "ray":
+        return RayBackend(env_spec, model_meta, seed, max(1, num_workers))
+    raise ValueError(f"backend must be 'local', 'inline' or 'ray', got {name!r}")

@@ -1,0 +1,317 @@
+"""Discrete soft actor-critic over candidate nodes (SPEC §8; Christodoulou 2019), with recurrent networks.
+
+- Twin critics ``Q1, Q2`` with Polyak-averaged targets (``tau``), discount ``gamma``.
+- Soft value of a state: ``V(s) = Σ_a π(a|s) [min_j Q'_j(s, a) - α log π(a|s)]`` over the *valid* actions only.
+- Critic target ``y = r + γ (1 - terminated) V(s')``; ``terminated`` is true only on success, so a time-out
+  bootstraps from its final observation (SPEC §4, §8 [avoid]).
+- Actor loss ``Σ_a π(a|s) [α log π(a|s) - min_j Q_j(s, a)]``; temperature loss ``log α · (H(π(·|s)) - H̄(s))`` with
+  the per-state target entropy ``H̄(s) = target_entropy_frac · log |valid actions of s|``.
+- Masks enter every softmax and expectation; invalid actions get probability exactly 0. No tensor handed in is
+  modified in place.
+- One context encoder is shared by actor and critics and fine-tuned through the critic loss (the actor sees
+  detached tokens, as in SAC-AE / DrQ); the target critics use a Polyak copy of it. A frozen encoder is never
+  updated and serves as its own target.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from macronav.models.policy import Actor, Critic, LSTMState, PolicyConfig, masked_probs_and_log_probs
+from macronav.models.registry import ContextBranch, branch_metadata, rebuild_context_branch
+
+
+@dataclass
+class SACConfig:
+    """Hyper-parameters of the SAC update.
+
+    gamma: discount (0.99). tau: Polyak rate of the target networks (0.005). actor_lr, critic_lr, alpha_lr: Adam
+    learning rates (the paper uses 1e-5 for its 500k-step GPU run). encoder_lr: learning rate of the fine-tuned
+    context encoder (critic optimiser). init_alpha: initial temperature. target_entropy_frac: ``H̄`` as a fraction of
+    ``log |valid actions|``. grad_clip: max global gradient norm per optimiser. batch_size: windows per update.
+    seq_len, burn_in: transitions with loss / warm-up steps per window (see ``SequenceReplay``).
+    """
+
+    gamma: float = 0.99
+    tau: float = 0.005
+    actor_lr: float = 3e-4
+    critic_lr: float = 3e-4
+    alpha_lr: float = 3e-4
+    encoder_lr: float = 1e-4
+    init_alpha: float = 0.2
+    target_entropy_frac: float = 0.3
+    grad_clip: float = 5.0
+    batch_size: int = 16
+    seq_len: int = 8
+    burn_in: int = 4
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+
+
+def obs_to_tensors(obs: dict[str, np.ndarray], device: torch.device | str = "cpu") -> dict[str, torch.Tensor]:
+    """Numpy observation fields with leading (B, T) axes -> tensors: floats as float32, masks as bool,
+    ``robot_index`` as long."""
+    out = {}
+    for key, value in obs.items():
+        t = torch.as_tensor(np.asarray(value))
+        if key in ("context", "nodes"):
+            t = t.float()
+        elif key in ("node_mask", "action_mask", "adjacency"):
+            t = t.bool()
+        elif key == "robot_index":
+            t = t.long()
+        out[key] = t.to(device)
+    return out
+
+
+def stack_observations(observations: list[dict[str, Any]], with_context: bool) -> dict[str, np.ndarray]:
+    """A list of env observation dicts -> field -> (T, ...) arrays (``context`` dropped unless ``with_context``)."""
+    keys = ["nodes", "node_mask", "action_mask", "adjacency", "robot_index"] + (["context"] if with_context else [])
+    return {k: np.stack([np.asarray(o[k]) for o in observations]) for k in keys}
+
+
+class PolicyModel(nn.Module):
+    """What acting needs: the context branch (or none) and the actor. Rollout workers and checkpoints hold this.
+
+    ``model_meta`` describes the architecture (see :meth:`metadata`) so that :meth:`from_metadata` rebuilds it.
+    """
+
+    def __init__(
+        self, policy_config: PolicyConfig, node_features: int, max_nodes: int, context_size: int,
+        branch: ContextBranch | None,
+    ) -> None:
+        super().__init__()
+        self.policy_config = policy_config
+        self.node_features = int(node_features)
+        self.max_nodes = int(max_nodes)
+        self.context_size = int(context_size)
+        self.branch = branch
+        self.actor = Actor(policy_config, node_features, branch.out_dim if branch is not None else None)
+
+    @property
+    def uses_context(self) -> bool:
+        return self.branch is not None
+
+    def context_tokens(self, obs: dict[str, torch.Tensor]) -> torch.Tensor | None:
+        """(B, T, 1, S, S) context -> (B, T, N, C) tokens, or None without a context branch."""
+        if self.branch is None:
+            return None
+        ctx = obs["context"]
+        b, t = ctx.shape[:2]
+        tokens = self.branch(ctx.reshape(b * t, *ctx.shape[2:]))
+        return tokens.reshape(b, t, *tokens.shape[1:])
+
+    def forward(
+        self, obs: dict[str, torch.Tensor], state: LSTMState | None = None
+    ) -> tuple[torch.Tensor, LSTMState | None]:
+        """Unmasked logits (B, T, K) and the LSTM state."""
+        return self.actor(obs, self.context_tokens(obs), state)
+
+    @torch.no_grad()
+    def act(
+        self, obs: dict[str, Any], state: LSTMState | None, *, greedy: bool, generator: torch.Generator | None = None
+    ) -> tuple[int, LSTMState | None]:
+        """One env observation (numpy, no batch axes) -> (node index, new state). Greedy = argmax, else sample."""
+        batch = obs_to_tensors({k: np.asarray(v)[None, None] for k, v in obs.items() if k != "context" or self.uses_context})
+        logits, state = self.forward(batch, state)
+        probs, _ = masked_probs_and_log_probs(logits[0, 0], batch["action_mask"][0, 0])
+        if greedy:
+            masked = logits[0, 0].masked_fill(~batch["action_mask"][0, 0], float("-inf"))
+            return int(torch.argmax(masked)), state
+        return int(torch.multinomial(probs, 1, generator=generator)), state
+
+    def metadata(self) -> dict[str, Any]:
+        return {
+            "policy_config": self.policy_config.to_dict(),
+            "node_features": self.node_features,
+            "max_nodes": self.max_nodes,
+            "context_size": self.context_size,
+            "branch": branch_metadata(self.branch),
+        }
+
+    @classmethod
+    def from_metadata(cls, meta: dict[str, Any]) -> "PolicyModel":
+        return cls(
+            PolicyConfig.from_dict(meta["policy_config"]), meta["node_features"], meta["max_nodes"],
+            meta["context_size"], rebuild_context_branch(meta["branch"]),
+        )
+
+    def numpy_weights(self) -> dict[str, np.ndarray]:
+        """State dict as numpy arrays (cheap to pickle to worker processes / Ray)."""
+        return {k: v.detach().cpu().numpy() for k, v in self.state_dict().items()}
+
+    def load_numpy_weights(self, weights: dict[str, np.ndarray]) -> None:
+        self.load_state_dict({k: torch.from_numpy(np.asarray(v)) for k, v in weights.items()})
+
+
+def polyak_update(target: nn.Module, online: nn.Module, tau: float) -> None:
+    """``target <- tau * online + (1 - tau) * target`` for parameters; buffers (BatchNorm stats) are copied."""
+    with torch.no_grad():
+        for t, o in zip(target.parameters(), online.parameters()):
+            t.mul_(1.0 - tau).add_(o, alpha=tau)
+        for t, o in zip(target.buffers(), online.buffers()):
+            t.copy_(o)
+
+
+def target_entropy(action_mask: torch.Tensor, fraction: float) -> torch.Tensor:
+    """``fraction · log |valid actions|`` per state; action_mask (..., K) bool -> (...) float (0 for <= 1 action)."""
+    count = action_mask.sum(dim=-1).clamp_min(1).to(torch.float32)
+    return fraction * torch.log(count)
+
+
+def alpha_loss(log_alpha: torch.Tensor, entropy: torch.Tensor, target: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
+    """Temperature loss ``mean_w log α · (H - H̄)``: α grows when the entropy is below target, shrinks above."""
+    return (log_alpha * (entropy - target).detach() * weight).sum() / weight.sum().clamp_min(1.0)
+
+
+class SACLearner:
+    """Networks, optimisers and the update step. ``policy`` (a :class:`PolicyModel`) is what workers receive."""
+
+    def __init__(self, policy: PolicyModel, config: SACConfig, device: str = "cpu") -> None:
+        self.config = config
+        self.device = torch.device(device)
+        self.policy = policy.to(self.device)
+        context_dim = policy.branch.out_dim if policy.branch is not None else None
+        pc, nf = policy.policy_config, policy.node_features
+        self.critic1 = Critic(pc, nf, context_dim).to(self.device)
+        self.critic2 = Critic(pc, nf, context_dim).to(self.device)
+        self.target1 = copy.deepcopy(self.critic1).requires_grad_(False)
+        self.target2 = copy.deepcopy(self.critic2).requires_grad_(False)
+        branch = policy.branch
+        self.encoder_trained = branch is not None and not branch.frozen
+        self.target_branch = copy.deepcopy(branch).requires_grad_(False) if self.encoder_trained else branch
+        self.log_alpha = torch.tensor(math.log(config.init_alpha), device=self.device, requires_grad=True)
+        critic_groups = [{"params": list(self.critic1.parameters()) + list(self.critic2.parameters()),
+                          "lr": config.critic_lr}]
+        if self.encoder_trained:
+            critic_groups.append({"params": list(branch.parameters()), "lr": config.encoder_lr})
+        self.critic_opt = torch.optim.Adam(critic_groups)
+        self.actor_opt = torch.optim.Adam(policy.actor.parameters(), lr=config.actor_lr)
+        self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=config.alpha_lr)
+        self.updates = 0
+
+    @property
+    def alpha(self) -> float:
+        return float(self.log_alpha.exp())
+
+    def _tokens(self, branch: ContextBranch | None, obs: dict[str, torch.Tensor]) -> torch.Tensor | None:
+        if branch is None:
+            return None
+        ctx = obs["context"]
+        b, t = ctx.shape[:2]
+        tokens = branch(ctx.reshape(b * t, *ctx.shape[2:]))
+        return tokens.reshape(b, t, *tokens.shape[1:])
+
+    def losses(self, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
+        """All SAC losses for one replay batch (see ``SequenceReplay.sample``) without stepping optimisers."""
+        cfg = self.config
+        obs = obs_to_tensors(batch["obs"], self.device)
+        action = torch.as_tensor(batch["action"], device=self.device).long()  # (B, W-1)
+        reward = torch.as_tensor(batch["reward"], device=self.device).float()
+        done = torch.as_tensor(batch["terminated"], device=self.device).float()
+        weight = torch.as_tensor(batch["loss_mask"], device=self.device).float()
+        mask = obs["action_mask"]  # (B, W, K)
+
+        self.policy.train()
+        tokens = self._tokens(self.policy.branch, obs)
+        q1, _ = self.critic1(obs, tokens)
+        q2, _ = self.critic2(obs, tokens)
+        logits, _ = self.policy.actor(obs, tokens.detach() if tokens is not None else None)
+        probs, log_probs = masked_probs_and_log_probs(logits, mask)
+        alpha = self.log_alpha.exp().detach()
+
+        with torch.no_grad():
+            target_tokens = self._tokens(self.target_branch, obs)
+            tq1, _ = self.target1(obs, target_tokens)
+            tq2, _ = self.target2(obs, target_tokens)
+            next_probs, next_log_probs = probs.detach()[:, 1:], log_probs.detach()[:, 1:]
+            next_q = torch.minimum(tq1, tq2)[:, 1:]
+            next_v = (next_probs * (next_q - alpha * next_log_probs)).sum(-1)
+            target = reward + cfg.gamma * (1.0 - done) * next_v
+
+        norm = weight.sum().clamp_min(1.0)
+        q1_a = q1[:, :-1].gather(-1, action.unsqueeze(-1)).squeeze(-1)
+        q2_a = q2[:, :-1].gather(-1, action.unsqueeze(-1)).squeeze(-1)
+        critic_loss = (((q1_a - target) ** 2 + (q2_a - target) ** 2) * weight).sum() / norm
+
+        cur_probs, cur_log_probs = probs[:, :-1], log_probs[:, :-1]
+        min_q = torch.minimum(q1, q2)[:, :-1].detach()
+        actor_loss = ((cur_probs * (alpha * cur_log_probs - min_q)).sum(-1) * weight).sum() / norm
+        entropy = -(cur_probs * cur_log_probs).sum(-1)
+        h_target = target_entropy(mask[:, :-1], cfg.target_entropy_frac)
+        temp_loss = alpha_loss(self.log_alpha, entropy, h_target, weight)
+        return {
+            "critic": critic_loss,
+            "actor": actor_loss,
+            "alpha_loss": temp_loss,
+            "entropy": ((entropy * weight).sum() / norm).detach(),
+            "target_entropy": ((h_target * weight).sum() / norm).detach(),
+            "q_mean": ((q1_a.detach() * weight).sum() / norm),
+            "target_mean": ((target * weight).sum() / norm),
+        }
+
+    def update(self, batch: dict[str, Any]) -> dict[str, float]:
+        """One gradient step on critics (+ encoder), actor and temperature, then the target update."""
+        cfg = self.config
+        out = self.losses(batch)
+        self.critic_opt.zero_grad(set_to_none=True)
+        self.actor_opt.zero_grad(set_to_none=True)
+        self.alpha_opt.zero_grad(set_to_none=True)
+        # The three losses touch disjoint parameter sets (actor sees detached tokens and Q), so one backward works.
+        (out["critic"] + out["actor"] + out["alpha_loss"]).backward()
+        critic_params = [p for g in self.critic_opt.param_groups for p in g["params"]]
+        grad_critic = nn.utils.clip_grad_norm_(critic_params, cfg.grad_clip)
+        grad_actor = nn.utils.clip_grad_norm_(self.policy.actor.parameters(), cfg.grad_clip)
+        self.critic_opt.step()
+        self.actor_opt.step()
+        self.alpha_opt.step()
+        polyak_update(self.target1, self.critic1, cfg.tau)
+        polyak_update(self.target2, self.critic2, cfg.tau)
+        if self.encoder_trained:
+            polyak_update(self.target_branch, self.policy.branch, cfg.tau)
+        self.updates += 1
+        stats = {k: float(v.detach()) for k, v in out.items()}
+        stats.update(alpha=self.alpha, grad_norm_critic=float(grad_critic), grad_norm_actor=float(grad_actor))
+        return stats
+
+    # ------------------------------------------------------------------ persistence
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "policy": self.policy.state_dict(),
+            "critic1": self.critic1.state_dict(),
+            "critic2": self.critic2.state_dict(),
+            "target1": self.target1.state_dict(),
+            "target2": self.target2.state_dict(),
+            "target_branch": self.target_branch.state_dict() if self.encoder_trained else None,
+            "log_alpha": self.log_alpha.detach().cpu(),
+            "critic_opt": self.critic_opt.state_dict(),
+            "actor_opt": self.actor_opt.state_dict(),
+            "alpha_opt": self.alpha_opt.state_dict(),
+            "updates": self.updates,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.policy.load_state_dict(state["policy"])
+        self.critic1.load_state_dict(state["critic1"])
+        self.critic2.load_state_dict(state["critic2"])
+        self.target1.load_state_dict(state["target1"])
+        self.target2.load_state_dict(state["target2"])
+        if self.encoder_trained:
+            self.target_branch.load_state_dict(state["target_branch"])
+        with torch.no_grad():
+            self.log_alpha.copy_(state["log_alpha"])
+        self.critic_opt.load_state_dict(state["critic_opt"])
+        self.actor_opt.load_state_dict(state["actor_opt"])
+        self.alpha_opt.load_state_dict(state["alpha_opt"])
+        self.updates = int(state["updates"])

@@ -1,0 +1,423 @@
+"""The SAC training loop: rounds of parallel collection and gradient steps, periodic greedy validation, logs and
+atomic checkpoints with resume.
+
+Run folder layout (``--out RUN``):
+
+- ``last.pt``: full training state (networks, optimisers, temperature, counters, configs), written atomically.
+- ``replay.npz``: the replay buffer at the same moment (so a resumed run continues with its data).
+- ``best.pt``: policy-only checkpoint with the best greedy *validation* result so far (SR, then SPL); this is the
+  file to evaluate (``macronav eval --policy checkpoint:RUN/best.pt``). Never chosen by replay reward.
+- ``final.pt``: policy-only checkpoint of the last weights.
+- ``train.csv`` (one row per round), ``validation.csv`` (one row per validation), ``tb/`` (TensorBoard:
+  ``losses/*``, ``charts/*``, ``validation/*``), ``config.json``, ``commands.txt``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from macronav.models.policy import policy_config
+from macronav.models.registry import build_context_branch
+from macronav.rl.replay import SequenceReplay
+from macronav.rl.rollout import EnvSpec, RoundResult, make_backend
+from macronav.rl.sac import PolicyModel, SACConfig, SACLearner
+
+CHECKPOINT_FORMAT = "macronav-sac-v1"
+
+
+@dataclass
+class TrainConfig:
+    """Everything ``macronav train`` needs (stored in ``config.json`` and the checkpoints).
+
+    preset: ``"small"`` or ``"paper"`` sizes (policy trunk and ViT). encoder: registry spec (``none``, ``ssl:PATH``,
+    ``vit-scratch``, ``resnet18[:PATH]``, ``resnet34[:PATH]``, ``file:PATH``). freeze_encoder: keep it fixed.
+    env: how to build the training environment; val_env: the validation environment (an episode list, iterated
+    by ``episode_index``) or ``None`` to skip validation; val_episodes: how many of its episodes each validation runs.
+    total_steps: stop after this many environment steps. backend, workers: rollout backend (``local``, ``inline``,
+    ``ray``) and worker count (``0`` = inline). steps_per_round: env steps per worker per round. learning_starts:
+    uniform-random actions and no updates until the buffer holds this many transitions. updates_per_step: gradient
+    steps per collected env step (update-to-data ratio). replay_capacity: entries in the replay ring.
+    eval_every, checkpoint_every: in env steps. save_replay: write ``replay.npz`` with each checkpoint.
+    learner_threads: torch threads of the learner process. seed: everything random derives from it.
+    policy_overrides: fields of ``PolicyConfig`` replacing the preset's. sac: SAC hyper-parameters.
+    """
+
+    preset: str = "small"
+    encoder: str = "none"
+    freeze_encoder: bool = False
+    env: EnvSpec = field(default_factory=lambda: EnvSpec("nav", {}))
+    val_env: EnvSpec | None = None
+    val_episodes: int = 20
+    total_steps: int = 20_000
+    backend: str = "local"
+    workers: int = 1
+    steps_per_round: int = 32
+    learning_starts: int = 1_000
+    updates_per_step: float = 0.25
+    replay_capacity: int = 10_000
+    eval_every: int = 2_000
+    checkpoint_every: int = 1_000
+    save_replay: bool = True
+    learner_threads: int = 1
+    seed: int = 0
+    policy_overrides: dict[str, Any] = field(default_factory=dict)
+    sac: SACConfig = field(default_factory=SACConfig)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "TrainConfig":
+        data = dict(data)
+        data["env"] = EnvSpec(**data["env"])
+        data["val_env"] = EnvSpec(**data["val_env"]) if data.get("val_env") else None
+        data["sac"] = SACConfig(**data["sac"])
+        return cls(**data)
+
+
+def atomic_torch_save(obj: Any, path: Path) -> None:
+    """``torch.save`` to a temporary file in the same folder, fsync, then rename over ``path``."""
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as fh:
+        torch.save(obj, fh)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def policy_checkpoint(policy: PolicyModel, config: TrainConfig, extra: dict[str, Any]) -> dict[str, Any]:
+    """The policy-only checkpoint dict that :func:`macronav.rl.agent.load_policy` reads."""
+    label = policy.branch.label if policy.branch is not None else "none (no context encoder)"
+    return {
+        "format": CHECKPOINT_FORMAT,
+        "kind": "policy",
+        "model": policy.metadata(),
+        "policy_state": policy.state_dict(),
+        "env": {"kind": config.env.kind, "config": config.env.config},
+        "encoder_label": label,
+        "train_config": config.to_dict(),
+        **extra,
+    }
+
+
+def probe_env(spec: EnvSpec) -> dict[str, Any]:
+    """Observation sizes of an environment: node feature count, K_max, context side."""
+    env = spec.make()
+    obs, _ = env.reset(seed=0)
+    close = getattr(env, "close", None)
+    if close:
+        close()
+    return {
+        "node_features": int(np.shape(obs["nodes"])[1]),
+        "max_nodes": int(np.shape(obs["nodes"])[0]),
+        "context_size": int(np.shape(obs["context"])[-1]),
+    }
+
+
+def build_policy(config: TrainConfig, sizes: dict[str, Any]) -> PolicyModel:
+    pc = policy_config(config.preset, **config.policy_overrides)
+    branch = build_context_branch(
+        config.encoder, preset=config.preset, context_size=sizes["context_size"], freeze=config.freeze_encoder
+    )
+    return PolicyModel(pc, sizes["node_features"], sizes["max_nodes"], sizes["context_size"], branch)
+
+
+def greedy_validation(policy: PolicyModel, spec: EnvSpec, episodes: int) -> dict[str, float]:
+    """Greedy (argmax) rollouts on the first ``episodes`` of the validation list: SR, SPL, mean return and steps."""
+    from macronav.evaluation.metrics import spl_term
+
+    env = spec.make()
+    policy.eval()
+    successes, spls, returns, lengths = [], [], [], []
+    for i in range(episodes):
+        obs, info = env.reset(options={"episode_index": i})
+        state, total, steps, done = None, 0.0, 0, False
+        while not done:
+            action, state = policy.act(obs, state, greedy=True)
+            obs, reward, terminated, truncated, info = env.step(action)
+            total += reward
+            steps += 1
+            done = terminated or truncated
+        success = bool(info.get("is_success", terminated))
+        successes.append(success)
+        spls.append(spl_term(success, float(info["optimal_length"]), float(info["path_length"])))
+        returns.append(total)
+        lengths.append(steps)
+    policy.train()
+    return {
+        "sr": float(np.mean(successes)),
+        "spl": float(np.mean(spls)),
+        "return": float(np.mean(returns)),
+        "steps": float(np.mean(lengths)),
+        "episodes": episodes,
+    }
+
+
+ROUND_FIELDS = (
+    "env_steps", "updates", "episodes", "wall_s", "round_s", "env_steps_per_s", "updates_per_s", "avg_env_steps_per_s",
+    "avg_updates_per_s", "worker_env_s", "worker_policy_s", "update_s", "train_sr", "train_spl", "train_return",
+    "train_length", "critic_loss", "actor_loss", "alpha_loss", "alpha", "entropy", "target_entropy", "q_mean",
+    "replay_transitions", "worker_restarts",
+)
+VAL_FIELDS = ("env_steps", "updates", "wall_s", "sr", "spl", "return", "steps", "episodes", "best")
+
+
+class CsvLog:
+    """Append-only CSV with a fixed header (kept across resumes)."""
+
+    def __init__(self, path: Path, fields: tuple[str, ...]) -> None:
+        self.fields = fields
+        new = not path.exists()
+        self.fh = open(path, "a", newline="")
+        self.writer = csv.DictWriter(self.fh, fieldnames=fields, extrasaction="ignore")
+        if new:
+            self.writer.writeheader()
+
+    def write(self, row: dict[str, Any]) -> None:
+        self.writer.writerow({k: row.get(k, "") for k in self.fields})
+        self.fh.flush()
+
+    def close(self) -> None:
+        self.fh.close()
+
+
+class Trainer:
+    """Owns learner, replay, backend and logs for one run folder."""
+
+    def __init__(self, config: TrainConfig, out: str | Path, *, resume: bool = False, progress: bool = True) -> None:
+        self.out = Path(out)
+        self.progress = progress
+        last = self.out / "last.pt"
+        if last.exists() and not resume:
+            raise FileExistsError(f"{self.out} already holds a run (last.pt); pass --resume or choose another --out")
+        state = None
+        if resume:
+            if not last.exists():
+                raise FileNotFoundError(f"--resume: no {last}")
+            state = torch.load(last, map_location="cpu", weights_only=False)
+            if state.get("format") != CHECKPOINT_FORMAT or state.get("kind") != "train-state":
+                raise ValueError(f"{last}: not a {CHECKPOINT_FORMAT} training state")
+            stored = TrainConfig.from_dict(state["train_config"])
+            # The stored run defines the model and environment; only the step budget and run-time knobs may change.
+            for name in ("total_steps", "backend", "workers", "learner_threads", "eval_every", "checkpoint_every"):
+                setattr(stored, name, getattr(config, name))
+            config = stored
+        self.config = config
+        self.out.mkdir(parents=True, exist_ok=True)
+        torch.set_num_threads(max(1, config.learner_threads))
+        torch.manual_seed(config.seed)
+        sizes = probe_env(config.env)
+        if state is not None:
+            policy = PolicyModel.from_metadata(state["model"])
+        else:
+            policy = build_policy(config, sizes)
+        self.learner = SACLearner(policy, config.sac)
+        obs_shapes = {
+            "nodes": (sizes["max_nodes"], sizes["node_features"]),
+            "node_mask": (sizes["max_nodes"],),
+            "action_mask": (sizes["max_nodes"],),
+            "adjacency": (sizes["max_nodes"], sizes["max_nodes"]),
+            "robot_index": (),
+        }
+        if policy.uses_context:
+            obs_shapes["context"] = (1, sizes["context_size"], sizes["context_size"])
+        self.replay = SequenceReplay(config.replay_capacity, obs_shapes, seed=config.seed)
+        self.env_steps = 0
+        self.episodes = 0
+        self.best = (-1.0, -1.0)
+        self.last_eval_step = 0
+        self.last_ckpt_step = 0
+        self.session = 0
+        if state is not None:
+            self.learner.load_state_dict(state["learner"])
+            self.env_steps = int(state["env_steps"])
+            self.episodes = int(state["episodes"])
+            self.best = tuple(state["best"])
+            self.last_eval_step = int(state["last_eval_step"])
+            self.last_ckpt_step = self.env_steps
+            self.session = int(state.get("session", 0)) + 1
+            replay_path = self.out / "replay.npz"
+            if replay_path.exists():
+                self.replay.load(replay_path)
+                self.replay.rng = np.random.default_rng([config.seed, self.session])
+            torch.set_rng_state(state["torch_rng"])
+        with open(self.out / "config.json", "w") as fh:
+            json.dump(config.to_dict(), fh, indent=2, default=str)
+        with open(self.out / "commands.txt", "a") as fh:
+            fh.write(f"{time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())} session {self.session}: "
+                     f"{' '.join(sys.argv)}\n")
+
+    # ------------------------------------------------------------------ checkpoints
+    def save(self) -> None:
+        cfg = self.config
+        state = {
+            "format": CHECKPOINT_FORMAT,
+            "kind": "train-state",
+            "model": self.learner.policy.metadata(),
+            "learner": self.learner.state_dict(),
+            "train_config": cfg.to_dict(),
+            "env": {"kind": cfg.env.kind, "config": cfg.env.config},
+            "env_steps": self.env_steps,
+            "episodes": self.episodes,
+            "best": list(self.best),
+            "last_eval_step": self.last_eval_step,
+            "session": self.session,
+            "torch_rng": torch.get_rng_state(),
+        }
+        if cfg.save_replay:
+            self.replay.save(self.out / "replay.npz")
+        atomic_torch_save(state, self.out / "last.pt")
+        self.last_ckpt_step = self.env_steps
+
+    def save_policy(self, name: str, extra: dict[str, Any]) -> None:
+        extra = {"env_steps": self.env_steps, "updates": self.learner.updates, **extra}
+        atomic_torch_save(policy_checkpoint(self.learner.policy, self.config, extra), self.out / name)
+
+    # ------------------------------------------------------------------ loop
+    def validate(self, writer, val_log: CsvLog, wall: float) -> dict[str, float] | None:
+        cfg = self.config
+        if cfg.val_env is None or cfg.val_episodes <= 0:
+            return None
+        result = greedy_validation(self.learner.policy, cfg.val_env, cfg.val_episodes)
+        key = (result["sr"], result["spl"])
+        improved = key > self.best
+        if improved:
+            self.best = key
+            self.save_policy("best.pt", {"validation": result})
+        for name in ("sr", "spl", "return", "steps"):
+            writer.add_scalar(f"validation/{name.upper() if name in ('sr', 'spl') else name}", result[name], self.env_steps)
+        val_log.write({**result, "env_steps": self.env_steps, "updates": self.learner.updates, "wall_s": wall,
+                       "best": int(improved)})
+        self.last_eval_step = self.env_steps
+        return result
+
+    def run(self) -> dict[str, Any]:
+        from torch.utils.tensorboard import SummaryWriter
+        from tqdm import tqdm
+
+        cfg, sac = self.config, self.config.sac
+        writer = SummaryWriter(str(self.out / "tb"))
+        round_log = CsvLog(self.out / "train.csv", ROUND_FIELDS)
+        val_log = CsvLog(self.out / "validation.csv", VAL_FIELDS)
+        backend = make_backend(cfg.backend, cfg.env, self.learner.policy.metadata(), cfg.seed * 1000 + self.session,
+                               cfg.workers)
+        bar = tqdm(total=cfg.total_steps, initial=min(self.env_steps, cfg.total_steps), unit="step",
+                   disable=not self.progress, dynamic_ncols=True)
+        start_wall = time.perf_counter()
+        start_steps, start_updates = self.env_steps, self.learner.updates
+        recent: list[Any] = []
+        last_stats: dict[str, float] = {}
+        summary: dict[str, Any] = {}
+        try:
+            while self.env_steps < cfg.total_steps:
+                round_start = time.perf_counter()
+                warmup = self.env_steps < cfg.learning_starts
+                backend.start_round(self.learner.policy.numpy_weights(), cfg.steps_per_round, warmup)
+                # Gradient steps owed for the data collected so far, done while the workers collect.
+                update_s, n_updates = 0.0, 0
+                if not warmup and len(self.replay) > 0:
+                    owed = cfg.updates_per_step * (self.env_steps - cfg.learning_starts)
+                    n_updates = max(0, int(owed) - self.learner.updates)
+                    t0 = time.perf_counter()
+                    for _ in range(n_updates):
+                        batch = self.replay.sample(sac.batch_size, sac.seq_len, sac.burn_in)
+                        last_stats = self.learner.update(batch)
+                    update_s = time.perf_counter() - t0
+                results: list[RoundResult] = backend.finish_round()
+                for r in results:
+                    for ep in r.episodes:
+                        self.replay.add_episode(ep.observations, ep.actions, ep.rewards, ep.terminated)
+                        recent.append(ep)
+                    self.env_steps += r.steps
+                self.episodes += sum(len(r.episodes) for r in results)
+                recent = recent[-100:]
+                round_s = time.perf_counter() - round_start
+                wall = time.perf_counter() - start_wall
+                steps_now = sum(r.steps for r in results)
+                row = {
+                    "env_steps": self.env_steps,
+                    "updates": self.learner.updates,
+                    "episodes": self.episodes,
+                    "wall_s": round(wall, 3),
+                    "round_s": round(round_s, 4),
+                    "env_steps_per_s": steps_now / round_s,
+                    "updates_per_s": n_updates / round_s,
+                    "avg_env_steps_per_s": (self.env_steps - start_steps) / wall,
+                    "avg_updates_per_s": (self.learner.updates - start_updates) / wall,
+                    "worker_env_s": sum(r.env_seconds for r in results),
+                    "worker_policy_s": sum(r.policy_seconds for r in results),
+                    "update_s": update_s,
+                    "replay_transitions": len(self.replay),
+                    "worker_restarts": backend.restarts,
+                }
+                if recent:
+                    row.update(self._train_metrics(recent))
+                if last_stats:
+                    row.update(critic_loss=last_stats["critic"], actor_loss=last_stats["actor"],
+                               alpha_loss=last_stats["alpha_loss"], alpha=last_stats["alpha"],
+                               entropy=last_stats["entropy"], target_entropy=last_stats["target_entropy"],
+                               q_mean=last_stats["q_mean"])
+                round_log.write(row)
+                self._tensorboard(writer, row)
+                bar.update(min(steps_now, max(0, cfg.total_steps - bar.n)))
+                bar.set_postfix(sr=f"{row.get('train_sr', 0):.2f}", sps=f"{row['avg_env_steps_per_s']:.1f}",
+                                ups=f"{row['avg_updates_per_s']:.2f}", refresh=False)
+                summary = row
+                if cfg.eval_every > 0 and self.env_steps - self.last_eval_step >= cfg.eval_every and not warmup:
+                    result = self.validate(writer, val_log, wall)
+                    if result is not None:
+                        bar.write(f"[validation @ {self.env_steps} steps] SR {result['sr']:.3f} SPL {result['spl']:.3f}")
+                if self.env_steps - self.last_ckpt_step >= cfg.checkpoint_every:
+                    self.save()
+            # final validation, checkpoints
+            wall = time.perf_counter() - start_wall
+            if cfg.val_env is not None and self.last_eval_step < self.env_steps:
+                self.validate(writer, val_log, wall)
+            self.save()
+            self.save_policy("final.pt", {})
+        finally:
+            backend.close()
+            bar.close()
+            writer.close()
+            round_log.close()
+            val_log.close()
+        summary["best_validation"] = {"sr": self.best[0], "spl": self.best[1]}
+        return summary
+
+    def _train_metrics(self, episodes: list[Any]) -> dict[str, float]:
+        from macronav.evaluation.metrics import spl_term
+
+        spls = []
+        for ep in episodes:
+            if math.isfinite(ep.optimal_length) and ep.optimal_length > 0 and ep.path_length >= 0:
+                spls.append(spl_term(ep.success, ep.optimal_length, ep.path_length))
+        return {
+            "train_sr": float(np.mean([ep.success for ep in episodes])),
+            "train_spl": float(np.mean(spls)) if spls else float("nan"),
+            "train_return": float(np.mean([ep.episode_return for ep in episodes])),
+            "train_length": float(np.mean([ep.length for ep in episodes])),
+        }
+
+    def _tensorboard(self, writer, row: dict[str, Any]) -> None:
+        step = self.env_steps
+        for key, tag in (("critic_loss", "losses/critic"), ("actor_loss", "losses/actor"), ("alpha_loss", "losses/alpha"),
+                         ("q_mean", "losses/q_mean"), ("alpha", "charts/alpha"), ("entropy", "charts/entropy"),
+                         ("target_entropy", "charts/target_entropy"), ("train_sr", "charts/SR"),
+                         ("train_spl", "charts/SPL"), ("train_return", "charts/episode_return"),
+                         ("train_length", "charts/episode_length"), ("env_steps_per_s", "charts/env_steps_per_s"),
+                         ("updates_per_s", "charts/updates_per_s"), ("avg_env_steps_per_s", "charts/avg_env_steps_per_s"),
+                         ("avg_updates_per_s", "charts/avg_updates_per_s"), ("worker_restarts", "charts/worker_restarts")):
+            value = row.get(key)
+            if value is not None and value == value:  # skip missing and NaN
+                writer.add_scalar(tag, float(value), step)

@@ -1,0 +1,234 @@
+"""Policy / critic networks and the encoder registry (macronav.models.policy, macronav.models.registry)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from macronav.models.policy import (
+    Actor,
+    Critic,
+    PolicyConfig,
+    masked_log_softmax,
+    masked_probs_and_log_probs,
+    policy_config,
+)
+from macronav.models.registry import (
+    ResNetTokens,
+    build_context_branch,
+    branch_metadata,
+    parse_encoder_spec,
+    rebuild_context_branch,
+)
+from macronav.rl.sac import PolicyModel, obs_to_tensors
+from test_rl_common import one_thread  # noqa: F401 (autouse fixture)
+
+K, F = 10, 7
+
+
+def random_obs(b: int, t: int, k: int = K, f: int = F, seed: int = 0, context: int | None = None) -> dict:
+    rng = np.random.default_rng(seed)
+    node_mask = rng.random((b, t, k)) < 0.7
+    node_mask[..., 0] = True
+    action_mask = node_mask & (rng.random((b, t, k)) < 0.8)
+    action_mask[..., 0] = False
+    action_mask[..., 1] = True
+    node_mask[..., 1] = True
+    adjacency = rng.random((b, t, k, k)) < 0.4
+    adjacency = adjacency | np.swapaxes(adjacency, -1, -2)
+    adjacency &= node_mask[..., :, None] & node_mask[..., None, :]
+    obs = {
+        "nodes": (rng.standard_normal((b, t, k, f)) * node_mask[..., None]).astype(np.float32),
+        "node_mask": node_mask,
+        "action_mask": action_mask,
+        "adjacency": adjacency,
+        "robot_index": np.zeros((b, t), np.int64),
+    }
+    if context is not None:
+        obs["context"] = rng.uniform(-1, 1, (b, t, 1, context, context)).astype(np.float32)
+    return obs
+
+
+def test_masked_softmax_puts_no_mass_on_invalid_actions():
+    gen = torch.Generator().manual_seed(0)
+    logits = torch.randn(64, 22, generator=gen) * 50.0
+    logits[:, 3] = 1e4  # an invalid action with a huge logit must still get exactly 0
+    mask = torch.rand(64, 22, generator=gen) < 0.4
+    mask[:, 3] = False
+    mask[:, 5] = True
+    probs, log_probs = masked_probs_and_log_probs(logits, mask)
+    assert torch.all(probs[~mask] == 0.0)
+    assert torch.all(log_probs[~mask] == 0.0)
+    torch.testing.assert_close(probs.sum(-1), torch.ones(64))
+    # matches a softmax over the valid entries computed by hand
+    row = 7
+    valid = logits[row][mask[row]]
+    torch.testing.assert_close(probs[row][mask[row]], torch.softmax(valid, 0))
+    assert torch.isinf(masked_log_softmax(logits, mask)[~mask]).all()
+
+
+def test_masked_softmax_padding_rows_are_finite_and_inputs_untouched():
+    logits = torch.randn(3, 5)
+    mask = torch.tensor([[True, False, False, False, False], [False] * 5, [True] * 5])
+    before_logits, before_mask = logits.clone(), mask.clone()
+    probs, log_probs = masked_probs_and_log_probs(logits, mask)
+    assert torch.equal(logits, before_logits) and torch.equal(mask, before_mask)
+    assert torch.all(probs[1] == 0) and torch.isfinite(log_probs).all()
+    assert probs[0, 0] == 1.0
+
+
+def test_gradient_never_reaches_invalid_logits():
+    logits = torch.randn(4, 6, requires_grad=True)
+    mask = torch.tensor([[1, 1, 0, 0, 1, 0]] * 4, dtype=torch.bool)
+    probs, log_probs = masked_probs_and_log_probs(logits, mask)
+    q = torch.randn(4, 6)
+    (probs * (0.3 * log_probs - q)).sum().backward()
+    assert torch.all(logits.grad[~mask] == 0)
+    assert torch.any(logits.grad[mask] != 0)
+
+
+@pytest.mark.parametrize("context", [None, 16])
+def test_actor_and_critic_shapes(context):
+    pc = policy_config("small", num_layers=1)
+    branch = build_context_branch("resnet18", preset="small", context_size=32) if context else None
+    obs = obs_to_tensors(random_obs(2, 3, context=32 if context else None))
+    model = PolicyModel(pc, F, K, 32, branch)
+    logits, (h, c) = model(obs)
+    assert logits.shape == (2, 3, K) and h.shape == (1, 2, pc.embed_dim)
+    critic = Critic(pc, F, branch.out_dim if branch else None)
+    q, _ = critic(obs, model.context_tokens(obs))
+    assert q.shape == (2, 3, K) and torch.isfinite(q).all()
+
+
+def test_padding_nodes_do_not_change_valid_outputs():
+    torch.manual_seed(0)
+    actor = Actor(policy_config("small"), F, None).eval()
+    obs = random_obs(2, 4, seed=1)
+    a = obs_to_tensors(obs)
+    changed = dict(obs)
+    changed["nodes"] = obs["nodes"] + 100.0 * (~obs["node_mask"])[..., None]  # garbage only on padding
+    b = obs_to_tensors(changed)
+    with torch.no_grad():
+        la, _ = actor(a, None)
+        lb, _ = actor(b, None)
+    valid = a["action_mask"]
+    torch.testing.assert_close(la[valid], lb[valid])
+
+
+def test_adjacency_restricts_node_attention():
+    """With one layer and adjacency on, a node's embedding depends only on itself and its neighbours."""
+    torch.manual_seed(0)
+    actor = Actor(PolicyConfig(embed_dim=32, num_layers=1, num_heads=4), F, None).eval()
+    obs = random_obs(1, 1, seed=2)
+    obs["node_mask"][:] = True
+    obs["adjacency"][:] = False
+    obs["adjacency"][0, 0, 2, 3] = obs["adjacency"][0, 0, 3, 2] = True
+    t = obs_to_tensors(obs)
+    with torch.no_grad():
+        z = actor.trunk.encode_nodes(t["nodes"][:, 0], t["node_mask"][:, 0], t["adjacency"][:, 0])
+        changed = t["nodes"].clone()
+        changed[0, 0, 5] += 3.0  # node 5 is connected to nobody
+        z2 = actor.trunk.encode_nodes(changed[:, 0], t["node_mask"][:, 0], t["adjacency"][:, 0])
+    others = [i for i in range(K) if i != 5]
+    torch.testing.assert_close(z[0, others], z2[0, others])
+    assert not torch.allclose(z[0, 5], z2[0, 5])
+
+
+def test_sequence_unroll_matches_step_by_step_acting():
+    torch.manual_seed(0)
+    model = PolicyModel(policy_config("small"), F, K, 16, None).eval()
+    obs = random_obs(1, 6, seed=3)
+    with torch.no_grad():
+        full, _ = model(obs_to_tensors(obs))
+        state = None
+        for t in range(6):
+            step_obs = {k: v[:, t : t + 1] for k, v in obs.items()}
+            logits, state = model(obs_to_tensors(step_obs), state)
+            torch.testing.assert_close(logits[0, 0], full[0, t], rtol=1e-5, atol=1e-5)
+
+
+def test_sampled_actions_are_always_valid():
+    model = PolicyModel(policy_config("small"), F, K, 16, None)
+    obs = {k: v[0, 0] for k, v in random_obs(1, 1, seed=4).items()}
+    valid = set(np.flatnonzero(obs["action_mask"]))
+    gen = torch.Generator().manual_seed(0)
+    seen = {model.act(obs, None, greedy=False, generator=gen)[0] for _ in range(300)}
+    assert seen <= valid and len(seen) > 1
+    assert model.act(obs, None, greedy=True)[0] in valid
+
+
+# ---------------------------------------------------------------------------------------------- registry
+
+
+def test_parse_encoder_spec():
+    assert parse_encoder_spec("none").kind == "none"
+    assert parse_encoder_spec("ssl:a/b.pt").path == "a/b.pt"
+    assert parse_encoder_spec("resnet34").path is None
+    assert str(parse_encoder_spec("file:/x/y.pt")) == "file:/x/y.pt"
+    for bad in ("", "dino", "ssl", "file:", "none:x", "vit-scratch:y"):
+        with pytest.raises(ValueError):
+            parse_encoder_spec(bad)
+
+
+@pytest.mark.parametrize("depth,expected", [(18, 11_170_240), (34, 21_278_400)])
+def test_resnet_parameter_counts_match_the_published_models(depth, expected):
+    # torchvision: resnet18 11,689,512 / resnet34 21,797,672 parameters; minus the classifier (513,000) and two of
+    # the three input channels of conv1 (2 * 64 * 7 * 7 = 6,272).
+    model = ResNetTokens(depth, 64)
+    assert sum(p.numel() for p in model.parameters()) == expected
+    assert model(torch.zeros(2, 1, 64, 64)).shape == (2, 4, 512)
+    assert model.num_tokens == 4
+
+
+def test_resnet_labels_are_honest_and_imagenet_file_loads(tmp_path):
+    random_branch = build_context_branch("resnet18", preset="small", context_size=64)
+    assert "random init" in random_branch.label and "ImageNet" not in random_branch.label
+    # A torchvision-format state dict: 3-channel conv1 and a classifier head.
+    donor = ResNetTokens(18, 64)
+    state = {k: v.clone() for k, v in donor.state_dict().items()}
+    rgb = torch.randn(64, 3, 7, 7)
+    state["conv1.weight"] = rgb
+    state["fc.weight"] = torch.zeros(1000, 512)
+    state["fc.bias"] = torch.zeros(1000)
+    path = tmp_path / "resnet18-imagenet.pth"
+    torch.save(state, path)
+    branch = build_context_branch(f"resnet18:{path}", preset="small", context_size=64)
+    assert "ImageNet weights" in branch.label
+    torch.testing.assert_close(branch.encoder.conv1.weight, rgb.sum(1, keepdim=True))
+    torch.testing.assert_close(branch.encoder.layer3[0].conv1.weight, donor.layer3[0].conv1.weight)
+    torch.save({"conv1.weight": torch.randn(64, 3, 7, 7)}, tmp_path / "partial.pth")
+    with pytest.raises(ValueError, match="does not match"):
+        build_context_branch(f"resnet18:{tmp_path / 'partial.pth'}", preset="small", context_size=64)
+    (tmp_path / "junk.pth").write_bytes(b"not a checkpoint")
+    with pytest.raises(Exception):
+        build_context_branch(f"resnet18:{tmp_path / 'junk.pth'}", preset="small", context_size=64)
+
+
+class _TinyTokens(torch.nn.Module):
+    def __init__(self):
+        super().__init__()
+        self.proj = torch.nn.Conv2d(1, 12, 4, 4)
+
+    def forward(self, x):
+        return self.proj(x).flatten(2).transpose(1, 2)
+
+
+def test_file_encoder_round_trips_through_metadata(tmp_path):
+    path = tmp_path / "enc.pt"
+    torch.jit.save(torch.jit.script(_TinyTokens()), path)
+    branch = build_context_branch(f"file:{path}", preset="small", context_size=16, freeze=True)
+    assert branch.out_dim == 12 and branch.frozen and "frozen" in branch.label
+    assert not any(p.requires_grad for p in branch.parameters())
+    rebuilt = rebuild_context_branch(branch_metadata(branch))
+    rebuilt.load_state_dict(branch.state_dict())
+    x = torch.randn(2, 1, 16, 16)
+    torch.testing.assert_close(rebuilt(x), branch(x))
+    with pytest.raises(FileNotFoundError):
+        build_context_branch(f"file:{tmp_path / 'missing.pt'}", preset="small", context_size=16)
+
+
+def test_frozen_branch_stays_in_eval_mode():
+    branch = build_context_branch("resnet18", preset="small", context_size=32, freeze=True)
+    branch.train()
+    assert not branch.encoder.training

@@ -1,0 +1,219 @@
+"""Discrete SAC arithmetic: target entropy, temperature update, soft targets with time-out bootstrap, masks."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from macronav.models.policy import policy_config
+from macronav.models.registry import build_context_branch
+from macronav.rl.sac import (
+    PolicyModel,
+    SACConfig,
+    SACLearner,
+    alpha_loss,
+    obs_to_tensors,
+    polyak_update,
+    target_entropy,
+)
+from test_rl_common import one_thread  # noqa: F401 (autouse fixture)
+
+K, F = 6, 5
+
+
+def make_learner(context: bool = False, freeze: bool = False, **sac) -> SACLearner:
+    torch.manual_seed(0)
+    branch = build_context_branch("resnet18", preset="small", context_size=32, freeze=freeze) if context else None
+    pc = policy_config("small", embed_dim=16, num_layers=1, num_heads=2)
+    return SACLearner(PolicyModel(pc, F, K, 32, branch), SACConfig(**sac))
+
+
+def make_batch(b: int = 3, w: int = 4, seed: int = 0, context: bool = False) -> dict:
+    rng = np.random.default_rng(seed)
+    node_mask = np.ones((b, w, K), bool)
+    action_mask = rng.random((b, w, K)) < 0.6
+    action_mask[..., 0] = False
+    action_mask[..., 1] = True
+    obs = {
+        "nodes": rng.standard_normal((b, w, K, F)).astype(np.float32),
+        "node_mask": node_mask,
+        "action_mask": action_mask,
+        "adjacency": np.ones((b, w, K, K), bool),
+        "robot_index": np.zeros((b, w), np.int64),
+    }
+    if context:
+        obs["context"] = rng.uniform(-1, 1, (b, w, 1, 32, 32)).astype(np.float32)
+    action = np.ones((b, w - 1), np.int64)
+    return {
+        "obs": obs,
+        "action": action,
+        "reward": rng.standard_normal((b, w - 1)).astype(np.float32),
+        "terminated": np.zeros((b, w - 1), bool),
+        "loss_mask": np.ones((b, w - 1), bool),
+    }
+
+
+def test_target_entropy_is_a_fraction_of_log_valid_actions():
+    mask = torch.tensor([[1, 1, 1, 1, 0, 0], [1, 0, 0, 0, 0, 0], [1] * 6, [0] * 6], dtype=torch.bool)
+    got = target_entropy(mask, 0.5)
+    torch.testing.assert_close(got, torch.tensor([0.5 * math.log(4), 0.0, 0.5 * math.log(6), 0.0]))
+
+
+def test_alpha_loss_gradient_and_direction():
+    log_alpha = torch.tensor(math.log(0.2), requires_grad=True)
+    entropy = torch.tensor([0.1, 0.4, 2.0])
+    target = torch.tensor([0.5, 0.5, 0.5])
+    weight = torch.tensor([1.0, 1.0, 0.0])  # the third (high-entropy) sample is masked out
+    alpha_loss(log_alpha, entropy, target, weight).backward()
+    # d/dlogα = mean over weighted samples of (H - H̄) = ((0.1-0.5) + (0.4-0.5)) / 2
+    assert log_alpha.grad.item() == pytest.approx(-0.25)
+    opt = torch.optim.SGD([log_alpha], lr=0.1)
+    opt.step()  # entropy below target -> temperature goes up
+    assert log_alpha.item() == pytest.approx(math.log(0.2) + 0.025)
+
+
+def test_alpha_rises_when_policy_entropy_is_below_target():
+    learner = make_learner(target_entropy_frac=1.0, alpha_lr=0.01)  # target = log|valid|, above any real entropy
+    before = learner.log_alpha.item()
+    learner.update(make_batch())
+    assert learner.log_alpha.item() > before
+    learner = make_learner(target_entropy_frac=0.0, alpha_lr=0.01)  # target 0, below any non-greedy entropy
+    before = learner.log_alpha.item()
+    learner.update(make_batch())
+    assert learner.log_alpha.item() < before
+
+
+def reference_target(learner: SACLearner, batch: dict) -> torch.Tensor:
+    """r + γ (1 - terminated) Σ_a π(a|s') [min Q'(s', a) - α log π(a|s')], computed independently."""
+    obs = obs_to_tensors(batch["obs"])
+    with torch.no_grad():
+        logits, _ = learner.policy(obs)
+        tq = torch.minimum(learner.target1(obs, None)[0], learner.target2(obs, None)[0])
+    alpha = learner.alpha
+    b, w, _ = logits.shape
+    out = torch.zeros(b, w - 1)
+    for i in range(b):
+        for t in range(w - 1):
+            valid = obs["action_mask"][i, t + 1]
+            p = torch.softmax(logits[i, t + 1][valid], 0)
+            v = (p * (tq[i, t + 1][valid] - alpha * torch.log(p))).sum()
+            done = float(batch["terminated"][i, t])
+            out[i, t] = float(batch["reward"][i, t]) + learner.config.gamma * (1 - done) * v
+    return out
+
+
+def test_truncation_bootstraps_and_success_does_not():
+    learner = make_learner()
+    batch = make_batch()
+    batch["terminated"][0, -1] = True  # success at the window's last transition of sample 0
+    # sample 1 ends in a time-out: not terminated, so it must bootstrap from the final observation
+    losses = learner.losses(batch)
+    expected = reference_target(learner, batch)
+    assert expected[0, -1].item() == pytest.approx(float(batch["reward"][0, -1]))
+    assert expected[1, -1].item() != pytest.approx(float(batch["reward"][1, -1]))
+    torch.testing.assert_close(losses["target_mean"], expected.mean(), rtol=1e-4, atol=1e-4)
+
+
+def test_critic_loss_matches_reference_and_ignores_masked_steps():
+    learner = make_learner()
+    batch = make_batch()
+    batch["loss_mask"][2, :] = False
+    batch["loss_mask"][0, 0] = False
+    obs = obs_to_tensors(batch["obs"])
+    target = reference_target(learner, batch)
+    with torch.no_grad():
+        q1 = learner.critic1(obs, None)[0][:, :-1].gather(-1, torch.as_tensor(batch["action"])[..., None])[..., 0]
+        q2 = learner.critic2(obs, None)[0][:, :-1].gather(-1, torch.as_tensor(batch["action"])[..., None])[..., 0]
+    m = torch.as_tensor(batch["loss_mask"]).float()
+    expected = (((q1 - target) ** 2 + (q2 - target) ** 2) * m).sum() / m.sum()
+    torch.testing.assert_close(learner.losses(batch)["critic"], expected, rtol=1e-4, atol=1e-4)
+
+
+def test_actor_loss_is_the_masked_soft_expectation():
+    learner = make_learner()
+    batch = make_batch(seed=5)
+    obs = obs_to_tensors(batch["obs"])
+    with torch.no_grad():
+        logits, _ = learner.policy(obs)
+        q = torch.minimum(learner.critic1(obs, None)[0], learner.critic2(obs, None)[0])
+    total = 0.0
+    for i in range(3):
+        for t in range(3):
+            valid = obs["action_mask"][i, t]
+            p = torch.softmax(logits[i, t][valid], 0)
+            total += float((p * (learner.alpha * torch.log(p) - q[i, t][valid])).sum())
+    assert learner.losses(batch)["actor"].item() == pytest.approx(total / 9, rel=1e-4, abs=1e-4)
+
+
+def test_invalid_q_values_cannot_leak_into_targets():
+    """Huge Q values on invalid actions of s' must not move the target (masks in every expectation)."""
+    learner = make_learner()
+    batch = make_batch()
+    base = learner.losses(batch)["target_mean"].item()
+    # Drop the invalid nodes from the graph and give them absurd features: their own Q values explode, yet
+    # they carry zero probability, so the soft value (and the target) must not move.
+    poisoned = {**batch, "obs": {**batch["obs"]}}
+    nodes = batch["obs"]["nodes"].copy()
+    invalid = ~batch["obs"]["action_mask"]
+    invalid[..., 0] = False  # the robot node is a real (non-action) node and stays as it is
+    poisoned["obs"]["node_mask"] = batch["obs"]["node_mask"] & ~invalid
+    nodes[invalid] = 1e3
+    poisoned["obs"]["nodes"] = nodes
+    clean = {**batch, "obs": {**batch["obs"], "node_mask": poisoned["obs"]["node_mask"]}}
+    assert learner.losses(poisoned)["target_mean"].item() == pytest.approx(
+        learner.losses(clean)["target_mean"].item(), rel=1e-5
+    )
+    assert math.isfinite(base)
+
+
+def test_update_changes_networks_polyak_moves_targets_and_inputs_stay_untouched():
+    learner = make_learner(tau=0.5)
+    batch = make_batch()
+    snapshot = {k: v.copy() for k, v in batch["obs"].items()}
+    actor_before = [p.detach().clone() for p in learner.policy.actor.parameters()]
+    critic_before = [p.detach().clone() for p in learner.critic1.parameters()]
+    target_before = [p.detach().clone() for p in learner.target1.parameters()]
+    stats = learner.update(batch)
+    assert all(math.isfinite(v) for v in stats.values())
+    assert any(not torch.equal(a, p) for a, p in zip(actor_before, learner.policy.actor.parameters()))
+    for t0, t1, c1 in zip(target_before, learner.target1.parameters(), learner.critic1.parameters()):
+        torch.testing.assert_close(t1, 0.5 * t0 + 0.5 * c1.detach())
+    assert any(not torch.equal(a, p) for a, p in zip(critic_before, learner.critic1.parameters()))
+    for key, value in snapshot.items():
+        assert np.array_equal(batch["obs"][key], value)
+    assert learner.updates == 1
+
+
+def test_polyak_update_arithmetic():
+    online, target = torch.nn.Linear(3, 2), torch.nn.Linear(3, 2)
+    expected = [0.005 * o.detach() + 0.995 * t.detach() for o, t in zip(online.parameters(), target.parameters())]
+    polyak_update(target, online, 0.005)
+    for e, t in zip(expected, target.parameters()):
+        torch.testing.assert_close(t, e)
+
+
+@pytest.mark.parametrize("freeze", [False, True])
+def test_encoder_fine_tuned_through_critic_or_frozen(freeze):
+    learner = make_learner(context=True, freeze=freeze, encoder_lr=1e-2)
+    encoder = learner.policy.branch.encoder
+    before = [p.detach().clone() for p in encoder.parameters()]
+    learner.update(make_batch(context=True))
+    changed = any(not torch.equal(a, p) for a, p in zip(before, encoder.parameters()))
+    assert changed is (not freeze)
+    assert (learner.target_branch is learner.policy.branch) is freeze
+
+
+def test_learner_state_round_trip():
+    learner = make_learner()
+    learner.update(make_batch())
+    state = learner.state_dict()
+    other = make_learner()
+    other.load_state_dict(state)
+    batch = make_batch(seed=9)
+    a, b = learner.losses(batch), other.losses(batch)
+    for key in ("critic", "actor", "alpha_loss"):
+        torch.testing.assert_close(a[key], b[key])
+    assert other.updates == 1

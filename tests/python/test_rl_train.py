@@ -1,0 +1,181 @@
+"""End-to-end SAC training on the tiny toy environment: inline, local-process and Ray backends, worker restarts,
+checkpoints, resume and ``load_policy``."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import time
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import torch
+
+from macronav.rl.agent import load_policy
+from macronav.rl.rollout import EnvSpec, LocalBackend, RayBackend
+from macronav.rl.sac import PolicyModel, SACConfig
+from macronav.rl.toy_env import ToyNavConfig, ToyNavEnv
+from macronav.rl.trainer import TrainConfig, Trainer, build_policy, policy_checkpoint, probe_env
+from test_rl_common import one_thread  # noqa: F401 (autouse fixture)
+
+TINY = {"embed_dim": 16, "num_layers": 1, "num_heads": 2}
+
+
+def toy_config(**changes) -> TrainConfig:
+    toy = ToyNavConfig(num_candidates=6, max_steps=12, context_size=16)
+    val = ToyNavConfig(num_candidates=6, max_steps=12, context_size=16, episode_seeds=[7, 8, 9])
+    base = dict(
+        env=EnvSpec("toy", toy.to_dict()), val_env=EnvSpec("toy", val.to_dict()), val_episodes=3,
+        total_steps=96, backend="inline", workers=0, steps_per_round=16, learning_starts=32, updates_per_step=0.1,
+        replay_capacity=400, eval_every=32, checkpoint_every=32, policy_overrides=TINY,
+        sac=SACConfig(batch_size=4, seq_len=3, burn_in=2),
+    )
+    base.update(changes)
+    return TrainConfig(**base)
+
+
+def read_csv(path):
+    with open(path) as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_inline_training_checkpoints_and_resume(tmp_path):
+    out = tmp_path / "run"
+    summary = Trainer(toy_config(), out, progress=False).run()
+    assert summary["env_steps"] >= 96 and summary["updates"] > 0
+    for name in ("last.pt", "best.pt", "final.pt", "replay.npz", "train.csv", "validation.csv", "config.json"):
+        assert (out / name).is_file(), name
+    assert any(p.name.startswith("events") for p in (out / "tb").iterdir())
+    rows = read_csv(out / "train.csv")
+    assert float(rows[-1]["env_steps_per_s"]) > 0 and rows[-1]["critic_loss"] != ""
+    val_rows = read_csv(out / "validation.csv")
+    assert len(val_rows) >= 2 and all(0.0 <= float(r["sr"]) <= 1.0 for r in val_rows)
+    best = max((float(r["sr"]), float(r["spl"])) for r in val_rows)
+    assert summary["best_validation"] == {"sr": best[0], "spl": best[1]}
+
+    # a second run into the same folder without --resume is refused
+    with pytest.raises(FileExistsError):
+        Trainer(toy_config(), out, progress=False)
+
+    first_updates = summary["updates"]
+    first_replay = int(np.load(out / "replay.npz")["counters"][2])
+    trainer = Trainer(toy_config(total_steps=160), out, resume=True, progress=False)
+    assert trainer.env_steps == summary["env_steps"] and trainer.learner.updates == first_updates
+    assert trainer.replay.total_transitions == first_replay
+    resumed = trainer.run()
+    assert resumed["env_steps"] >= 160 and resumed["updates"] > first_updates
+    assert len(read_csv(out / "train.csv")) > len(rows)
+    assert len((out / "commands.txt").read_text().splitlines()) == 2
+
+
+def test_load_policy_acts_validly_and_keeps_lstm_state(tmp_path):
+    out = tmp_path / "run"
+    Trainer(toy_config(total_steps=48), out, progress=False).run()
+    policy = load_policy(out / "best.pt")
+    assert policy.name.startswith("checkpoint:") and "none" in policy.label
+    assert policy.env_kind == "toy" and policy.nav_config is None
+    env = ToyNavEnv(ToyNavConfig.from_dict(policy.env_config))
+    obs, _ = env.reset(seed=3)
+    policy.reset(env)
+    assert policy._state is None
+    for _ in range(5):
+        action = policy.act(obs, env)
+        assert obs["action_mask"][action] == 1
+        obs, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            break
+    assert policy._state is not None or terminated
+    # a training-state file loads as a policy too
+    assert load_policy(out / "last.pt").model.max_nodes == policy.model.max_nodes
+    (tmp_path / "junk.pt").write_bytes(b"garbage")
+    with pytest.raises(ValueError):
+        load_policy(tmp_path / "junk.pt")
+    with pytest.raises(FileNotFoundError):
+        load_policy(tmp_path / "missing.pt")
+
+
+def test_checkpoint_policy_refuses_an_environment_with_other_sensing(tmp_path):
+    from macronav.envs.config import NavConfig
+
+    config = toy_config()
+    policy = build_policy(config, probe_env(config.env))
+    nav = TrainConfig(env=EnvSpec("nav", NavConfig().to_dict()))
+    torch.save(policy_checkpoint(policy, nav, {}), tmp_path / "nav.pt")
+    loaded = load_policy(tmp_path / "nav.pt")
+    assert loaded.nav_config == NavConfig()
+    loaded.reset(SimpleNamespace(config=NavConfig()))  # same sensing: fine
+    with pytest.raises(ValueError, match="sensor_range_m"):
+        loaded.reset(SimpleNamespace(config=NavConfig(sensor_range_m=10.0)))
+
+
+def backend_parts():
+    config = toy_config()
+    sizes = probe_env(config.env)
+    model = build_policy(config, sizes)
+    return config.env, model
+
+
+def check_round(results, steps, workers):
+    assert sorted(r.worker_id for r in results) == list(range(workers))
+    for r in results:
+        assert r.steps == steps
+        for ep in r.episodes:
+            assert ep.observations["nodes"].shape[0] == ep.length + 1
+            assert np.all(ep.observations["action_mask"][np.arange(ep.length), ep.actions] == 1)
+
+
+def test_local_backend_collects_and_restarts_a_killed_worker():
+    env_spec, model = backend_parts()
+    backend = LocalBackend(env_spec, model.metadata(), seed=0, num_workers=2)
+    try:
+        weights = model.numpy_weights()
+        backend.start_round(weights, 24, False)
+        check_round(backend.finish_round(), 24, 2)
+        os.kill(backend.procs[1].pid, signal.SIGKILL)
+        backend.procs[1].join(timeout=10)
+        backend.start_round(weights, 24, False)
+        results = backend.finish_round()  # worker 1's round is lost, it is replaced
+        assert [r.worker_id for r in results] == [0] and backend.restarts == 1
+        backend.start_round(weights, 24, True)
+        check_round(backend.finish_round(), 24, 2)
+    finally:
+        backend.close()
+
+
+def test_local_backend_end_to_end(tmp_path):
+    summary = Trainer(toy_config(backend="local", workers=1), tmp_path / "run", progress=False).run()
+    assert summary["env_steps"] >= 96 and summary["updates"] > 0 and summary["worker_restarts"] == 0
+
+
+@pytest.fixture(scope="module")
+def ray_session():
+    ray = pytest.importorskip("ray", reason="ray is not installed (optional extra: pip install macronav[ray])")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield ray
+    ray.shutdown()
+
+
+def test_ray_backend_collects_and_restarts_a_dead_actor(ray_session):
+    env_spec, model = backend_parts()
+    backend = RayBackend(env_spec, model.metadata(), seed=0, num_workers=2)
+    try:
+        weights = model.numpy_weights()
+        backend.start_round(weights, 16, False)
+        check_round(backend.finish_round(), 16, 2)
+        ray_session.kill(backend.actors[0])
+        time.sleep(0.5)
+        backend.start_round(weights, 16, False)
+        results = backend.finish_round()
+        assert [r.worker_id for r in results] == [1] and backend.restarts == 1
+        backend.start_round(weights, 16, False)
+        check_round(backend.finish_round(), 16, 2)
+    finally:
+        backend.close()
+
+
+def test_ray_backend_end_to_end(ray_session, tmp_path):
+    summary = Trainer(toy_config(backend="ray", workers=2), tmp_path / "run", progress=False).run()
+    assert summary["env_steps"] >= 96 and summary["updates"] > 0
+    assert isinstance(load_policy(tmp_path / "run" / "best.pt").model, PolicyModel)
