@@ -5,3 +5,5 @@
 #include "macronav/grid.hpp"
 #include "macronav/version.hpp"
 #include "macronav/raycast.hpp"
+#include "macronav/mapgen.hpp"
+#include "macronav/image_io.hpp"
