@@ -454,23 +454,19 @@ class NavEnv(gym.Env):
         timings["context"] = time.perf_counter() - t
 
         t = time.perf_counter()
-        visited = self._visited_flags(points)
-        to_goal = goal[None, :] - points
-        dist = np.sqrt((to_goal**2).sum(axis=1))
-        direction = np.divide(to_goal, dist[:, None], out=np.zeros_like(to_goal), where=dist[:, None] > 1e-9)
-        half = self._window_cells / 2.0
+        n = len(points)
+        rows = np.zeros((n, len(self.NODE_FEATURES)), dtype=np.float64)
+        to_goal = goal - points
+        dist = np.hypot(to_goal[:, 0], to_goal[:, 1])
+        np.divide(to_goal, dist[:, None], out=rows[:, 0:2], where=dist[:, None] > 1e-9)
+        rows[:, 2] = np.minimum(utility / cfg.utility_norm, 1.0)
+        rows[:, 3] = self._visited_flags(points)
+        rows[:, 4:6] = np.clip((points - robot) / (self._window_cells / 2.0), -1.0, 1.0)
+        rows[:, 6] = np.minimum(dist * (self._res / cfg.goal_distance_clip_m), 1.0)
+        rows[0, 7] = 1.0  # slot 0 is the robot
+        if goal_node:
+            rows[-1, 8] = 1.0  # the goal, when present, is the last valid slot
         feats = np.zeros((k_max, len(self.NODE_FEATURES)), dtype=np.float32)
-        rows = np.column_stack(
-            [
-                direction,
-                np.clip(utility / cfg.utility_norm, 0.0, 1.0),
-                visited,
-                np.clip((points - robot[None, :]) / half, -1.0, 1.0),
-                np.clip(dist * self._res / cfg.goal_distance_clip_m, 0.0, 1.0),
-                slots == 0,
-                slots == k_max - 1,
-            ]
-        )
         feats[slots] = rows
         node_mask = np.zeros(k_max, dtype=np.int8)
         node_mask[slots] = 1

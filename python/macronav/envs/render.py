@@ -36,11 +36,11 @@ def map_image(truth: np.ndarray, belief: np.ndarray, frontier: np.ndarray | None
 
 
 def render_state(env: "NavEnv", scale: int | None = None) -> np.ndarray:
-    """uint8 (H*scale, W*scale, 3) frame of ``env``'s current state (scale defaults to reach ~640 px width)."""
+    """uint8 (H*scale, W*scale, 3) frame of ``env``'s current state (scale defaults to at least ~900 px width)."""
     truth, belief = env.truth, env.belief
     h, w = truth.shape
     if scale is None:
-        scale = max(1, int(round(640 / w)))
+        scale = max(1, -(-900 // w))
     img = Image.fromarray(map_image(truth, belief, env._frontier)).resize((w * scale, h * scale), Image.NEAREST)
     draw = ImageDraw.Draw(img)
 
@@ -70,7 +70,7 @@ def save_png(frame: np.ndarray, path) -> None:
     Image.fromarray(frame).save(path)
 
 
-def save_gif(frames: list[np.ndarray], path, fps: float = 4.0, max_width: int = 480) -> None:
+def save_gif(frames: list[np.ndarray], path, fps: float = 4.0, max_width: int = 640) -> None:
     """An animated GIF of ``frames`` (downscaled to ``max_width`` px to keep it small)."""
     if not frames:
         raise ValueError("frames is empty")

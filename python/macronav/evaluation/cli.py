@@ -13,7 +13,7 @@ import argparse
 import json
 from pathlib import Path
 
-from macronav.envs.config import NavConfig
+from macronav.envs.config import TRAINING_SEED_OFFSET, NavConfig
 from macronav.evaluation.metrics import markdown_table, summarize
 from macronav.evaluation.runner import EvalOptions, default_workers, evaluate
 
@@ -40,7 +40,14 @@ def run(args: argparse.Namespace) -> int:
     nav = NavConfig(**overrides)
     from macronav.maps.episodes import load_episodes  # noqa: PLC0415
 
-    n = len(load_episodes(args.episodes))
+    episodes = load_episodes(args.episodes)
+    overlapping = [ep.id for ep in episodes if ep.map.get("kind") == "procedural"
+                   and int(ep.map.get("seed", 0)) >= TRAINING_SEED_OFFSET]
+    if overlapping:
+        print(f"error: {len(overlapping)} episodes (e.g. {overlapping[0]}) use procedural seeds >= "
+              f"{TRAINING_SEED_OFFSET}, the training range; evaluation maps must not overlap training maps")
+        return 2
+    n = len(episodes)
     if args.limit is not None:
         n = min(n, args.limit)
     if n == 0:
