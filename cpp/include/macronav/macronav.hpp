@@ -7,3 +7,5 @@
 #include "macronav/raycast.hpp"
 #include "macronav/mapgen.hpp"
 #include "macronav/image_io.hpp"
+#include "macronav/frontiers.hpp"
+#include "macronav/graph.hpp"
