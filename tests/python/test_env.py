@@ -237,3 +237,22 @@ def test_config_validation():
     assert NavConfig.from_dict(NavConfig().to_dict()) == NavConfig()
     with pytest.raises(ValueError, match="unknown"):
         NavConfig.from_dict({"nope": 1})
+
+
+@pytest.mark.dungeon
+def test_dungeon_source_uses_the_marked_start_and_goal():
+    from macronav.maps import dungeon_root, read_dungeon
+
+    root = dungeon_root()
+    if root is None:
+        pytest.skip("dungeon-nav data not present")
+    env = NavEnv(NavConfig(map_source="dungeon", dungeon_split="test", dungeon_root=str(root)))
+    obs, info = env.reset(seed=0)
+    gridmap, start, goal = read_dungeon(root / "test" / "1.png")
+    assert info["episode_id"] == "dungeon-test-1"
+    np.testing.assert_allclose(env.robot_xy, start)
+    np.testing.assert_allclose(env.goal_xy, goal)
+    assert env.resolution == pytest.approx(gridmap.resolution)
+    # the optimal length is the ground-truth geodesic, at least the straight line
+    assert info["optimal_length"] >= euclid_m(start, goal) * (0.2 / RES) - 1e-6
+    assert obs in env.observation_space

@@ -89,3 +89,19 @@ def test_demo_runs_and_writes_png_and_gif(tmp_path, capsys):
     assert "SR " in printed and "SPL " in printed
     assert len(list((tmp_path / "trajectories").glob("*.png"))) == 2
     assert list(tmp_path.glob("*.gif"))
+
+
+def test_combined_report_table(tmp_path):
+    from macronav.evaluation.report import combined_table
+
+    folders = []
+    for name in ("greedy", "oracle"):
+        out = tmp_path / name
+        evaluate(EvalOptions(policy=name, nav_config=small_procedural(), episode_indices=[0, 1], out_dir=out,
+                             progress=False))
+        folders.append(out)
+    table = combined_table(folders)
+    lines = table.splitlines()
+    assert lines[2].startswith("| policy | easy | medium | hard | all |")
+    assert lines[4].startswith("| greedy |") and lines[5].startswith("| oracle |")
+    assert "all 2" in lines[0]
