@@ -1,6 +1,46 @@
-// Bindings for macronav/context.hpp (placeholder until the module lands).
-#include "bind_common.hpp"
+// Bindings for macronav/context.hpp.
+#include "macronav/context.hpp"
+
+#include "bind_fields.hpp"
 
 namespace macronav::bind {
-void bind_context(py::module_& /*m*/) {}
+void bind_context(py::module_& m) {
+  m.def(
+      "render_context",
+      [](const py::object& belief_obj, const py::object& center_obj, const py::object& window_obj,
+         const py::object& size_obj) {
+        ConstOccupancyView belief = occupancy_arg(belief_obj, "belief");
+        const Point center = point_in_grid_arg(center_obj, belief, "center");
+        const int window = positive_int_arg(window_obj, "window");
+        const int size = positive_int_arg(size_obj, "size");
+        if (window > kMaxContextSide) throw py::value_error("window: at most " + std::to_string(kMaxContextSide));
+        if (size > kMaxContextSide) throw py::value_error("size: at most " + std::to_string(kMaxContextSide));
+        py::array_t<float> out({static_cast<py::ssize_t>(size), static_cast<py::ssize_t>(size)});
+        float* data = out.mutable_data();
+        {
+          py::gil_scoped_release release;
+          render_context(belief, center, window, size, data);
+        }
+        return out;
+      },
+      py::arg("belief"), py::arg("center"), py::arg("window"), py::arg("size"),
+      R"doc(Robot-centred context image: a square belief window, area-resampled.
+
+The window holds `window x window` cells starting at round(center - window / 2) on each axis (snapped to
+whole cells, so off-centre by at most half a cell). Cells map to free +1, occupied -1, unknown 0;
+intermediate probabilities (25..64) are 0 too, and cells outside the map count as unknown (0). The window
+is resampled to `size x size` with OpenCV INTER_AREA: each pixel is the area-weighted mean of the cells
+under it, downsampling or upsampling (an integer factor gives block means / repeated cells). Only the
+window is read.
+
+Args:
+    belief: int8 (H, W) occupancy grid.
+    center: (x, y) in cell units, inside the map.
+    window: window side in cells, 1..16384.
+    size: output side in pixels, 1..16384.
+
+Returns:
+    float32 (size, size) in [-1, 1], row = y.
+)doc");
+}
 }  // namespace macronav::bind

@@ -9,3 +9,8 @@
 #include "macronav/image_io.hpp"
 #include "macronav/frontiers.hpp"
 #include "macronav/graph.hpp"
+#include "macronav/distance.hpp"
+#include "macronav/sampling.hpp"
+#include "macronav/geodesic.hpp"
+#include "macronav/context.hpp"
+#include "macronav/random.hpp"

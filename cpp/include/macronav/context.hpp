@@ -1,0 +1,33 @@
+/// @file context.hpp
+/// @brief Robot-centred context images of the belief map, the encoder's input.
+#pragma once
+
+#include "macronav/grid.hpp"
+
+namespace macronav {
+
+/// Largest accepted `window` and `size` (guards against accidental huge allocations).
+constexpr int kMaxContextSide = 1 << 14;
+
+/// Context value of one belief cell: known free +1, occupied -1, unknown 0; intermediate probabilities
+/// (25..64, neither free nor occupied) also 0, as nothing is known for sure there.
+constexpr float context_value(std::int8_t v) noexcept { return is_free(v) ? 1.0f : (is_occupied(v) ? -1.0f : 0.0f); }
+
+/// First cell (row or column) of a window of side `window` centred at coordinate `center`: the window is
+/// snapped to whole cells, `round(center - window / 2)`, so it is off-centre by at most half a cell.
+int context_window_origin(double center, int window) noexcept;
+
+/// Renders the `window x window` cells around `center` (see context_window_origin) as context values
+/// (cells outside the map are unknown, 0) and area-resamples them to `out` (`size x size`, row-major,
+/// row = y) with OpenCV `INTER_AREA`. Each output pixel is the area-weighted mean of the cells under its
+/// footprint, for downsampling and upsampling alike (OpenCV's INTER_AREA upscaling weights are exact
+/// overlaps), so an integer downsampling factor gives plain block means and an integer upsampling
+/// factor repeats cells. Only the window is read.
+/// @throws InvalidArgument for an empty belief, a centre outside the map, `window` or `size` outside
+///         `[1, kMaxContextSide]`, or a missing output.
+void render_context(ConstOccupancyView belief, const Point& center, int window, int size, float* out);
+
+/// As above, returning a new `size x size` grid.
+Grid<float> render_context(ConstOccupancyView belief, const Point& center, int window, int size);
+
+}  // namespace macronav

@@ -1,0 +1,51 @@
+/// @file geodesic.hpp
+/// @brief Geodesic distance fields (fast marching) and shortest paths down them.
+#pragma once
+
+#include <optional>
+#include <vector>
+
+#include "macronav/grid.hpp"
+
+namespace macronav {
+
+/// Parameters of geodesic_field.
+struct GeodesicOptions {
+  /// Unknown cells (v < 0) are traversable (optimistic planning). Known-free cells (0 <= v < 25) always are;
+  /// occupied and intermediate (25..64) cells never are.
+  bool unknown_is_free = false;
+  /// Cells whose distance_to_obstacle (obstacles: occupied, unknown unless `unknown_is_free`, and the map
+  /// border) is below `clearance` cells are blocked too. The goal cell stays a source if it is traversable.
+  double clearance = 0.0;
+};
+
+/// Radius (cells) around the goal inside which cells with a straight, traversable segment to the goal get
+/// their exact Euclidean distance before marching starts (removes the point-source error of fast marching).
+constexpr double kGeodesicExactRadius = 5.0;
+
+/// Shortest collision-free path length (cells) from each cell centre to `goal`, written to `out` (same shape).
+/// Second-order fast marching (4-neighbour upwind stencil, binary heap) over traversable cells, seeded by
+/// the exact distances of kGeodesicExactRadius; movement is 4-connected (no squeezing between diagonal
+/// obstacles). Blocked and unreachable cells hold +inf; everything is +inf when the goal cell is not
+/// traversable. On an open map the relative error to the Euclidean distance is well below 1% (see tests).
+/// @throws InvalidArgument for an empty grid, a goal outside the map, a bad clearance, or a shape mismatch.
+void geodesic_field(ConstOccupancyView grid, const Point& goal, FloatView out, const GeodesicOptions& opts = {});
+
+/// As above, returning a new grid.
+Grid<float> geodesic_field(ConstOccupancyView grid, const Point& goal, const GeodesicOptions& opts = {});
+
+/// Polyline from `start` down `field` to its minimum: steepest descent over the 8 neighbours (a diagonal step
+/// only when both side cells are finite), then string pulling, keeping a vertex only where the straight
+/// segment would leave the finite cells (supercover test). Consecutive points have line of sight through
+/// finite cells. Vertices other than `start` (and `goal`) are cell centres. The path ends at the centre of
+/// the cell where descent stops (the goal cell for a geodesic_field output), or at `goal` when given, which
+/// must lie in that cell. `start` in that cell gives `[start]` (plus `goal` when given and different).
+/// Terminates: every descent step strictly lowers the field value.
+/// @throws InvalidArgument for an empty field, `start`/`goal` outside the map, a start cell that is not
+///         finite (unreachable), or a goal outside the final cell.
+std::vector<Point> shortest_path(ConstFloatView field, const Point& start, const std::optional<Point>& goal = {});
+
+/// Total length of a polyline (sum of segment lengths, cells); 0 for fewer than two points.
+double path_length(const std::vector<Point>& path);
+
+}  // namespace macronav
