@@ -36,7 +36,9 @@ def map_image(truth: np.ndarray, belief: np.ndarray, frontier: np.ndarray | None
 
 
 def render_state(env: "NavEnv", scale: int | None = None) -> np.ndarray:
-    """uint8 (H*scale, W*scale, 3) frame of ``env``'s current state (scale defaults to at least ~900 px width)."""
+    """uint8 (H*scale, W*scale, 3) frame of ``env``'s current state (scale defaults to at least ~900 px width):
+    unseen truth faded (floor light grey, walls grey), seen floor white, seen walls black, frontier cells orange,
+    kNN edges light blue, candidates blue, driven path red (start: red square), robot magenta, goal green."""
     truth, belief = env.truth, env.belief
     h, w = truth.shape
     if scale is None:
@@ -59,10 +61,14 @@ def render_state(env: "NavEnv", scale: int | None = None) -> np.ndarray:
         if np.isfinite(p[0]):
             x, y = px(p)
             draw.ellipse([x - r, y - r, x + r, y + r], fill=CANDIDATE)
+    sx, sy = px(traj[0])
+    draw.rectangle([sx - 1.5 * r, sy - 1.5 * r, sx + 1.5 * r, sy + 1.5 * r], fill=TRAJECTORY)
     gx, gy = px(env.goal_xy)
-    draw.ellipse([gx - 2 * r, gy - 2 * r, gx + 2 * r, gy + 2 * r], outline=GOAL, width=max(2, scale), fill=GOAL)
+    draw.ellipse([gx - 2 * r, gy - 2 * r, gx + 2 * r, gy + 2 * r], fill=GOAL)
     rx, ry = px(env.robot_xy)
-    draw.ellipse([rx - 2 * r, ry - 2 * r, rx + 2 * r, ry + 2 * r], fill=ROBOT)
+    draw.ellipse([rx - 1.5 * r, ry - 1.5 * r, rx + 1.5 * r, ry + 1.5 * r], fill=ROBOT)
+    # the goal as a ring on top, so it stays visible once the robot stands on it
+    draw.ellipse([gx - 3 * r, gy - 3 * r, gx + 3 * r, gy + 3 * r], outline=GOAL, width=max(2, scale))
     return np.asarray(img, dtype=np.uint8).copy()
 
 

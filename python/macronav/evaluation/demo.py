@@ -21,12 +21,12 @@ DEFAULT_CHECKPOINT = Path("checkpoints") / "small-ssl.pt"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--episodes", type=int, default=6, help="number of procedural episodes")
+    parser.add_argument("--episodes", type=int, default=12, help="number of procedural episodes")
     parser.add_argument("--workers", type=int, default=2, help="parallel processes")
     parser.add_argument("--out", type=Path, default=Path("out") / "demo", help="output folder")
     parser.add_argument("--policy", default="auto", help="auto (checkpoint if it loads, else optimistic), a baseline "
                         "name, or checkpoint:PATH")
-    parser.add_argument("--map-size", default="320x240", help="procedural map size WxH in cells (0.2 m each)")
+    parser.add_argument("--map-size", default="640x480", help="procedural map size WxH in cells (0.2 m each)")
     parser.add_argument("--seed", type=int, default=0, help="first demo episode (map seed 900000 + seed + i)")
 
 
@@ -80,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     results = evaluate(options)
     summary = summarize(results)
-    print(markdown_table(summary, options.title))
+    print(markdown_table(summary, options.title, skip_empty=True))
     print(f"SR {100 * summary['all']['sr']:.1f}%  SPL {100 * summary['all']['spl']:.1f}%  "
           f"({len(results)} episodes, {time.perf_counter() - start:.1f} s)")
     print(f"wrote {args.out}/trajectories/*.png, {args.out}/episode_{indices[0]:04d}.gif, summary.json, episodes.csv")

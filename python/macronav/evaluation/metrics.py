@@ -85,8 +85,9 @@ def summarize(results: Iterable[EpisodeResult]) -> dict[str, dict[str, float | i
     return out
 
 
-def markdown_table(summary: dict[str, dict[str, float | int]], title: str | None = None) -> str:
-    """One row per level (and "all"): SR and SPL in percent, and the episode count."""
+def markdown_table(summary: dict[str, dict[str, float | int]], title: str | None = None, skip_empty: bool = False) -> str:
+    """One row per level (and "all"): SR and SPL in percent, and the episode count; ``skip_empty`` leaves out
+    levels without episodes."""
     lines = []
     if title:
         lines += [f"**{title}**", ""]
@@ -96,6 +97,8 @@ def markdown_table(summary: dict[str, dict[str, float | int]], title: str | None
         if row is None:
             continue
         if row["n"] == 0:
+            if skip_empty:
+                continue
             lines.append(f"| {name} | 0 | – | – |")
         else:
             lines.append(f"| {name} | {row['n']} | {100 * row['sr']:.1f} | {100 * row['spl']:.1f} |")
