@@ -232,3 +232,35 @@ def test_frozen_branch_stays_in_eval_mode():
     branch = build_context_branch("resnet18", preset="small", context_size=32, freeze=True)
     branch.train()
     assert not branch.encoder.training
+
+
+def _vit_models():
+    try:
+        from macronav import models
+
+        return models if hasattr(models, "build_encoder") and hasattr(models, "save_encoder") else None
+    except ImportError:
+        return None
+
+
+@pytest.mark.skipif(_vit_models() is None, reason="macronav.models has no ViT encoder yet")
+def test_vit_scratch_and_ssl_branches(tmp_path):
+    models = _vit_models()
+    scratch = build_context_branch("vit-scratch", preset="small", context_size=64)
+    assert "random init" in scratch.label and scratch.recipe["kind"] == "vit-config"
+    torch.manual_seed(1)
+    pretrained = models.build_encoder("small")
+    path = tmp_path / "encoder.pt"
+    models.save_encoder(pretrained, path)
+    ssl = build_context_branch(f"ssl:{path}", preset="small", context_size=64)
+    assert "pre-trained" in ssl.label and not ssl.frozen
+    x = torch.rand(2, 1, 64, 64) * 2 - 1
+    pretrained.eval(), ssl.eval()
+    with torch.no_grad():
+        torch.testing.assert_close(ssl(x), pretrained(x))
+        rebuilt = rebuild_context_branch(branch_metadata(ssl))  # no access to the file needed
+        rebuilt.load_state_dict(ssl.state_dict())
+        rebuilt.eval()
+        torch.testing.assert_close(rebuilt(x), pretrained(x))
+    with pytest.raises(ValueError, match="px"):
+        build_context_branch(f"ssl:{path}", preset="small", context_size=32)

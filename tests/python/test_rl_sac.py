@@ -217,3 +217,17 @@ def test_learner_state_round_trip():
     for key in ("critic", "actor", "alpha_loss"):
         torch.testing.assert_close(a[key], b[key])
     assert other.updates == 1
+
+
+def test_cached_tokens_give_the_same_losses_as_contexts():
+    learner = make_learner(context=True, freeze=True)
+    batch = make_batch(context=True)
+    ctx = batch["obs"]["context"]
+    tokens = np.stack([[learner.policy.single_tokens(c) for c in row] for row in ctx])
+    cached = {**batch, "obs": {**{k: v for k, v in batch["obs"].items() if k != "context"}, "context_tokens": tokens}}
+    a, b = learner.losses(batch), learner.losses(cached)
+    for key in ("critic", "actor", "target_mean"):
+        torch.testing.assert_close(a[key], b[key], rtol=2e-3, atol=2e-3)  # float16 storage of the tokens
+    fine_tuned = make_learner(context=True, freeze=False)
+    with pytest.raises(ValueError, match="frozen"):
+        fine_tuned.losses(cached)

@@ -179,3 +179,20 @@ def test_ray_backend_end_to_end(ray_session, tmp_path):
     summary = Trainer(toy_config(backend="ray", workers=2), tmp_path / "run", progress=False).run()
     assert summary["env_steps"] >= 96 and summary["updates"] > 0
     assert isinstance(load_policy(tmp_path / "run" / "best.pt").model, PolicyModel)
+
+
+def test_frozen_encoder_with_cached_tokens(tmp_path):
+    toy = ToyNavConfig(num_candidates=6, max_steps=12, context_size=32)
+    val = ToyNavConfig(num_candidates=6, max_steps=12, context_size=32, episode_seeds=[7, 8])
+    config = toy_config(env=EnvSpec("toy", toy.to_dict()), val_env=EnvSpec("toy", val.to_dict()), val_episodes=2,
+                        encoder="resnet18", freeze_encoder=True, cache_tokens=True, total_steps=64)
+    trainer = Trainer(config, tmp_path / "run", progress=False)
+    assert "context_tokens" in trainer.replay.obs and "context" not in trainer.replay.obs
+    summary = trainer.run()
+    assert summary["updates"] > 0
+    policy = load_policy(tmp_path / "run" / "best.pt")
+    assert policy.model.branch.frozen and "random init" in policy.label
+    env = ToyNavEnv(toy)
+    obs, _ = env.reset(seed=1)
+    policy.reset(env)
+    assert obs["action_mask"][policy.act(obs, env)] == 1  # acts from the raw context map

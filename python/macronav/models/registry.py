@@ -184,10 +184,6 @@ def _vit_recipe(encoder: nn.Module, preset: str) -> dict[str, Any]:
     config = getattr(encoder, "config", None)
     if config is not None and hasattr(config, "to_dict"):
         return {"kind": "vit-config", "config": config.to_dict()}
-    if config is not None and hasattr(config, "__dataclass_fields__"):
-        from dataclasses import asdict
-
-        return {"kind": "vit-config", "config": asdict(config)}
     return {"kind": "vit-preset", "preset": preset}
 
 
@@ -324,11 +320,5 @@ def rebuild_context_branch(meta: dict[str, Any] | None) -> ContextBranch | None:
 
 
 def _build_vit_from_config(models: Any, config: dict[str, Any]) -> nn.Module:
-    """The ViT of a stored config dict, via whatever constructor ``macronav.models`` offers for it."""
-    preset = config.get("preset")
-    if hasattr(models, "ContextEncoder") and hasattr(models, "EncoderConfig"):
-        return models.ContextEncoder(models.EncoderConfig(**config))
-    if preset is not None:
-        overrides = {k: v for k, v in config.items() if k != "preset"}
-        return models.build_encoder(preset, **overrides)
-    raise ValueError("cannot rebuild the ViT encoder: macronav.models has no ContextEncoder/EncoderConfig")
+    """The ViT of a stored ``EncoderConfig`` dict (``macronav.models.ContextEncoder``), weights still random."""
+    return models.ContextEncoder(models.EncoderConfig.from_dict(config))

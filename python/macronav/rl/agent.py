@@ -17,8 +17,7 @@ from macronav.rl.sac import PolicyModel
 # NavConfig fields that change what the policy observes; they must match between training and evaluation.
 OBSERVATION_FIELDS = (
     "resolution", "sensor_range_m", "n_beams", "robot_radius_m", "num_candidates", "local_radius_m", "knn_k",
-    "visited_radius_m", "context_size", "context_window_m", "utility_norm", "goal_distance_clip_m", "max_steps",
-    "success_radius_m",
+    "visited_radius_m", "context_size", "context_window_m", "utility_norm", "goal_distance_clip_m",
 )
 
 

@@ -19,6 +19,9 @@ from macronav.rl.rollout import EnvSpec
 from macronav.rl.trainer import TrainConfig, Trainer
 
 # Per-preset defaults of the training schedule; command-line flags override them.
+# Procedural validation maps when no validation episode list exists (never used for training or testing).
+VALIDATION_SEED_BASE = 900_000
+
 PRESET_DEFAULTS = {
     "small": dict(batch_size=16, seq_len=8, burn_in=4, lr=3e-4, encoder_lr=1e-4, replay_capacity=10_000,
                   learning_starts=1_000, updates_per_step=0.25, context_size=64),
@@ -32,6 +35,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--encoder", default="none",
                         help="none | ssl:PATH | vit-scratch | resnet18[:IMAGENET.pth] | resnet34[:PATH] | file:PATH")
     parser.add_argument("--freeze-encoder", action="store_true", help="keep the context encoder's weights fixed")
+    parser.add_argument("--no-cache-tokens", action="store_true",
+                        help="with --freeze-encoder, store context maps (not encoder tokens) in the replay buffer")
     parser.add_argument("--maps", default="procedural",
                         help="'procedural' (generated maps, seeds >= 1e6), a dungeon-nav folder (its train/ split), "
                              "or 'toy' (the tiny test environment)")
@@ -110,9 +115,15 @@ def env_specs(args: argparse.Namespace, context_size: int) -> tuple[EnvSpec, Env
     if args.val_episodes == "none":
         return EnvSpec("nav", train.to_dict()), None
     path = _find_validation_list() if args.val_episodes == "auto" else Path(args.val_episodes)
+    if path is None and args.val_episodes == "auto":
+        # No shipped list yet: procedural maps with seeds VALIDATION_SEED_BASE + i (map seed = reset seed, offset 0),
+        # disjoint from training maps (seeds >= 1_000_000).
+        print(f"[train] no benchmarks/episodes/procedural_val*.json: validating on procedural seeds "
+              f"{VALIDATION_SEED_BASE}..{VALIDATION_SEED_BASE + args.val_count - 1}")
+        val = train.replace(map_source="procedural", procedural_seed_offset=0)
+        return EnvSpec("nav", train.to_dict()), EnvSpec("nav", val.to_dict())
     if path is None or not path.is_file():
-        raise SystemExit("no validation episode list found (benchmarks/episodes/procedural_val*.json); pass "
-                         "--val-episodes PATH or --val-episodes none (then there is no best checkpoint)")
+        raise SystemExit(f"--val-episodes: no such episode list {path}")
     val = train.replace(map_source="episodes", episodes=str(path.resolve()))
     return EnvSpec("nav", train.to_dict()), EnvSpec("nav", val.to_dict())
 
@@ -134,15 +145,19 @@ def run(args: argparse.Namespace) -> int:
             burn_in=_pick(args, "burn_in", defaults),
         )
         train_env, val_env = env_specs(args, defaults["context_size"])
+        val_seeds = None
+        if val_env is not None and val_env.kind == "nav" and val_env.config.get("map_source") == "procedural":
+            val_seeds = list(range(VALIDATION_SEED_BASE, VALIDATION_SEED_BASE + args.val_count))
         config = TrainConfig(
             preset=args.preset, encoder=args.encoder, freeze_encoder=args.freeze_encoder, env=train_env,
-            val_env=val_env, val_episodes=args.val_count, total_steps=args.steps, backend=args.backend,
+            val_env=val_env, val_episodes=args.val_count, val_seeds=val_seeds, total_steps=args.steps, backend=args.backend,
             workers=args.workers, steps_per_round=args.steps_per_round,
             learning_starts=_pick(args, "learning_starts", defaults),
             updates_per_step=_pick(args, "updates_per_step", defaults),
             replay_capacity=_pick(args, "replay_capacity", defaults), eval_every=args.eval_every,
             checkpoint_every=args.checkpoint_every, save_replay=not args.no_save_replay,
             learner_threads=args.threads, seed=args.seed, sac=sac,
+            cache_tokens=bool(args.freeze_encoder and args.encoder != "none" and not args.no_cache_tokens),
         )
     trainer = Trainer(config, args.out, resume=args.resume, progress=not args.no_progress)
     summary = trainer.run()

@@ -22,6 +22,7 @@ import numpy as np
 # Observation fields and their storage dtypes. Contexts are stored as float16 (halves memory, error < 1e-3 on [-1, 1]).
 OBS_DTYPES: dict[str, Any] = {
     "context": np.float16,
+    "context_tokens": np.float16,  # (N, C) tokens of a frozen encoder, stored instead of the context
     "nodes": np.float32,
     "node_mask": np.bool_,
     "action_mask": np.bool_,

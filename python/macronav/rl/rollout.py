@@ -89,16 +89,23 @@ class RolloutWorker:
     """One environment + policy copy; see the module docstring.
 
     model_meta: ``PolicyModel.metadata()``. seed_key: tuple mixed into the episode-seed stream, e.g.
-    ``(seed, worker_id, generation)``, so restarted or resumed workers never repeat a stream.
+    ``(seed, worker_id, generation)``, so restarted or resumed workers never repeat a stream. cache_tokens: store the
+    (frozen) encoder's tokens of every observation instead of its context map, so the learner never runs the encoder.
     """
 
-    def __init__(self, env_spec: EnvSpec, model_meta: dict[str, Any], worker_id: int, seed_key: tuple[int, ...]) -> None:
+    def __init__(
+        self, env_spec: EnvSpec, model_meta: dict[str, Any], worker_id: int, seed_key: tuple[int, ...],
+        cache_tokens: bool = False,
+    ) -> None:
         torch.set_num_threads(1)
         self.worker_id = worker_id
         self.env = env_spec.make()
         self.model = PolicyModel.from_metadata(model_meta)
         self.model.eval()
-        self.with_context = self.model.uses_context
+        if cache_tokens and not (self.model.branch is not None and self.model.branch.frozen):
+            raise ValueError("cache_tokens needs a frozen context encoder")
+        self.cache_tokens = cache_tokens
+        self.context_field = ("context_tokens" if cache_tokens else "context") if self.model.uses_context else None
         seq = np.random.SeedSequence(list(seed_key))
         self.rng = np.random.default_rng(seq)
         self.torch_gen = torch.Generator().manual_seed(int(seq.generate_state(1)[0]))
@@ -106,11 +113,17 @@ class RolloutWorker:
 
     def _start_episode(self) -> None:
         obs, _ = self.env.reset(seed=int(self.rng.integers(0, 2**31 - 1)))
+        obs = self._with_tokens(obs)
         self._obs = obs
         self._state = None
         self._observations = [obs]
         self._actions: list[int] = []
         self._rewards: list[float] = []
+
+    def _with_tokens(self, obs: dict[str, Any]) -> dict[str, Any]:
+        if not self.cache_tokens:
+            return obs
+        return {**obs, "context_tokens": self.model.single_tokens(obs["context"])}
 
     def collect(self, weights: dict[str, np.ndarray] | None, steps: int, random_actions: bool) -> RoundResult:
         """Load ``weights`` (if given) and run ``steps`` env steps; return the episodes finished meanwhile."""
@@ -133,7 +146,8 @@ class RolloutWorker:
             t1 = time.perf_counter()
             obs, reward, terminated, truncated, info = self.env.step(action)
             t2 = time.perf_counter()
-            policy_s += t1 - t0
+            obs = self._with_tokens(obs)
+            policy_s += t1 - t0 + time.perf_counter() - t2
             env_s += t2 - t1
             for stage, seconds in (info.get("timings") or {}).items():
                 stages[stage] = stages.get(stage, 0.0) + float(seconds)
@@ -144,7 +158,7 @@ class RolloutWorker:
             if terminated or truncated:
                 episodes.append(
                     EpisodeRecord(
-                        observations=stack_observations(self._observations, self.with_context),
+                        observations=stack_observations(self._observations, self.context_field),
                         actions=np.asarray(self._actions, np.int64),
                         rewards=np.asarray(self._rewards, np.float32),
                         terminated=bool(terminated),  # success wins over a simultaneous time-out
@@ -168,8 +182,12 @@ class InlineBackend:
 
     name = "inline"
 
-    def __init__(self, env_spec: EnvSpec, model_meta: dict[str, Any], seed: int, num_workers: int = 1) -> None:
-        self.workers = [RolloutWorker(env_spec, model_meta, i, (seed, i, 0)) for i in range(max(1, num_workers))]
+    def __init__(
+        self, env_spec: EnvSpec, model_meta: dict[str, Any], seed: int, num_workers: int = 1, cache_tokens: bool = False
+    ) -> None:
+        self.workers = [
+            RolloutWorker(env_spec, model_meta, i, (seed, i, 0), cache_tokens) for i in range(max(1, num_workers))
+        ]
         self.restarts = 0
         self._pending: tuple[Any, int, bool] | None = None
 
@@ -185,9 +203,9 @@ class InlineBackend:
         pass
 
 
-def _worker_process(conn, env_spec: EnvSpec, model_meta: dict[str, Any], worker_id: int, seed_key) -> None:
+def _worker_process(conn, env_spec: EnvSpec, model_meta: dict[str, Any], worker_id: int, seed_key, cache_tokens) -> None:
     try:
-        worker = RolloutWorker(env_spec, model_meta, worker_id, seed_key)
+        worker = RolloutWorker(env_spec, model_meta, worker_id, seed_key, cache_tokens)
     except Exception:  # report construction errors instead of dying silently
         conn.send(("error", traceback.format_exc()))
         return
@@ -213,8 +231,9 @@ class LocalBackend:
 
     def __init__(
         self, env_spec: EnvSpec, model_meta: dict[str, Any], seed: int, num_workers: int, max_restarts: int = 100,
-        start_timeout: float = 300.0,
+        start_timeout: float = 300.0, cache_tokens: bool = False,
     ) -> None:
+        self.cache_tokens = cache_tokens
         if num_workers < 1:
             raise ValueError(f"the local backend needs num_workers >= 1, got {num_workers}")
         self.ctx = mp.get_context("spawn")
@@ -234,7 +253,7 @@ class LocalBackend:
         parent, child = self.ctx.Pipe()
         key = (self.seed, i, self.generation[i])
         proc = self.ctx.Process(
-            target=_worker_process, args=(child, self.env_spec, self.model_meta, i, key), daemon=True,
+            target=_worker_process, args=(child, self.env_spec, self.model_meta, i, key, self.cache_tokens), daemon=True,
             name=f"macronav-rollout-{i}",
         )
         proc.start()
@@ -314,8 +333,9 @@ class RayBackend:
 
     def __init__(
         self, env_spec: EnvSpec, model_meta: dict[str, Any], seed: int, num_workers: int, cpus_per_worker: float = 1.0,
-        max_restarts: int = 100,
+        max_restarts: int = 100, cache_tokens: bool = False,
     ) -> None:
+        self.cache_tokens = cache_tokens
         import ray
 
         if num_workers < 1:
@@ -332,7 +352,8 @@ class RayBackend:
         self.futures: list[Any] = []
 
     def _spawn(self, i: int):
-        return self.actor_cls.remote(self.env_spec, self.model_meta, i, (self.seed, i, self.generation[i]))
+        key = (self.seed, i, self.generation[i])
+        return self.actor_cls.remote(self.env_spec, self.model_meta, i, key, self.cache_tokens)
 
     def start_round(self, weights: dict[str, np.ndarray], steps: int, random_actions: bool) -> None:
         ref = self.ray.put(weights)  # one copy in the object store, shared by all actors
@@ -363,13 +384,13 @@ class RayBackend:
 
 
 def make_backend(
-    name: str, env_spec: EnvSpec, model_meta: dict[str, Any], seed: int, num_workers: int
+    name: str, env_spec: EnvSpec, model_meta: dict[str, Any], seed: int, num_workers: int, cache_tokens: bool = False
 ) -> InlineBackend | LocalBackend | RayBackend:
     """``"local"`` (``num_workers == 0`` means inline), ``"inline"`` or ``"ray"``."""
     if name == "inline" or (name == "local" and num_workers == 0):
-        return InlineBackend(env_spec, model_meta, seed)
+        return InlineBackend(env_spec, model_meta, seed, cache_tokens=cache_tokens)
     if name == "local":
-        return LocalBackend(env_spec, model_meta, seed, num_workers)
+        return LocalBackend(env_spec, model_meta, seed, num_workers, cache_tokens=cache_tokens)
     if name == "ray":
-        return RayBackend(env_spec, model_meta, seed, max(1, num_workers))
+        return RayBackend(env_spec, model_meta, seed, max(1, num_workers), cache_tokens=cache_tokens)
     raise ValueError(f"backend must be 'local', 'inline' or 'ray', got {name!r}")

@@ -65,7 +65,7 @@ def obs_to_tensors(obs: dict[str, np.ndarray], device: torch.device | str = "cpu
     out = {}
     for key, value in obs.items():
         t = torch.as_tensor(np.asarray(value))
-        if key in ("context", "nodes"):
+        if key in ("context", "context_tokens", "nodes"):
             t = t.float()
         elif key in ("node_mask", "action_mask", "adjacency"):
             t = t.bool()
@@ -75,10 +75,29 @@ def obs_to_tensors(obs: dict[str, np.ndarray], device: torch.device | str = "cpu
     return out
 
 
-def stack_observations(observations: list[dict[str, Any]], with_context: bool) -> dict[str, np.ndarray]:
-    """A list of env observation dicts -> field -> (T, ...) arrays (``context`` dropped unless ``with_context``)."""
-    keys = ["nodes", "node_mask", "action_mask", "adjacency", "robot_index"] + (["context"] if with_context else [])
+GRAPH_FIELDS = ("nodes", "node_mask", "action_mask", "adjacency", "robot_index")
+
+
+def stack_observations(observations: list[dict[str, Any]], context_field: str | None) -> dict[str, np.ndarray]:
+    """A list of observation dicts -> field -> (T, ...) arrays: the graph fields plus ``context_field``
+    (``"context"``, ``"context_tokens"`` or None for no context)."""
+    keys = list(GRAPH_FIELDS) + ([context_field] if context_field else [])
     return {k: np.stack([np.asarray(o[k]) for o in observations]) for k in keys}
+
+
+def branch_tokens(branch: ContextBranch | None, obs: dict[str, torch.Tensor]) -> torch.Tensor | None:
+    """Context tokens (B, T, N, C) of ``obs``: precomputed ``context_tokens`` when present (frozen encoder), else
+    ``branch`` applied to ``context`` (B, T, 1, S, S); None without a branch."""
+    if branch is None:
+        return None
+    if "context_tokens" in obs:
+        if not branch.frozen:
+            raise ValueError("precomputed context_tokens are only valid for a frozen encoder")
+        return obs["context_tokens"]
+    ctx = obs["context"]
+    b, t = ctx.shape[:2]
+    tokens = branch(ctx.reshape(b * t, *ctx.shape[2:]))
+    return tokens.reshape(b, t, *tokens.shape[1:])
 
 
 class PolicyModel(nn.Module):
@@ -104,13 +123,15 @@ class PolicyModel(nn.Module):
         return self.branch is not None
 
     def context_tokens(self, obs: dict[str, torch.Tensor]) -> torch.Tensor | None:
-        """(B, T, 1, S, S) context -> (B, T, N, C) tokens, or None without a context branch."""
-        if self.branch is None:
-            return None
-        ctx = obs["context"]
-        b, t = ctx.shape[:2]
-        tokens = self.branch(ctx.reshape(b * t, *ctx.shape[2:]))
-        return tokens.reshape(b, t, *tokens.shape[1:])
+        """(B, T, 1, S, S) context -> (B, T, N, C) tokens, or None without a context branch. Precomputed
+        ``obs["context_tokens"]`` (frozen encoders, see ``RolloutWorker``) are used as they are."""
+        return branch_tokens(self.branch, obs)
+
+    @torch.no_grad()
+    def single_tokens(self, context: np.ndarray) -> np.ndarray:
+        """One (1, S, S) context -> its (N, C) tokens as float16 (what the replay stores for frozen encoders)."""
+        tokens = self.branch(torch.as_tensor(np.asarray(context, np.float32))[None])
+        return tokens[0].numpy().astype(np.float16)
 
     def forward(
         self, obs: dict[str, torch.Tensor], state: LSTMState | None = None
@@ -123,7 +144,10 @@ class PolicyModel(nn.Module):
         self, obs: dict[str, Any], state: LSTMState | None, *, greedy: bool, generator: torch.Generator | None = None
     ) -> tuple[int, LSTMState | None]:
         """One env observation (numpy, no batch axes) -> (node index, new state). Greedy = argmax, else sample."""
-        batch = obs_to_tensors({k: np.asarray(v)[None, None] for k, v in obs.items() if k != "context" or self.uses_context})
+        keep = set(GRAPH_FIELDS)
+        if self.uses_context:
+            keep.add("context_tokens" if "context_tokens" in obs else "context")
+        batch = obs_to_tensors({k: np.asarray(obs[k])[None, None] for k in keep})
         logits, state = self.forward(batch, state)
         probs, _ = masked_probs_and_log_probs(logits[0, 0], batch["action_mask"][0, 0])
         if greedy:
@@ -203,15 +227,8 @@ class SACLearner:
 
     @property
     def alpha(self) -> float:
-        return float(self.log_alpha.exp())
+        return float(self.log_alpha.detach().exp())
 
-    def _tokens(self, branch: ContextBranch | None, obs: dict[str, torch.Tensor]) -> torch.Tensor | None:
-        if branch is None:
-            return None
-        ctx = obs["context"]
-        b, t = ctx.shape[:2]
-        tokens = branch(ctx.reshape(b * t, *ctx.shape[2:]))
-        return tokens.reshape(b, t, *tokens.shape[1:])
 
     def losses(self, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
         """All SAC losses for one replay batch (see ``SequenceReplay.sample``) without stepping optimisers."""
@@ -224,7 +241,7 @@ class SACLearner:
         mask = obs["action_mask"]  # (B, W, K)
 
         self.policy.train()
-        tokens = self._tokens(self.policy.branch, obs)
+        tokens = branch_tokens(self.policy.branch, obs)
         q1, _ = self.critic1(obs, tokens)
         q2, _ = self.critic2(obs, tokens)
         logits, _ = self.policy.actor(obs, tokens.detach() if tokens is not None else None)
@@ -232,7 +249,7 @@ class SACLearner:
         alpha = self.log_alpha.exp().detach()
 
         with torch.no_grad():
-            target_tokens = self._tokens(self.target_branch, obs)
+            target_tokens = branch_tokens(self.target_branch, obs)
             tq1, _ = self.target1(obs, target_tokens)
             tq2, _ = self.target2(obs, target_tokens)
             next_probs, next_log_probs = probs.detach()[:, 1:], log_probs.detach()[:, 1:]

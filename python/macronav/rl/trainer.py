@@ -43,13 +43,16 @@ class TrainConfig:
     preset: ``"small"`` or ``"paper"`` sizes (policy trunk and ViT). encoder: registry spec (``none``, ``ssl:PATH``,
     ``vit-scratch``, ``resnet18[:PATH]``, ``resnet34[:PATH]``, ``file:PATH``). freeze_encoder: keep it fixed.
     env: how to build the training environment; val_env: the validation environment (an episode list, iterated
-    by ``episode_index``) or ``None`` to skip validation; val_episodes: how many of its episodes each validation runs.
+    by ``episode_index``) or ``None`` to skip validation; val_episodes: how many of its episodes each validation runs;
+    val_seeds: reset seeds to use instead of ``episode_index`` (procedural validation without an episode list).
     total_steps: stop after this many environment steps. backend, workers: rollout backend (``local``, ``inline``,
     ``ray``) and worker count (``0`` = inline). steps_per_round: env steps per worker per round. learning_starts:
     uniform-random actions and no updates until the buffer holds this many transitions. updates_per_step: gradient
     steps per collected env step (update-to-data ratio). replay_capacity: entries in the replay ring.
     eval_every, checkpoint_every: in env steps. save_replay: write ``replay.npz`` with each checkpoint.
     learner_threads: torch threads of the learner process. seed: everything random derives from it.
+    cache_tokens: with a frozen encoder, workers store its tokens instead of context maps and the learner never runs
+    the encoder (much faster; more replay memory: N x C float16 per entry).
     policy_overrides: fields of ``PolicyConfig`` replacing the preset's. sac: SAC hyper-parameters.
     """
 
@@ -59,6 +62,7 @@ class TrainConfig:
     env: EnvSpec = field(default_factory=lambda: EnvSpec("nav", {}))
     val_env: EnvSpec | None = None
     val_episodes: int = 20
+    val_seeds: list[int] | None = None
     total_steps: int = 20_000
     backend: str = "local"
     workers: int = 1
@@ -71,6 +75,7 @@ class TrainConfig:
     save_replay: bool = True
     learner_threads: int = 1
     seed: int = 0
+    cache_tokens: bool = False
     policy_overrides: dict[str, Any] = field(default_factory=dict)
     sac: SACConfig = field(default_factory=SACConfig)
 
@@ -133,15 +138,21 @@ def build_policy(config: TrainConfig, sizes: dict[str, Any]) -> PolicyModel:
     return PolicyModel(pc, sizes["node_features"], sizes["max_nodes"], sizes["context_size"], branch)
 
 
-def greedy_validation(policy: PolicyModel, spec: EnvSpec, episodes: int) -> dict[str, float]:
-    """Greedy (argmax) rollouts on the first ``episodes`` of the validation list: SR, SPL, mean return and steps."""
+def greedy_validation(
+    policy: PolicyModel, spec: EnvSpec, episodes: int, seeds: list[int] | None = None
+) -> dict[str, float]:
+    """Greedy (argmax) rollouts on the first ``episodes`` of the validation list (or on ``reset(seed=seeds[i])``):
+    SR, SPL, mean return and steps."""
     from macronav.evaluation.metrics import spl_term
 
     env = spec.make()
     policy.eval()
     successes, spls, returns, lengths = [], [], [], []
     for i in range(episodes):
-        obs, info = env.reset(options={"episode_index": i})
+        if seeds is not None:
+            obs, info = env.reset(seed=int(seeds[i % len(seeds)]))
+        else:
+            obs, info = env.reset(seed=i, options={"episode_index": i})  # seeded: the same candidates every time
         state, total, steps, done = None, 0.0, 0, False
         while not done:
             action, state = policy.act(obs, state, greedy=True)
@@ -230,7 +241,12 @@ class Trainer:
             "adjacency": (sizes["max_nodes"], sizes["max_nodes"]),
             "robot_index": (),
         }
-        if policy.uses_context:
+        if config.cache_tokens:
+            if not (policy.branch is not None and policy.branch.frozen):
+                raise ValueError("cache_tokens needs a frozen context encoder (--freeze-encoder)")
+            probe = policy.single_tokens(np.zeros((1, sizes["context_size"], sizes["context_size"]), np.float32))
+            obs_shapes["context_tokens"] = tuple(probe.shape)
+        elif policy.uses_context:
             obs_shapes["context"] = (1, sizes["context_size"], sizes["context_size"])
         self.replay = SequenceReplay(config.replay_capacity, obs_shapes, seed=config.seed)
         self.env_steps = 0
@@ -289,7 +305,7 @@ class Trainer:
         cfg = self.config
         if cfg.val_env is None or cfg.val_episodes <= 0:
             return None
-        result = greedy_validation(self.learner.policy, cfg.val_env, cfg.val_episodes)
+        result = greedy_validation(self.learner.policy, cfg.val_env, cfg.val_episodes, cfg.val_seeds)
         key = (result["sr"], result["spl"])
         improved = key > self.best
         if improved:
@@ -311,7 +327,7 @@ class Trainer:
         round_log = CsvLog(self.out / "train.csv", ROUND_FIELDS)
         val_log = CsvLog(self.out / "validation.csv", VAL_FIELDS)
         backend = make_backend(cfg.backend, cfg.env, self.learner.policy.metadata(), cfg.seed * 1000 + self.session,
-                               cfg.workers)
+                               cfg.workers, cfg.cache_tokens)
         bar = tqdm(total=cfg.total_steps, initial=min(self.env_steps, cfg.total_steps), unit="step",
                    disable=not self.progress, dynamic_ncols=True)
         start_wall = time.perf_counter()
