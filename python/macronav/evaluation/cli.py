@@ -20,7 +20,8 @@ from macronav.evaluation.runner import EvalOptions, default_workers, evaluate
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--policy", required=True, help="greedy|optimistic|frontier|random|oracle or checkpoint:PATH")
-    parser.add_argument("--episodes", required=True, type=Path, help="episode list JSON (macronav episodes make)")
+    parser.add_argument("--episodes", required=True, help="episode list JSON (macronav episodes make), or "
+                        "dungeon:SPLIT for every map of a dungeon-nav split with its marked start and goal")
     parser.add_argument("--workers", type=int, default=default_workers(), help="parallel processes")
     parser.add_argument("--out", type=Path, default=None, help="output folder (default out/eval/<policy>-<list>)")
     parser.add_argument("--limit", type=int, default=None, help="only the first N episodes")
@@ -32,22 +33,38 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
 
-def run(args: argparse.Namespace) -> int:
-    overrides = json.loads(args.config.read_text()) if args.config else {}
-    overrides.update(map_source="episodes", episodes=str(args.episodes))
-    if args.dungeon_root:
-        overrides["dungeon_root"] = args.dungeon_root
+def _episode_source(args: argparse.Namespace, overrides: dict) -> tuple[NavConfig, int, str] | None:
+    """(NavConfig, number of episodes, list name) for ``--episodes``; None after printing an error."""
+    if args.episodes.startswith("dungeon:"):
+        split = args.episodes.split(":", 1)[1]
+        overrides.update(map_source="dungeon", dungeon_split=split)
+        nav = NavConfig(**overrides)
+        from macronav.envs.sources import DungeonSource  # noqa: PLC0415
+
+        return nav, len(DungeonSource(nav).files), f"dungeon_{split}"
+    path = Path(args.episodes)
+    overrides.update(map_source="episodes", episodes=str(path))
     nav = NavConfig(**overrides)
     from macronav.maps.episodes import load_episodes  # noqa: PLC0415
 
-    episodes = load_episodes(args.episodes)
+    episodes = load_episodes(path)
     overlapping = [ep.id for ep in episodes if ep.map.get("kind") == "procedural"
                    and int(ep.map.get("seed", 0)) >= TRAINING_SEED_OFFSET]
     if overlapping:
         print(f"error: {len(overlapping)} episodes (e.g. {overlapping[0]}) use procedural seeds >= "
               f"{TRAINING_SEED_OFFSET}, the training range; evaluation maps must not overlap training maps")
+        return None
+    return nav, len(episodes), path.stem
+
+
+def run(args: argparse.Namespace) -> int:
+    overrides = json.loads(args.config.read_text()) if args.config else {}
+    if args.dungeon_root:
+        overrides["dungeon_root"] = args.dungeon_root
+    source = _episode_source(args, overrides)
+    if source is None:
         return 2
-    n = len(episodes)
+    nav, n, list_name = source
     if args.limit is not None:
         n = min(n, args.limit)
     if n == 0:
@@ -57,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
     step = max(1, n // max(args.pngs, 1))
     pngs = set(indices[::step][: args.pngs]) if args.pngs > 0 else set()
     policy_tag = args.policy.replace("checkpoint:", "ckpt-").replace("/", "_")
-    out = args.out or Path("out") / "eval" / f"{policy_tag}-{args.episodes.stem}"
+    out = args.out or Path("out") / "eval" / f"{policy_tag}-{list_name}"
     options = EvalOptions(
         policy=args.policy,
         nav_config=nav,
@@ -68,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
         gif_index=args.gif if 0 <= args.gif < n else None,
         base_seed=args.seed,
         progress=not args.no_progress,
-        title=f"{args.policy} on {args.episodes.name}",
+        title=f"{args.policy} on {list_name}",
     )
     results = evaluate(options)
     print(markdown_table(summarize(results), options.title))
