@@ -105,3 +105,22 @@ def test_combined_report_table(tmp_path):
     assert lines[2].startswith("| policy | easy | medium | hard | all |")
     assert lines[4].startswith("| greedy |") and lines[5].startswith("| oracle |")
     assert "all 2" in lines[0]
+
+
+@pytest.mark.dungeon
+def test_eval_cli_on_dungeon_split(tmp_path, capsys):
+    from macronav.evaluation import cli
+    from macronav.maps import dungeon_root
+
+    if dungeon_root() is None:
+        pytest.skip("dungeon-nav data not present")
+    parser = argparse.ArgumentParser()
+    cli.add_arguments(parser)
+    args = parser.parse_args(["--policy", "oracle", "--episodes", "dungeon:test", "--limit", "2", "--workers", "1",
+                              "--out", str(tmp_path), "--no-progress", "--pngs", "1"])
+    assert cli.run(args) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["all"]["n"] == 2 and summary["all"]["sr"] == 1.0 and summary["all"]["spl"] > 0.9
+    rows = list(csv.DictReader(open(tmp_path / "episodes.csv")))
+    assert [r["episode_id"] for r in rows] == ["dungeon-test-1", "dungeon-test-2"]
+    assert "oracle on dungeon_test" in capsys.readouterr().out
