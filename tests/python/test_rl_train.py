@@ -196,3 +196,51 @@ def test_frozen_encoder_with_cached_tokens(tmp_path):
     obs, _ = env.reset(seed=1)
     policy.reset(env)
     assert obs["action_mask"][policy.act(obs, env)] == 1  # acts from the raw context map
+
+
+def test_train_command_line_on_the_toy_env(tmp_path, capsys):
+    from macronav.cli import main
+
+    out = tmp_path / "cli-run"
+    args = ["train", "--maps", "toy", "--out", str(out), "--steps", "64", "--workers", "0", "--learning-starts", "32",
+            "--batch-size", "4", "--seq-len", "3", "--burn-in", "1", "--eval-every", "32", "--val-count", "2",
+            "--checkpoint-every", "32", "--steps-per-round", "16", "--no-progress"]
+    assert main(args) == 0
+    assert (out / "best.pt").is_file() and (out / "last.pt").is_file()
+    assert '"env_steps": 64' in capsys.readouterr().out
+    assert main(["train", "--maps", "toy", "--out", str(out), "--steps", "96", "--workers", "0", "--resume",
+                 "--no-progress"]) == 0
+    assert '"env_steps": 96' in capsys.readouterr().out
+
+
+def _nav_env_available() -> bool:
+    try:
+        from macronav.envs import NavEnv  # noqa: F401
+
+        return True
+    except ImportError:
+        return False
+
+
+@pytest.mark.skipif(not _nav_env_available(), reason="macronav.envs.NavEnv is not available")
+def test_workers_and_validation_run_on_the_real_environment():
+    from macronav.envs import NavConfig
+    from macronav.rl.rollout import RolloutWorker
+    from macronav.rl.trainer import greedy_validation
+
+    nav = NavConfig(map_width=120, map_height=90, min_goal_distance_m=4.0, max_steps=4, record_timings=True)
+    spec = EnvSpec("nav", nav.to_dict())
+    config = TrainConfig(env=spec, policy_overrides=TINY)
+    sizes = probe_env(spec)
+    assert sizes["max_nodes"] == nav.max_nodes and sizes["context_size"] == nav.context_size
+    model = build_policy(config, sizes)
+    worker = RolloutWorker(spec, model.metadata(), 0, (0, 0, 0))
+    result = worker.collect(model.numpy_weights(), 9, random_actions=False)
+    assert result.steps == 9 and len(result.episodes) >= 2  # max_steps=4: episodes end by time-out or success
+    for ep in result.episodes:
+        assert ep.length <= 4 and ep.terminated == ep.success and (ep.truncated or ep.terminated)
+        assert np.all(ep.observations["action_mask"][np.arange(ep.length), ep.actions] == 1)
+        assert ep.optimal_length > 0
+    assert result.stage_seconds  # the env's per-stage timings are collected
+    val = greedy_validation(model, EnvSpec("nav", nav.replace(procedural_seed_offset=0).to_dict()), 2, [900_000, 900_001])
+    assert val["episodes"] == 2 and 0.0 <= val["sr"] <= 1.0 and val["steps"] <= 4

@@ -23,8 +23,9 @@ from macronav.rl.trainer import TrainConfig, Trainer
 VALIDATION_SEED_BASE = 900_000
 
 PRESET_DEFAULTS = {
-    "small": dict(batch_size=16, seq_len=8, burn_in=4, lr=3e-4, encoder_lr=1e-4, replay_capacity=10_000,
-                  learning_starts=1_000, updates_per_step=0.25, context_size=64),
+    # Sized for 2 shared CPU cores: one update (5 trunk passes over 8 x 11 observations) takes ~0.3-1 s there.
+    "small": dict(batch_size=8, seq_len=8, burn_in=2, lr=3e-4, encoder_lr=1e-4, replay_capacity=10_000,
+                  learning_starts=1_000, updates_per_step=0.125, context_size=64),
     "paper": dict(batch_size=48, seq_len=8, burn_in=8, lr=1e-5, encoder_lr=1e-5, replay_capacity=10_000,
                   learning_starts=2_000, updates_per_step=0.5, context_size=224),
 }

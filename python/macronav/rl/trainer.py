@@ -272,7 +272,7 @@ class Trainer:
             json.dump(config.to_dict(), fh, indent=2, default=str)
         with open(self.out / "commands.txt", "a") as fh:
             fh.write(f"{time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())} session {self.session}: "
-                     f"{' '.join(sys.argv)}\n")
+                     f"macronav {' '.join(sys.argv[1:])}\n")
 
     # ------------------------------------------------------------------ checkpoints
     def save(self) -> None:
