@@ -29,11 +29,14 @@ def main(argv: list[str] | None = None) -> int:
     rng = np.random.default_rng(args.seed)
     stage = defaultdict(float)
     reset_times = []
+    reset_stage = defaultdict(float)
     step_times = []
     episode = 0
     t_reset = time.perf_counter()
     obs, info = env.reset(seed=args.seed + episode)
     reset_times.append(time.perf_counter() - t_reset)
+    for name, seconds in info["timings"].items():
+        reset_stage[name] += seconds
     while len(step_times) < args.steps:
         action = int(rng.choice(np.flatnonzero(obs["action_mask"])))
         t0 = time.perf_counter()
@@ -46,6 +49,8 @@ def main(argv: list[str] | None = None) -> int:
             t_reset = time.perf_counter()
             obs, info = env.reset(seed=args.seed + episode)
             reset_times.append(time.perf_counter() - t_reset)
+            for name, seconds in info["timings"].items():
+                reset_stage[name] += seconds
     total = float(np.sum(step_times))
     n = len(step_times)
     print(f"maps: procedural {width}x{height}, {n} steps over {episode + 1} episodes, random valid actions, no network")
@@ -60,4 +65,10 @@ def main(argv: list[str] | None = None) -> int:
     for name, seconds in sorted(stage.items(), key=lambda kv: -kv[1]):
         print(f"| {name} | {1e3 * seconds / n:.4f} | {100 * seconds / total:.1f}% |")
     print(f"| python glue (rest) | {1e3 * (total - accounted) / n:.4f} | {100 * (total - accounted) / total:.1f}% |")
+    print()
+    print("reset stages (setup = map generation, start/goal draw and the ground-truth geodesic field):")
+    print("| stage | ms / reset |")
+    print("|---|---:|")
+    for name, seconds in sorted(reset_stage.items(), key=lambda kv: -kv[1]):
+        print(f"| {name} | {1e3 * seconds / len(reset_times):.3f} |")
     return 0
