@@ -1,0 +1,373 @@
+"""Pre-training data: context maps of partial beliefs from simulated exploration, stored as int8 shards.
+
+Each sample is what the policy's encoder really sees (``NavEnv`` observation ``context``): the belief built by
+720-beam scans along a trajectory, rendered by ``core.render_context`` in a robot-centred window
+(``window_cells``, 256 cells = 51.2 m by default, as ``NavConfig.context_window_m``) at ``size`` pixels.
+
+Per map: one ground-truth geodesic field to a random goal, several trajectories from random starts down that
+field (so legs follow real corridors), scans every ``scan_spacing_cells`` along each, and snapshots at random
+scan indices (early and late exploration stages alike). The belief restarts empty for each trajectory.
+
+Shards: ``DIR/{split}-{k:05d}.npy``, int8 ``(n, S, S)`` holding ``round(127 * v)`` for ``v`` in [-1, 1];
+``DIR/manifest.json`` lists shards, counts, sources and every generation setting.
+
+Map splits (never the dungeon-nav ``test`` folder, never procedural seeds below 1_000_000):
+
+- ``train``: dungeon-nav ``train`` maps except the held-out tail; procedural seeds ``1_000_000 + k``.
+- ``val``: the last ``VAL_DUNGEON_MAPS`` dungeon-nav train maps (by number); procedural seeds ``VAL_SEED_BASE + k``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+
+SCALE = 127
+MANIFEST = "manifest.json"
+DATA_FORMAT = "macronav-ssl-data"
+TRAIN_SEED_BASE = 1_000_000
+VAL_SEED_BASE = 1_900_000  # still >= 1_000_000 (never a test/validation seed of the episode lists)
+VAL_DUNGEON_MAPS = 100
+
+
+@dataclass(frozen=True)
+class DataConfig:
+    """How context maps are simulated.
+
+    Attributes:
+        size: context map side ``S`` in pixels (encoder input size).
+        window_cells: side of the robot-centred belief window, cells (256 = 51.2 m at 0.2 m/cell).
+        sensor_range_cells: LiDAR range, cells (100 = 20 m).
+        n_beams: LiDAR beams per scan.
+        scan_spacing_cells: distance between scans along a trajectory, cells (7.5 = 1.5 m).
+        clearance_cells: robot clearance used for start/goal cells and paths (1 = 0.2 m).
+        trajectories_per_map: trajectories simulated on each map (one shared geodesic field).
+        snapshots_per_trajectory: context maps taken from each trajectory, at distinct random scan indices.
+        map_width, map_height: size of procedural maps, cells.
+        map_style: ``core.generate_map`` style of procedural maps.
+    """
+
+    size: int = 64
+    window_cells: int = 256
+    sensor_range_cells: float = 100.0
+    n_beams: int = 720
+    scan_spacing_cells: float = 7.5
+    clearance_cells: float = 1.0
+    trajectories_per_map: int = 4
+    snapshots_per_trajectory: int = 4
+    map_width: int = 640
+    map_height: int = 480
+    map_style: str = "dungeon"
+
+    def __post_init__(self) -> None:
+        for name in ("size", "window_cells", "n_beams", "trajectories_per_map", "snapshots_per_trajectory", "map_width", "map_height"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, np.integer)) or v <= 0:
+                raise ValueError(f"DataConfig.{name} must be a positive integer, got {v!r}")
+        for name in ("sensor_range_cells", "scan_spacing_cells"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"DataConfig.{name} must be positive, got {getattr(self, name)!r}")
+        if not self.clearance_cells >= 0:
+            raise ValueError(f"DataConfig.clearance_cells must be >= 0, got {self.clearance_cells!r}")
+
+    @property
+    def samples_per_map(self) -> int:
+        return self.trajectories_per_map * self.snapshots_per_trajectory
+
+
+# ---------------------------------------------------------------- map sources
+
+
+def _numbered_pngs(folder: Path) -> list[Path]:
+    files = [p for p in folder.glob("*.png")]
+
+    def key(p: Path) -> tuple[int, str]:
+        m = re.fullmatch(r"(\d+)", p.stem)
+        return (int(m.group(1)) if m else 1 << 60, p.name)
+
+    return sorted(files, key=key)
+
+
+def dungeon_files(root: str | Path, split: str) -> list[Path]:
+    """The dungeon-nav train maps of ``split`` (``"train"`` or ``"val"``) under ``root`` (dataset root or its ``train``).
+
+    Refuses a ``test`` folder: test maps must never reach pre-training.
+    """
+    root = Path(root)
+    folder = root / "train" if (root / "train").is_dir() else root
+    if folder.name == "test" or (folder / "test").is_dir() and not (root / "train").is_dir():
+        raise ValueError(f"--maps {root}: refusing the dungeon-nav test folder (test maps never enter pre-training)")
+    if not folder.is_dir():
+        raise ValueError(f"--maps {root}: not a folder")
+    files = _numbered_pngs(folder)
+    if len(files) < 2:
+        raise ValueError(f"--maps {root}: needs at least two PNG maps, found {len(files)}")
+    n_val = min(VAL_DUNGEON_MAPS, max(1, len(files) // 20))
+    return files[:-n_val] if split == "train" else files[-n_val:]
+
+
+def read_dungeon_grid(path: Path) -> np.ndarray:
+    """Ground truth int8 (H, W) of a dungeon-nav PNG via ``macronav.maps.read_dungeon``.
+
+    Falls back to the README's colour rule when ``macronav.maps`` is absent: grey (127, 127, 127) is occupied,
+    every other colour (floor, start and goal markers) is free.
+    """
+    try:
+        from macronav.maps import read_dungeon  # noqa: PLC0415
+    except ImportError:
+        from PIL import Image  # noqa: PLC0415
+
+        rgb = np.asarray(Image.open(path).convert("RGB"), dtype=np.int16)
+        wall = np.all(np.abs(rgb - 127) <= 8, axis=-1)
+        return np.where(wall, np.int8(100), np.int8(0)).astype(np.int8)
+    gridmap = read_dungeon(path)[0]
+    return np.ascontiguousarray(gridmap.grid, dtype=np.int8)
+
+
+@dataclass(frozen=True)
+class MapJob:
+    """One map to simulate: ``kind`` ``"dungeon"`` (``ref`` = PNG path) or ``"procedural"`` (``ref`` = seed)."""
+
+    kind: str
+    ref: str
+    seed: int  # trajectory seed
+
+    def load(self, config: DataConfig) -> np.ndarray:
+        if self.kind == "dungeon":
+            return read_dungeon_grid(Path(self.ref))
+        from macronav import core  # noqa: PLC0415
+
+        return core.generate_map(config.map_width, config.map_height, int(self.ref), config.map_style)
+
+
+def plan_jobs(sources: list[str], n_samples: int, split: str, config: DataConfig, seed: int) -> list[MapJob]:
+    """Map jobs giving at least ``n_samples`` samples, spread evenly over ``sources`` (folders or ``"procedural"``)."""
+    if not sources:
+        raise ValueError("--maps needs at least one source")
+    # 50% spare maps: short trajectories give fewer snapshots; generation stops at n_samples.
+    n_maps = math.ceil(1.5 * n_samples / config.samples_per_map) + 1
+    rng = np.random.default_rng([seed, 0 if split == "train" else 1])
+    per_source = [n_maps // len(sources) + (i < n_maps % len(sources)) for i in range(len(sources))]
+    jobs: list[MapJob] = []
+    for src, count in zip(sources, per_source):
+        if src == "procedural":
+            base = TRAIN_SEED_BASE if split == "train" else VAL_SEED_BASE
+            offsets = rng.choice(VAL_SEED_BASE - TRAIN_SEED_BASE, size=count, replace=False)
+            refs = [str(base + int(o)) for o in offsets]
+        else:
+            files = dungeon_files(src, split)
+            picks = rng.permutation(len(files))
+            picks = np.concatenate([picks] * math.ceil(count / len(files)))[:count] if count else picks[:0]
+            refs = [str(files[int(i)]) for i in picks]
+        jobs += [MapJob("procedural" if src == "procedural" else "dungeon", r, 0) for r in refs]
+    order = rng.permutation(len(jobs))
+    seeds = rng.integers(0, 2**31 - 1, size=len(jobs))
+    return [MapJob(jobs[i].kind, jobs[i].ref, int(s)) for i, s in zip(order, seeds)]
+
+
+# ---------------------------------------------------------------- simulation
+
+
+def _free_cells(mask: np.ndarray) -> np.ndarray:
+    rows, cols = np.nonzero(mask)
+    return np.stack([cols + 0.5, rows + 0.5], axis=1)
+
+
+def resample_polyline(path: np.ndarray, spacing: float) -> np.ndarray:
+    """Points every ``spacing`` along the polyline ``path (m, 2)``, first and last vertex included: ``(k, 2)``."""
+    path = np.asarray(path, dtype=np.float64)
+    if len(path) < 2:
+        return path.copy()
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    arc = np.concatenate([[0.0], np.cumsum(seg)])
+    if arc[-1] <= 0:
+        return path[:1].copy()
+    stations = np.append(np.arange(0.0, arc[-1], spacing), arc[-1])
+    x = np.interp(stations, arc, path[:, 0])
+    y = np.interp(stations, arc, path[:, 1])
+    return np.stack([x, y], axis=1)
+
+
+def simulate_map(truth: np.ndarray, config: DataConfig, seed: int) -> np.ndarray:
+    """Context maps ``int8 (k, S, S)`` (``round(127 v)``) from exploring ``truth`` along seeded trajectories.
+
+    ``k <= samples_per_map``; fewer when the map has too little free space or trajectories are short.
+    """
+    from macronav import core  # noqa: PLC0415
+
+    rng = np.random.default_rng(seed)
+    clear = core.distance_to_obstacle(truth, True) >= max(config.clearance_cells, 1e-6)
+    cells = _free_cells(clear)
+    out: list[np.ndarray] = []
+    if len(cells) < 2:
+        return np.zeros((0, config.size, config.size), dtype=np.int8)
+    goal = cells[rng.integers(len(cells))]
+    field = core.geodesic_field(truth, goal, False, config.clearance_cells)
+    reachable = _free_cells(np.isfinite(field) & clear)
+    if len(reachable) < 2:
+        return np.zeros((0, config.size, config.size), dtype=np.int8)
+    for _ in range(config.trajectories_per_map):
+        start = reachable[rng.integers(len(reachable))]
+        poses = resample_polyline(core.shortest_path(field, start), config.scan_spacing_cells)
+        # Stop at a random point so that late snapshots are not always near the same goal.
+        poses = poses[: max(1, int(rng.integers(1, len(poses) + 1)))]
+        k = min(config.snapshots_per_trajectory, len(poses))
+        shots = set(int(i) for i in rng.choice(len(poses), size=k, replace=False))
+        belief = np.full(truth.shape, -1, dtype=np.int8)
+        for i, pose in enumerate(poses):
+            core.simulate_scan(truth, belief, pose, config.sensor_range_cells, config.n_beams)
+            if i in shots:
+                ctx = core.render_context(belief, pose, config.window_cells, config.size)
+                out.append(np.rint(np.clip(ctx, -1.0, 1.0) * SCALE).astype(np.int8))
+    return np.stack(out) if out else np.zeros((0, config.size, config.size), dtype=np.int8)
+
+
+def _run_job(args: tuple[MapJob, DataConfig]) -> np.ndarray:
+    job, config = args
+    return simulate_map(job.load(config), config, job.seed)
+
+
+def generate(
+    sources: list[str],
+    n_samples: int,
+    split: str,
+    config: DataConfig,
+    seed: int,
+    workers: int = 1,
+    progress: bool = True,
+) -> Iterator[np.ndarray]:
+    """Yield int8 sample blocks ``(k, S, S)`` (map order fixed by ``seed``, independent of ``workers``)."""
+    from tqdm import tqdm  # noqa: PLC0415
+
+    jobs = plan_jobs(sources, n_samples, split, config, seed)
+    bar = tqdm(total=n_samples, desc=f"ssl-data {split}", unit="sample", disable=not progress)
+    produced = 0
+    if workers > 1:
+        import multiprocessing as mp  # noqa: PLC0415
+
+        ctx = mp.get_context("spawn")
+        with ctx.Pool(workers) as pool:
+            results = pool.imap(_run_job, [(j, config) for j in jobs], chunksize=2)
+            for block in results:
+                produced += len(block)
+                bar.update(len(block))
+                yield block
+                if produced >= n_samples:
+                    pool.terminate()
+                    break
+    else:
+        for job in jobs:
+            block = _run_job((job, config))
+            produced += len(block)
+            bar.update(len(block))
+            yield block
+            if produced >= n_samples:
+                break
+    bar.close()
+
+
+# ---------------------------------------------------------------- shards
+
+
+class ShardWriter:
+    """Collects int8 samples and writes ``{split}-{k:05d}.npy`` shards of ``shard_size`` samples."""
+
+    def __init__(self, out: Path, split: str, shard_size: int) -> None:
+        self.out, self.split, self.shard_size = Path(out), split, shard_size
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.buffer: list[np.ndarray] = []
+        self.buffered = 0
+        self.shards: list[dict] = []
+        self.count = 0
+
+    def add(self, block: np.ndarray, limit: int | None = None) -> None:
+        if limit is not None:
+            block = block[: max(0, limit - self.count - self.buffered)]
+        if len(block):
+            self.buffer.append(block)
+            self.buffered += len(block)
+        while self.buffered >= self.shard_size:
+            self._flush(self.shard_size)
+
+    def _flush(self, n: int) -> None:
+        data = np.concatenate(self.buffer) if len(self.buffer) > 1 else self.buffer[0]
+        chunk, rest = data[:n], data[n:]
+        name = f"{self.split}-{len(self.shards):05d}.npy"
+        tmp = self.out / f".{name}.tmp"
+        with open(tmp, "wb") as f:
+            np.save(f, np.ascontiguousarray(chunk, dtype=np.int8))
+        os.replace(tmp, self.out / name)
+        self.shards.append({"file": name, "count": int(len(chunk))})
+        self.count += len(chunk)
+        self.buffer = [rest] if len(rest) else []
+        self.buffered = len(rest)
+
+    def close(self) -> dict:
+        if self.buffered:
+            self._flush(self.buffered)
+        return {"shards": self.shards, "count": self.count}
+
+
+def write_manifest(out: Path, manifest: dict) -> None:
+    tmp = Path(out) / f".{MANIFEST}.tmp"
+    tmp.write_text(json.dumps(manifest, indent=2))
+    os.replace(tmp, Path(out) / MANIFEST)
+
+
+def write_arrays(out: str | Path, splits: dict[str, np.ndarray], meta: dict | None = None, shard_size: int = 4096) -> dict:
+    """Write float context maps ``(n, S, S)`` in [-1, 1] per split as shards + manifest (tests, imports)."""
+    out = Path(out)
+    manifest = {"format": DATA_FORMAT, "version": 1, "scale": SCALE, "splits": {}, **(meta or {})}
+    size = None
+    for split, arr in splits.items():
+        arr = np.asarray(arr, dtype=np.float32)
+        if arr.ndim != 3 or arr.shape[1] != arr.shape[2]:
+            raise ValueError(f"split {split!r}: expected (n, S, S) maps, got {arr.shape}")
+        size = arr.shape[1]
+        writer = ShardWriter(out, split, shard_size)
+        writer.add(np.rint(np.clip(arr, -1, 1) * SCALE).astype(np.int8))
+        manifest["splits"][split] = writer.close()
+    manifest.setdefault("size", size)
+    write_manifest(out, manifest)
+    return manifest
+
+
+def read_manifest(data_dir: str | Path) -> dict:
+    """The manifest of a data folder; ValueError naming the folder when missing or malformed."""
+    path = Path(data_dir) / MANIFEST
+    if not path.is_file():
+        raise ValueError(f"--data {data_dir}: no {MANIFEST} (write one with `macronav ssl-data`)")
+    try:
+        manifest = json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{path}: not valid JSON ({err})") from err
+    if manifest.get("format") != DATA_FORMAT or "splits" not in manifest:
+        raise ValueError(f"{path}: not a {DATA_FORMAT} manifest")
+    return manifest
+
+
+def load_split(data_dir: str | Path, split: str) -> np.ndarray:
+    """All samples of ``split`` as int8 ``(n, S, S)`` (divide by :data:`SCALE` for [-1, 1])."""
+    manifest = read_manifest(data_dir)
+    if split not in manifest["splits"]:
+        raise ValueError(f"--data {data_dir}: manifest has no {split!r} split (has {sorted(manifest['splits'])})")
+    parts = []
+    for shard in manifest["splits"][split]["shards"]:
+        arr = np.load(Path(data_dir) / shard["file"], mmap_mode=None, allow_pickle=False)
+        if arr.dtype != np.int8 or arr.ndim != 3 or len(arr) != shard["count"]:
+            raise ValueError(f"{data_dir}/{shard['file']}: expected int8 (n={shard['count']}, S, S), got {arr.dtype} {arr.shape}")
+        parts.append(arr)
+    if not parts:
+        raise ValueError(f"--data {data_dir}: split {split!r} is empty")
+    return np.concatenate(parts)
+
+
+def config_dict(config: DataConfig) -> dict:
+    return asdict(config)

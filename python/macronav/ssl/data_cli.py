@@ -1,0 +1,67 @@
+"""``macronav ssl-data``: simulate exploration on training maps and write context-map shards for pre-training.
+
+Example: ``macronav ssl-data --maps ../shared/datasets/dungeon-nav procedural --n 20000 --out runs/ssl-data``
+writes ``train-*.npy`` (from training maps) and ``val-*.npy`` (from held-out maps) plus ``manifest.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from macronav.ssl import data as D
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--maps", nargs="+", required=True, metavar="DIR|procedural",
+                        help="map sources, mixed evenly: a dungeon-nav folder (its train maps) and/or 'procedural'")
+    parser.add_argument("--n", type=int, required=True, help="number of training samples")
+    parser.add_argument("--n-val", type=int, default=None, help="validation samples from held-out maps (default n/20, >= 256)")
+    parser.add_argument("--out", type=Path, required=True, help="output folder (shards + manifest.json)")
+    parser.add_argument("--size", type=int, default=64, help="context map side S (encoder input size)")
+    parser.add_argument("--window-cells", type=int, default=256, help="robot-centred window side, cells (NavConfig: 51.2 m / 0.2 m)")
+    parser.add_argument("--sensor-range-cells", type=float, default=100.0, help="LiDAR range in cells (20 m at 0.2 m/cell)")
+    parser.add_argument("--trajectories-per-map", type=int, default=4)
+    parser.add_argument("--snapshots-per-trajectory", type=int, default=4)
+    parser.add_argument("--shard-size", type=int, default=4096, help="samples per shard file")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--workers", type=int, default=1, help="processes (the shared machine has 2 cores)")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.n <= 0:
+        raise SystemExit("--n must be positive")
+    n_val = args.n_val if args.n_val is not None else max(256, args.n // 20)
+    config = D.DataConfig(
+        size=args.size,
+        window_cells=args.window_cells,
+        sensor_range_cells=args.sensor_range_cells,
+        trajectories_per_map=args.trajectories_per_map,
+        snapshots_per_trajectory=args.snapshots_per_trajectory,
+    )
+    sources = [s if s == "procedural" else str(Path(s)) for s in args.maps]
+    for s in sources:  # fail before any simulation when a folder is wrong
+        if s != "procedural":
+            D.dungeon_files(s, "train")
+    manifest = {
+        "format": D.DATA_FORMAT, "version": 1, "scale": D.SCALE, "size": args.size, "seed": args.seed,
+        "sources": sources, "config": D.config_dict(config), "splits": {},
+        "split_rule": {"train": f"dungeon train maps except the last {D.VAL_DUNGEON_MAPS}; procedural seeds "
+                                f"{D.TRAIN_SEED_BASE}+k", "val": f"last {D.VAL_DUNGEON_MAPS} dungeon train maps; "
+                                f"procedural seeds {D.VAL_SEED_BASE}+k"},
+    }
+    t0 = time.perf_counter()
+    for split, n in (("train", args.n), ("val", n_val)):
+        if n <= 0:
+            continue
+        writer = D.ShardWriter(args.out, split, args.shard_size)
+        for block in D.generate(sources, n, split, config, args.seed, args.workers, progress=not args.no_progress):
+            writer.add(block, limit=n)
+        manifest["splits"][split] = writer.close()
+        print(f"{split}: {manifest['splits'][split]['count']} samples in {len(manifest['splits'][split]['shards'])} shards")
+    manifest["seconds"] = round(time.perf_counter() - t0, 1)
+    D.write_manifest(args.out, manifest)
+    print(f"wrote {args.out}/manifest.json in {manifest['seconds']} s")
+    return 0
