@@ -35,7 +35,12 @@ void render_context(ConstOccupancyView belief, const Point& center, int window, 
     float* dstrow = patch.ptr<float>(r - row0);
     for (int c = c_lo; c < c_hi; ++c) dstrow[c - col0] = context_value(src[c]);
   }
-  if (window != size) cv::resize(patch, dst, dst.size(), 0.0, 0.0, cv::INTER_AREA);
+  if (window != size) {
+    cv::resize(patch, dst, dst.size(), 0.0, 0.0, cv::INTER_AREA);
+    // Area weights may sum to 1 +- 1 ulp: keep the documented range [-1, 1] exact.
+    const std::size_t n = static_cast<std::size_t>(size) * size;
+    for (std::size_t i = 0; i < n; ++i) out[i] = std::min(1.0f, std::max(-1.0f, out[i]));
+  }
 }
 
 Grid<float> render_context(ConstOccupancyView belief, const Point& center, int window, int size) {

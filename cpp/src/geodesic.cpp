@@ -51,11 +51,11 @@ bool supercover_all(const Point& a, const Point& b, Ok&& ok) {
   return true;
 }
 
-// Binary min-heap of trial cells keyed by tentative value, with decrease-key through a position table
-// (one entry per cell: a third of the pops of a heap with duplicate entries).
+// 4-ary min-heap of trial cells keyed by tentative value, with decrease-key through a position table
+// (one entry per cell: a third of the pops of a heap with duplicate entries; 4-ary halves the depth).
 class TrialHeap {
  public:
-  explicit TrialHeap(std::size_t cells) : pos_(cells, kAbsent) { heap_.reserve(1024); }
+  explicit TrialHeap(std::size_t cells) : pos_(cells, kAbsent) { heap_.reserve(4096); }
   bool empty() const noexcept { return heap_.empty(); }
   /// Inserts cell `p` with key `t`, or lowers its key.
   void push_or_decrease(std::uint32_t p, float t) {
@@ -63,10 +63,8 @@ class TrialHeap {
     if (i == kAbsent) {
       i = static_cast<std::uint32_t>(heap_.size());
       heap_.push_back({t, p});
-    } else {
-      heap_[i].t = t;
     }
-    sift_up(i);
+    sift_up(i, {t, p});
   }
   /// Removes and returns the cell with the smallest key.
   std::uint32_t pop() {
@@ -74,10 +72,7 @@ class TrialHeap {
     pos_[top] = kAbsent;
     const Entry last = heap_.back();
     heap_.pop_back();
-    if (!heap_.empty()) {
-      heap_.front() = last;
-      sift_down(0);
-    }
+    if (!heap_.empty()) sift_down(last);
     return top;
   }
 
@@ -87,32 +82,35 @@ class TrialHeap {
     std::uint32_t p;
   };
   static constexpr std::uint32_t kAbsent = 0xFFFFFFFFu;
-  void sift_up(std::uint32_t i) {
-    const Entry e = heap_[i];
-    while (i > 0) {
-      const std::uint32_t parent = (i - 1) / 2;
-      if (!(e.t < heap_[parent].t)) break;
-      heap_[i] = heap_[parent];
-      pos_[heap_[i].p] = i;
-      i = parent;
-    }
+  void place(std::uint32_t i, const Entry& e) {
     heap_[i] = e;
     pos_[e.p] = i;
   }
-  void sift_down(std::uint32_t i) {
-    const Entry e = heap_[i];
-    const std::uint32_t n = static_cast<std::uint32_t>(heap_.size());
-    for (;;) {
-      std::uint32_t child = 2 * i + 1;
-      if (child >= n) break;
-      if (child + 1 < n && heap_[child + 1].t < heap_[child].t) ++child;
-      if (!(heap_[child].t < e.t)) break;
-      heap_[i] = heap_[child];
-      pos_[heap_[i].p] = i;
-      i = child;
+  void sift_up(std::uint32_t i, const Entry e) {
+    while (i > 0) {
+      const std::uint32_t parent = (i - 1) / 4;
+      if (!(e.t < heap_[parent].t)) break;
+      place(i, heap_[parent]);
+      i = parent;
     }
-    heap_[i] = e;
-    pos_[e.p] = i;
+    place(i, e);
+  }
+  // Puts `e` at the root and moves it down.
+  void sift_down(const Entry e) {
+    const std::uint32_t n = static_cast<std::uint32_t>(heap_.size());
+    std::uint32_t i = 0;
+    for (;;) {
+      const std::uint32_t first = 4 * i + 1;
+      if (first >= n) break;
+      std::uint32_t best = first;
+      const std::uint32_t last = std::min(first + 4, n);
+      for (std::uint32_t c = first + 1; c < last; ++c)
+        if (heap_[c].t < heap_[best].t) best = c;
+      if (!(heap_[best].t < e.t)) break;
+      place(i, heap_[best]);
+      i = best;
+    }
+    place(i, e);
   }
   std::vector<Entry> heap_;
   std::vector<std::uint32_t> pos_;

@@ -21,8 +21,8 @@ int context_window_origin(double center, int window) noexcept;
 /// (cells outside the map are unknown, 0) and area-resamples them to `out` (`size x size`, row-major,
 /// row = y) with OpenCV `INTER_AREA`. Each output pixel is the area-weighted mean of the cells under its
 /// footprint, for downsampling and upsampling alike (OpenCV's INTER_AREA upscaling weights are exact
-/// overlaps), so an integer downsampling factor gives plain block means and an integer upsampling
-/// factor repeats cells. Only the window is read.
+/// overlaps), so an integer downsampling factor gives block means and an integer upsampling factor
+/// repeats cells. The result is clamped to [-1, 1] against rounding. Only the window is read.
 /// @throws InvalidArgument for an empty belief, a centre outside the map, `window` or `size` outside
 ///         `[1, kMaxContextSide]`, or a missing output.
 void render_context(ConstOccupancyView belief, const Point& center, int window, int size, float* out);
