@@ -354,7 +354,7 @@ class Trainer:
                 for r in results:
                     for ep in r.episodes:
                         self.replay.add_episode(ep.observations, ep.actions, ep.rewards, ep.terminated)
-                        recent.append(ep)
+                        recent.append(self._episode_summary(ep))
                     self.env_steps += r.steps
                 self.episodes += sum(len(r.episodes) for r in results)
                 recent = recent[-100:]
@@ -408,21 +408,29 @@ class Trainer:
             writer.close()
             round_log.close()
             val_log.close()
-        summary["best_validation"] = {"sr": self.best[0], "spl": self.best[1]}
+        summary["best_validation"] = {"sr": self.best[0], "spl": self.best[1]} if self.best[0] >= 0 else None
         return summary
 
-    def _train_metrics(self, episodes: list[Any]) -> dict[str, float]:
+    @staticmethod
+    def _episode_summary(ep: Any) -> tuple[float, float, float, float]:
+        """(success, SPL term or NaN, return, length) of a training episode; the observations are not kept."""
         from macronav.evaluation.metrics import spl_term
 
-        spls = []
-        for ep in episodes:
-            if math.isfinite(ep.optimal_length) and ep.optimal_length > 0 and ep.path_length >= 0:
-                spls.append(spl_term(ep.success, ep.optimal_length, ep.path_length))
+        spl = float("nan")
+        if math.isfinite(ep.optimal_length) and ep.optimal_length > 0 and ep.path_length >= 0:
+            spl = spl_term(ep.success, ep.optimal_length, ep.path_length)
+        return float(ep.success), spl, ep.episode_return, float(ep.length)
+
+    @staticmethod
+    def _train_metrics(episodes: list[tuple[float, float, float, float]]) -> dict[str, float]:
+        """Means over the last training episodes (stochastic policy): SR, SPL, return, length."""
+        table = np.asarray(episodes, np.float64)
+        spls = table[:, 1][np.isfinite(table[:, 1])]
         return {
-            "train_sr": float(np.mean([ep.success for ep in episodes])),
-            "train_spl": float(np.mean(spls)) if spls else float("nan"),
-            "train_return": float(np.mean([ep.episode_return for ep in episodes])),
-            "train_length": float(np.mean([ep.length for ep in episodes])),
+            "train_sr": float(table[:, 0].mean()),
+            "train_spl": float(spls.mean()) if len(spls) else float("nan"),
+            "train_return": float(table[:, 2].mean()),
+            "train_length": float(table[:, 3].mean()),
         }
 
     def _tensorboard(self, writer, row: dict[str, Any]) -> None:
