@@ -222,7 +222,8 @@ def test_render_frame_is_rgb():
     frame = env.render()
     assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
     assert frame.shape[0] >= 14 and frame.shape[1] >= 60
-    assert len(np.unique(frame.reshape(-1, 3), axis=0)) >= 5  # walls, free, trajectory, nodes, goal
+    packed = (frame[..., 0].astype(np.int64) << 16) | (frame[..., 1].astype(np.int64) << 8) | frame[..., 2]
+    assert len(np.unique(packed)) >= 5  # walls, free, trajectory, nodes, goal
 
 
 def test_config_validation():

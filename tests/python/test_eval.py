@@ -116,8 +116,8 @@ def test_eval_cli_on_dungeon_split(tmp_path, capsys):
         pytest.skip("dungeon-nav data not present")
     parser = argparse.ArgumentParser()
     cli.add_arguments(parser)
-    args = parser.parse_args(["--policy", "oracle", "--episodes", "dungeon:test", "--limit", "2", "--workers", "1",
-                              "--out", str(tmp_path), "--no-progress", "--pngs", "1"])
+    args = parser.parse_args(["--policy", "oracle", "--episodes", "dungeon:test", "--limit", "2", "--workers", "1", "--gif", "-1",
+                              "--out", str(tmp_path), "--no-progress", "--pngs", "0"])
     assert cli.run(args) == 0
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["all"]["n"] == 2 and summary["all"]["sr"] == 1.0 and summary["all"]["spl"] > 0.9
