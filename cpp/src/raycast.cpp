@@ -35,6 +35,16 @@ Point beam_direction(int i, int n) {
   return {std::cos(angle), std::sin(angle)};
 }
 
+// The beam directions for n beams, computed once per thread and beam count (scans repeat with the same n).
+const std::vector<Point>& beam_directions(int n) {
+  thread_local std::vector<Point> table;
+  if (static_cast<int>(table.size()) != n) {
+    table.resize(static_cast<std::size_t>(n));
+    for (int i = 0; i < n; ++i) table[static_cast<std::size_t>(i)] = beam_direction(i, n);
+  }
+  return table;
+}
+
 void check_scan_args(ConstOccupancyView truth, const Point& origin, double max_range, int n_beams) {
   require_nonempty(truth, "truth");
   require_inside(truth, origin, "origin");
@@ -53,8 +63,8 @@ bool free_segment(ConstOccupancyView grid, const Point& a, const Point& b) {
   const bool swap = b.x() < a.x() || (b.x() == a.x() && b.y() < a.y());
   const SupercoverSegment seg = swap ? SupercoverSegment(b, a) : SupercoverSegment(a, b);
   const std::int8_t* data = grid.data;
-  const std::size_t cols = static_cast<std::size_t>(grid.cols);
-  return seg.walk([&](int c, int r) { return is_free(data[static_cast<std::size_t>(r) * cols + c]); });
+  return seg.walk_map(grid.cols, grid.rows, [data](std::ptrdiff_t i) { return is_free(data[i]); }) ==
+         SupercoverSegment::WalkEnd::kReachedEnd;
 }
 
 }  // namespace
@@ -118,13 +128,10 @@ int simulate_scan(ConstOccupancyView truth, OccupancyView belief, const Point& o
                           ") must match truth (" + std::to_string(truth.rows) + ", " + std::to_string(truth.cols) +
                           ")");
   const double range = effective_range(truth, max_range);
-  const unsigned rows = static_cast<unsigned>(truth.rows), cols = static_cast<unsigned>(truth.cols);
   const std::int8_t* src = truth.data;
   std::int8_t* dst = belief.data;
   int changed = 0;
-  auto observe = [&](int c, int r) {
-    if (static_cast<unsigned>(c) >= cols || static_cast<unsigned>(r) >= rows) return false;
-    const std::size_t idx = static_cast<std::size_t>(r) * cols + static_cast<unsigned>(c);
+  auto observe = [&](std::ptrdiff_t idx) {
     const std::int8_t v = src[idx];
     if (is_free(v)) {
       if (dst[idx] != kFree) {
@@ -139,10 +146,8 @@ int simulate_scan(ConstOccupancyView truth, OccupancyView belief, const Point& o
     }
     return false;  // occupied ends the beam; unknown or uncertain truth ends it unobserved
   };
-  for (int i = 0; i < n_beams; ++i) {
-    const Point end = origin + range * beam_direction(i, n_beams);
-    SupercoverSegment(origin, end).walk(observe);
-  }
+  for (const Point& dir : beam_directions(n_beams))
+    SupercoverSegment(origin, origin + range * dir).walk_map(truth.cols, truth.rows, observe);
   return changed;
 }
 
@@ -155,25 +160,24 @@ void cast_rays(ConstOccupancyView truth, const Point& origin, double max_range, 
   if (!(options.dropout >= 0.0 && options.dropout <= 1.0))
     throw InvalidArgument("dropout: expected a probability in [0, 1], got " + std::to_string(options.dropout));
   const double range = effective_range(truth, max_range);
-  const unsigned rows = static_cast<unsigned>(truth.rows), cols = static_cast<unsigned>(truth.cols);
   std::mt19937_64 rng(options.seed);
   std::uniform_real_distribution<double> uniform(0.0, 1.0);
   std::normal_distribution<double> normal(0.0, 1.0);
+  const std::vector<Point>& dirs = beam_directions(options.n_beams);
   for (int i = 0; i < options.n_beams; ++i) {
-    const Point end = origin + range * beam_direction(i, options.n_beams);
-    const SupercoverSegment seg(origin, end);
+    const SupercoverSegment seg(origin, origin + range * dirs[static_cast<std::size_t>(i)]);
     int stop_c = 0, stop_r = 0;
     bool hit = false;
-    const bool reached_end = seg.walk([&](int c, int r) {
-      if (static_cast<unsigned>(c) < cols && static_cast<unsigned>(r) < rows) {
-        const std::int8_t v = truth(r, c);
-        if (is_free(v)) return true;
-        hit = is_occupied(v);
-      }
-      stop_c = c;
-      stop_r = r;
-      return false;
-    });
+    const auto end = seg.walk_map(
+        truth.cols, truth.rows,
+        [&](std::ptrdiff_t idx) {
+          const std::int8_t v = truth.data[idx];
+          hit = is_occupied(v);
+          return is_free(v);
+        },
+        &stop_c, &stop_r);
+    const bool reached_end = end == SupercoverSegment::WalkEnd::kReachedEnd;
+    if (end == SupercoverSegment::WalkEnd::kLeftMap) hit = false;
     double beam_range = reached_end ? max_range : seg.entry_param(stop_c, stop_r) * range;
     const double u = uniform(rng), z = normal(rng);
     if (u < options.dropout) {

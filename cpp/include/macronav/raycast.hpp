@@ -109,6 +109,68 @@ class SupercoverSegment {
     return true;
   }
 
+  /// How walk_map() ended.
+  enum class WalkEnd { kReachedEnd, kStopped, kLeftMap };
+
+  /// walk() specialised for a row-major `rows x cols` map: calls `visit(index)` with the row-major cell index and
+  /// ends when the next covered cell lies outside the map. The cell where the walk ended (the last one visited, or
+  /// the first outside cell) is written to `*stop_col, *stop_row` when given. Same cells, same order as walk().
+  template <class Visit>
+  WalkEnd walk_map(int cols, int rows, Visit&& visit, int* stop_col = nullptr, int* stop_row = nullptr) const {
+    int c = c0_, r = r0_, nx = nx_, ny = ny_;
+    std::int64_t err = err0_;
+    const std::ptrdiff_t step_row = sy_ * static_cast<std::ptrdiff_t>(cols);
+    auto inside = [&](int cc, int rr) {
+      return static_cast<unsigned>(cc) < static_cast<unsigned>(cols) &&
+             static_cast<unsigned>(rr) < static_cast<unsigned>(rows);
+    };
+    auto finish = [&](WalkEnd e, int cc, int rr) {
+      if (stop_col) *stop_col = cc;
+      if (stop_row) *stop_row = rr;
+      return e;
+    };
+    if (!inside(c, r)) return finish(WalkEnd::kLeftMap, c, r);
+    std::ptrdiff_t idx = static_cast<std::ptrdiff_t>(r) * cols + c;
+    if (!visit(idx)) return finish(WalkEnd::kStopped, c, r);
+    while (nx > 0 && ny > 0) {
+      if (err == 0) {  // corner: both side cells, then the diagonal one
+        if (!inside(c + sx_, r)) return finish(WalkEnd::kLeftMap, c + sx_, r);
+        if (!visit(idx + sx_)) return finish(WalkEnd::kStopped, c + sx_, r);
+        if (!inside(c, r + sy_)) return finish(WalkEnd::kLeftMap, c, r + sy_);
+        if (!visit(idx + step_row)) return finish(WalkEnd::kStopped, c, r + sy_);
+        c += sx_;
+        r += sy_;
+        idx += sx_ + step_row;
+        --nx;
+        --ny;
+        err += step_x_ - step_y_;
+      } else {  // selects instead of branches: the x/y pattern of a beam is hard to predict
+        const bool x_first = err < 0;
+        c += x_first ? sx_ : 0;
+        r += x_first ? 0 : sy_;
+        idx += x_first ? static_cast<std::ptrdiff_t>(sx_) : step_row;
+        err += x_first ? step_x_ : -step_y_;
+        nx -= x_first;
+        ny -= !x_first;
+      }
+      if (!inside(c, r)) return finish(WalkEnd::kLeftMap, c, r);
+      if (!visit(idx)) return finish(WalkEnd::kStopped, c, r);
+    }
+    for (; nx > 0; --nx) {
+      c += sx_;
+      idx += sx_;
+      if (!inside(c, r)) return finish(WalkEnd::kLeftMap, c, r);
+      if (!visit(idx)) return finish(WalkEnd::kStopped, c, r);
+    }
+    for (; ny > 0; --ny) {
+      r += sy_;
+      idx += step_row;
+      if (!inside(c, r)) return finish(WalkEnd::kLeftMap, c, r);
+      if (!visit(idx)) return finish(WalkEnd::kStopped, c, r);
+    }
+    return finish(WalkEnd::kReachedEnd, c, r);
+  }
+
   /// Segment parameter `t` in `[0, 1]` at which the traversal enters cell `(col, row)` (0 for the first cell).
   /// Only meaningful for cells the traversal visits, or the first cell it would visit past a stop.
   double entry_param(int col, int row) const noexcept;
