@@ -257,3 +257,24 @@ def test_dungeon_source_uses_the_marked_start_and_goal():
     # the optimal length is the ground-truth geodesic, at least the straight line
     assert info["optimal_length"] >= euclid_m(start, goal) * (0.2 / RES) - 1e-6
     assert obs in env.observation_space
+
+
+def test_visited_flags_follow_the_driven_path():
+    env = NavEnv(NavConfig())
+    obs, _ = reset_corridor(env)
+    action = toward_goal(env, obs)
+    target = env.node_xy[action].copy()
+    env.step(action)
+    start = np.asarray(START)
+    radius = 0.5 / RES  # visited_radius_m in cells
+    on_path = (start + target) / 2
+    normal = np.array([-(target - start)[1], (target - start)[0]]) / np.hypot(*(target - start))
+    probes = np.array([on_path, on_path + normal * (radius - 0.6), on_path + normal * (radius + 1.5), start - 4.0])
+    probes = np.floor(probes) + 0.5  # the flags are decided at cell centres
+    flags = env._visited_flags(probes)
+    distances = []
+    for p in probes:  # distance from each probe to the segment start -> target, by hand
+        t = np.clip(np.dot(p - start, target - start) / np.dot(target - start, target - start), 0, 1)
+        distances.append(np.hypot(*(p - (start + t * (target - start)))))
+    np.testing.assert_array_equal(flags, np.asarray(distances) <= radius)
+    assert flags[0] and not flags[2]

@@ -83,7 +83,7 @@ class NavEnv(gym.Env):
         "goal_dir_x",  # n_i: x of the unit vector from the node toward the goal (0 at the goal)
         "goal_dir_y",  # n_i: y of that unit vector
         "utility",  # u_i: frontier cells within sensor range with line of sight, / utility_norm, clipped to [0, 1]
-        "visited",  # δ_i: 1 when the driven path passes within visited_radius_m
+        "visited",  # δ_i: 1 when the driven path passes within visited_radius_m of the node's cell centre
         "context_x",  # position in the context-map frame: (x - robot_x) / (context_window_m / 2), in [-1, 1]
         "context_y",  # (y - robot_y) / (context_window_m / 2), same frame as the context map's rows
         "goal_distance",  # Euclidean node-goal distance / goal_distance_clip_m, clipped to [0, 1]
@@ -234,6 +234,8 @@ class NavEnv(gym.Env):
         self._traj = np.empty((64, 2))  # vertices of the driven path, first _n_traj rows
         self._traj[0] = self._robot
         self._n_traj = 1
+        self._visited = np.zeros(setup.truth.shape, dtype=bool)
+        self._mark_visited(self._robot[None, :])
         self._path_length_m = 0.0
         self._steps = 0
         self._success = False
@@ -285,6 +287,7 @@ class NavEnv(gym.Env):
         d_before = self._truth_distance_m(self._robot)
         self._robot = target
         self._extend_trajectory(path[1:])
+        self._mark_visited(path)
         self._path_length_m += length_cells * self._res
         self._steps += 1
         d_after = self._truth_distance_m(self._robot)
@@ -360,25 +363,32 @@ class NavEnv(gym.Env):
         self._traj[self._n_traj : n] = vertices
         self._n_traj = n
 
-    def _visited_flags(self, points: np.ndarray) -> np.ndarray:
-        """bool (n,): points within visited_radius_m of the driven path (its segments, not only its vertices)."""
+    def _mark_visited(self, path: np.ndarray) -> None:
+        """Marks the cells whose centre lies within visited_radius_m of the polyline ``path`` (one window per
+        segment), so that node visited flags are a lookup."""
         radius = self.config.visited_radius_m / self._res
-        traj = self._traj[: self._n_traj]
-        if len(traj) == 1:
-            a = b = traj
-        else:
-            a, b = traj[:-1], traj[1:]
-            # only segments passing near the robot can pass near a node
-            reach = self._local_cells + radius
-            lo, hi = np.minimum(a, b), np.maximum(a, b)
-            near = ((lo <= self._robot + reach) & (hi >= self._robot - reach)).all(axis=1)
-            a, b = a[near], b[near]
-        ab = b - a
-        ap = points[:, None, :] - a[None, :, :]
-        denom = np.maximum((ab * ab).sum(axis=1), 1e-12)
-        t = np.clip(np.einsum("ijk,jk->ij", ap, ab) / denom, 0.0, 1.0)
-        closest = ap - t[:, :, None] * ab[None, :, :]
-        return (np.einsum("ijk,ijk->ij", closest, closest) <= radius * radius).any(axis=1)
+        h, w = self._visited.shape
+        segments = zip(path[:-1], path[1:]) if len(path) > 1 else [(path[0], path[0])]
+        for a, b in segments:
+            c0 = max(int(math.floor(min(a[0], b[0]) - radius)), 0)
+            c1 = min(int(math.ceil(max(a[0], b[0]) + radius)) + 1, w)
+            r0 = max(int(math.floor(min(a[1], b[1]) - radius)), 0)
+            r1 = min(int(math.ceil(max(a[1], b[1]) + radius)) + 1, h)
+            if c0 >= c1 or r0 >= r1:
+                continue
+            ys, xs = np.mgrid[r0:r1, c0:c1]
+            px, py = xs + 0.5 - a[0], ys + 0.5 - a[1]
+            ab = b - a
+            t = np.clip((px * ab[0] + py * ab[1]) / max(float(ab @ ab), 1e-12), 0.0, 1.0)
+            dx, dy = px - t * ab[0], py - t * ab[1]
+            self._visited[r0:r1, c0:c1] |= dx * dx + dy * dy <= radius * radius
+
+    def _visited_flags(self, points: np.ndarray) -> np.ndarray:
+        """bool (n,): nodes whose cell centre lies within visited_radius_m of the driven path."""
+        h, w = self._visited.shape
+        cols = np.clip(np.floor(points[:, 0]).astype(np.intp), 0, w - 1)
+        rows = np.clip(np.floor(points[:, 1]).astype(np.intp), 0, h - 1)
+        return self._visited[rows, cols]
 
     def _scan_poses(self, path: np.ndarray) -> list[np.ndarray]:
         """Scan poses along ``path`` (start excluded, it was scanned): every vertex, plus interpolated poses at most
