@@ -20,8 +20,10 @@ from macronav.evaluation.runner import EvalOptions, default_workers, evaluate
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--policy", required=True, help="greedy|optimistic|frontier|random|oracle or checkpoint:PATH")
-    parser.add_argument("--episodes", required=True, help="episode list JSON (macronav episodes make), or "
-                        "dungeon:SPLIT for every map of a dungeon-nav split with its marked start and goal")
+    parser.add_argument("--episodes", required=True, help="episode list JSON (macronav episodes make); or "
+                        "dungeon:SPLIT for every map of a dungeon-nav split with its marked start and goal; or "
+                        "procedural:N[:OFFSET] for N seeded procedural episodes (map seeds OFFSET + i, default "
+                        "500000; training uses >= 1000000)")
     parser.add_argument("--workers", type=int, default=default_workers(), help="parallel processes")
     parser.add_argument("--out", type=Path, default=None, help="output folder (default out/eval/<policy>-<list>)")
     parser.add_argument("--limit", type=int, default=None, help="only the first N episodes")
@@ -35,6 +37,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _episode_source(args: argparse.Namespace, overrides: dict) -> tuple[NavConfig, int, str] | None:
     """(NavConfig, number of episodes, list name) for ``--episodes``; None after printing an error."""
+    if args.episodes.startswith("procedural:"):
+        # procedural:N[:OFFSET] -> N seeded procedural episodes, map seeds OFFSET + i (default 500_000)
+        parts = args.episodes.split(":")
+        count = int(parts[1])
+        offset = int(parts[2]) if len(parts) > 2 else 500_000
+        if offset < 0 or offset + count > TRAINING_SEED_OFFSET:
+            print(f"error: procedural seeds {offset}..{offset + count - 1} reach the training range (>= "
+                  f"{TRAINING_SEED_OFFSET})")
+            return None
+        overrides.update(map_source="procedural", procedural_seed_offset=offset)
+        return NavConfig(**overrides), count, f"procedural_{count}_from_{offset}"
     if args.episodes.startswith("dungeon:"):
         split = args.episodes.split(":", 1)[1]
         overrides.update(map_source="dungeon", dungeon_split=split)
