@@ -36,8 +36,8 @@ window is read.
 Args:
     belief: int8 (H, W) occupancy grid.
     center: (x, y) in cell units, inside the map.
-    window: window side in cells, 1..16384.
-    size: output side in pixels, 1..16384.
+    window: window side in cells, 1..4096.
+    size: output side in pixels, 1..4096.
 
 Returns:
     float32 (size, size) in [-1, 1], row = y.

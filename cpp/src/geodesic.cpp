@@ -157,6 +157,7 @@ void geodesic_field(ConstOccupancyView grid, const Point& goal, FloatView out, c
   // Padded layout (two blocked cells around the map) so that the stencil needs no bounds checks.
   const int PW = W + 4;
   const std::size_t pn = static_cast<std::size_t>(H + 4) * PW;
+  if (pn >= 0xFFFFFFFFu) throw InvalidArgument("grid: too large for geodesic_field (at most 2^32 cells)");
   auto pad = [PW](int r, int c) { return static_cast<std::size_t>(r + 2) * PW + static_cast<std::size_t>(c + 2); };
   // 0 blocked, 1 open (far or trial), 2 fixed exact seed (never updated), 3 accepted.
   std::vector<std::uint8_t> state(pn, 0);

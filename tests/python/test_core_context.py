@@ -137,3 +137,5 @@ def test_bad_input_names_the_argument():
         core.render_context(belief, (5, 5), 8, 4.5)
     with pytest.raises(ValueError, match="window"):
         core.render_context(belief, (5, 5), 10**6, 4)
+    with pytest.raises(ValueError, match="size"):
+        core.render_context(belief, (5, 5), 8, 5000)

@@ -7,7 +7,7 @@
 namespace macronav {
 
 /// Largest accepted `window` and `size` (guards against accidental huge allocations).
-constexpr int kMaxContextSide = 1 << 14;
+constexpr int kMaxContextSide = 1 << 12;
 
 /// Context value of one belief cell: known free +1, occupied -1, unknown 0; intermediate probabilities
 /// (25..64, neither free nor occupied) also 0, as nothing is known for sure there.
