@@ -179,7 +179,7 @@ ROUND_FIELDS = (
     "env_steps", "updates", "episodes", "wall_s", "round_s", "env_steps_per_s", "updates_per_s", "avg_env_steps_per_s",
     "avg_updates_per_s", "worker_env_s", "worker_policy_s", "update_s", "train_sr", "train_spl", "train_return",
     "train_length", "critic_loss", "actor_loss", "alpha_loss", "alpha", "entropy", "target_entropy", "q_mean",
-    "replay_transitions", "worker_restarts",
+    "replay_transitions", "worker_restarts", "load_avg_1m",
 )
 VAL_FIELDS = ("env_steps", "updates", "wall_s", "sr", "spl", "return", "steps", "episodes", "best")
 
@@ -188,8 +188,11 @@ class CsvLog:
     """Append-only CSV with a fixed header (kept across resumes)."""
 
     def __init__(self, path: Path, fields: tuple[str, ...]) -> None:
+        new = not path.exists() or path.stat().st_size == 0
+        if not new:  # a resumed run keeps the header it started with (columns may differ between versions)
+            with open(path, newline="") as fh:
+                fields = tuple(next(csv.reader(fh)))
         self.fields = fields
-        new = not path.exists()
         self.fh = open(path, "a", newline="")
         self.writer = csv.DictWriter(self.fh, fieldnames=fields, extrasaction="ignore")
         if new:
@@ -376,6 +379,7 @@ class Trainer:
                     "update_s": update_s,
                     "replay_transitions": len(self.replay),
                     "worker_restarts": backend.restarts,
+                    "load_avg_1m": os.getloadavg()[0],  # machine load: the 2 cores are shared
                 }
                 if recent:
                     row.update(self._train_metrics(recent))
