@@ -1,11 +1,16 @@
 // Bindings for macronav/image_io.hpp: 8-bit image files through OpenCV, so Python needs no opencv-python.
 #include "macronav/image_io.hpp"
 
+#include <functional>
+
 #include "bind_common.hpp"
 
 namespace macronav::bind {
 
-namespace {
+// Shared with the occupancy3d bindings (.bt files).
+std::string path_arg(const py::handle& obj, const char* name);
+/// Runs f, turning FileNotFound into FileNotFoundError and other FileErrors into ValueError.
+void translating_file_errors(const std::function<void()>& f);
 
 std::string path_arg(const py::handle& obj, const char* name) {
   try {
@@ -15,11 +20,9 @@ std::string path_arg(const py::handle& obj, const char* name) {
   }
 }
 
-// FileNotFound -> FileNotFoundError, other file problems -> ValueError (messages name the file).
-template <class F>
-auto translating_file_errors(F&& f) -> decltype(f()) {
+void translating_file_errors(const std::function<void()>& f) {
   try {
-    return f();
+    f();
   } catch (const FileNotFound& e) {
     PyErr_SetString(PyExc_FileNotFoundError, e.what());
     throw py::error_already_set();
@@ -28,16 +31,15 @@ auto translating_file_errors(F&& f) -> decltype(f()) {
   }
 }
 
-}  // namespace
-
 void bind_image_io(py::module_& m) {
   m.def(
       "read_image",
       [](py::object path) {
         const std::string p = path_arg(path, "path");
-        Image8 img = translating_file_errors([&] {
+        Image8 img;
+        translating_file_errors([&] {
           py::gil_scoped_release release;
-          return read_image(p);
+          img = read_image(p);
         });
         std::vector<py::ssize_t> shape = {img.rows, img.cols};
         if (img.channels > 1) shape.push_back(img.channels);
@@ -71,7 +73,6 @@ void bind_image_io(py::module_& m) {
         translating_file_errors([&] {
           py::gil_scoped_release release;
           write_image(p, data, rows, cols, channels);
-          return 0;
         });
       },
       py::arg("path"), py::arg("image"),

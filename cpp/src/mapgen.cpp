@@ -10,36 +10,6 @@ namespace macronav {
 
 namespace {
 
-// Portable 64-bit PRNG (SplitMix64, Steele et al. 2014) with unbiased integer and double draws.
-class MapRng {
- public:
-  explicit MapRng(std::uint64_t seed) noexcept : state_(seed) {}
-  // Next raw 64-bit value.
-  std::uint64_t next() noexcept {
-    std::uint64_t z = (state_ += 0x9E3779B97F4A7C15ULL);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
-    return z ^ (z >> 31);
-  }
-  // Uniform integer in `[0, n)`; `n` must be positive (rejection sampling, no modulo bias).
-  std::uint64_t below(std::uint64_t n) noexcept {
-    const std::uint64_t limit = (~std::uint64_t{0}) - (~std::uint64_t{0}) % n;
-    std::uint64_t x;
-    do x = next();
-    while (x >= limit);
-    return x % n;
-  }
-  // Uniform integer in `[lo, hi]` (requires lo <= hi).
-  int uniform_int(int lo, int hi) noexcept {
-    return lo + static_cast<int>(below(static_cast<std::uint64_t>(static_cast<std::int64_t>(hi) - lo + 1)));
-  }
-  // Uniform double in `[0, 1)` with 53 random bits.
-  double uniform() noexcept { return static_cast<double>(next() >> 11) * (1.0 / 9007199254740992.0); }
-
- private:
-  std::uint64_t state_;
-};
-
 struct Rect {
   int x0, y0, x1, y1;  // half-open [x0, x1) x [y0, y1)
   int cx() const { return (x0 + x1) / 2; }

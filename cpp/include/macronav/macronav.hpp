@@ -14,3 +14,5 @@
 #include "macronav/geodesic.hpp"
 #include "macronav/context.hpp"
 #include "macronav/random.hpp"
+#include "macronav/logodds.hpp"
+#include "macronav/occupancy3d.hpp"

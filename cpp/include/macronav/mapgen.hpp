@@ -7,14 +7,31 @@
 /// (smaller pockets are filled), so every free cell is reachable from every other.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <map>
 #include <string>
 #include <vector>
 
 #include "macronav/grid.hpp"
+#include "macronav/random.hpp"
 
 namespace macronav {
+
+/// The portable SplitMix64 stream plus the draws that the generators and the simulated sensors need.
+class MapRng : public SplitMix64 {
+ public:
+  using SplitMix64::SplitMix64;
+  /// Uniform integer in `[lo, hi]` (requires lo <= hi).
+  int uniform_int(int lo, int hi) noexcept {
+    return lo + static_cast<int>(below(static_cast<std::uint64_t>(static_cast<std::int64_t>(hi) - lo + 1)));
+  }
+  /// Standard normal draw (Box-Muller).
+  double normal() noexcept {
+    const double u1 = 1.0 - uniform(), u2 = uniform();
+    return std::sqrt(-2.0 * std::log(u1)) * std::cos(6.283185307179586 * u2);
+  }
+};
 
 /// Parameters of the "dungeon" style (all lengths in cells). Defaults match dungeon-nav at 0.2 m/cell.
 struct DungeonParams {
