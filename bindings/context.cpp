@@ -29,9 +29,9 @@ void bind_context(py::module_& m) {
 The window holds `window x window` cells starting at round(center - window / 2) on each axis (snapped to
 whole cells, so off-centre by at most half a cell). Cells map to free +1, occupied -1, unknown 0;
 intermediate probabilities (25..64) are 0 too, and cells outside the map count as unknown (0). The window
-is resampled to `size x size` with OpenCV INTER_AREA: each pixel is the area-weighted mean of the cells
-under it, downsampling or upsampling (an integer factor gives block means / repeated cells). Only the
-window is read.
+is area-resampled to `size x size`, as OpenCV INTER_AREA does: each pixel is the area-weighted mean of
+the cells under it, downsampling or upsampling (an integer factor gives block means / repeated cells).
+Only the window is read.
 
 Args:
     belief: int8 (H, W) occupancy grid.

@@ -3,10 +3,39 @@
 #include <algorithm>
 #include <cmath>
 #include <string>
-
-#include <opencv2/imgproc.hpp>
+#include <vector>
 
 namespace macronav {
+
+namespace {
+
+// Sparse area weights of one axis: output pixel i covers [i*s, (i+1)*s) cells (s = window / size) and
+// takes each cell with its overlap / s.
+struct AxisWeights {
+  std::vector<int> first;     // first cell of pixel i
+  std::vector<int> offset;    // start of pixel i's weights in `weight` (size + 1 entries)
+  std::vector<float> weight;  // overlaps / s
+};
+
+AxisWeights area_weights(int window, int size) {
+  AxisWeights w;
+  w.first.resize(size);
+  w.offset.resize(size + 1);
+  const double s = static_cast<double>(window) / size;
+  for (int i = 0; i < size; ++i) {
+    const double lo = i * s, hi = (i + 1) * s;
+    const int j0 = static_cast<int>(std::floor(lo));
+    const int j1 = std::min(window, static_cast<int>(std::ceil(hi)));
+    w.first[i] = j0;
+    w.offset[i] = static_cast<int>(w.weight.size());
+    for (int j = j0; j < j1; ++j)
+      w.weight.push_back(static_cast<float>((std::min(hi, j + 1.0) - std::max(lo, static_cast<double>(j))) / s));
+  }
+  w.offset[size] = static_cast<int>(w.weight.size());
+  return w;
+}
+
+}  // namespace
 
 int context_window_origin(double center, int window) noexcept {
   return static_cast<int>(std::floor(center - 0.5 * window + 0.5));
@@ -24,22 +53,49 @@ void render_context(ConstOccupancyView belief, const Point& center, int window, 
   if (out == nullptr) throw InvalidArgument("out: missing output buffer");
 
   const int row0 = context_window_origin(center.y(), window), col0 = context_window_origin(center.x(), window);
-  cv::Mat dst(size, size, CV_32FC1, out);
-  cv::Mat patch = window == size ? dst : cv::Mat(window, window, CV_32FC1);
-  patch.setTo(0.0f);
   // Only the part of the window inside the map is read; the rest stays unknown (0).
   const int r_lo = std::max(row0, 0), r_hi = std::min(row0 + window, belief.rows);
   const int c_lo = std::max(col0, 0), c_hi = std::min(col0 + window, belief.cols);
+  // Scratch buffers are reused per thread: fresh large allocations cost page faults on every call.
+  thread_local std::vector<float> patch, cols_done;
+  float* dst = out;
+  if (window != size) {
+    patch.resize(static_cast<std::size_t>(window) * window);
+    dst = patch.data();
+  }
+  std::fill(dst, dst + static_cast<std::size_t>(window) * window, 0.0f);
   for (int r = r_lo; r < r_hi; ++r) {
     const std::int8_t* src = belief.data + belief.index(r, 0);
-    float* dstrow = patch.ptr<float>(r - row0);
-    for (int c = c_lo; c < c_hi; ++c) dstrow[c - col0] = context_value(src[c]);
+    float* row = dst + static_cast<std::size_t>(r - row0) * window;
+    for (int c = c_lo; c < c_hi; ++c) row[c - col0] = context_value(src[c]);
   }
-  if (window != size) {
-    cv::resize(patch, dst, dst.size(), 0.0, 0.0, cv::INTER_AREA);
-    // Area weights may sum to 1 +- 1 ulp: keep the documented range [-1, 1] exact.
-    const std::size_t n = static_cast<std::size_t>(size) * size;
-    for (std::size_t i = 0; i < n; ++i) out[i] = std::min(1.0f, std::max(-1.0f, out[i]));
+  if (window == size) return;
+
+  // Separable area mean: down the columns first (vectorises over the window's width), then along rows.
+  const AxisWeights w = area_weights(window, size);
+  cols_done.resize(static_cast<std::size_t>(size) * window);
+  for (int i = 0; i < size; ++i) {
+    float* dst_row = cols_done.data() + static_cast<std::size_t>(i) * window;
+    std::fill(dst_row, dst_row + window, 0.0f);
+    for (int k = 0, n = w.offset[i + 1] - w.offset[i]; k < n; ++k) {
+      const int r = w.first[i] + k;
+      if (r < r_lo - row0 || r >= r_hi - row0) continue;  // rows outside the map are all 0
+      const float wk = w.weight[w.offset[i] + k];
+      const float* src = patch.data() + static_cast<std::size_t>(r) * window;
+      for (int c = c_lo - col0; c < c_hi - col0; ++c) dst_row[c] += wk * src[c];
+    }
+  }
+  for (int i = 0; i < size; ++i) {
+    const float* src = cols_done.data() + static_cast<std::size_t>(i) * window;
+    float* o = out + static_cast<std::size_t>(i) * size;
+    for (int j = 0; j < size; ++j) {
+      float acc = 0.0f;
+      const float* wj = w.weight.data() + w.offset[j];
+      const float* sj = src + w.first[j];
+      for (int k = 0, n = w.offset[j + 1] - w.offset[j]; k < n; ++k) acc += wj[k] * sj[k];
+      // Weights may sum to 1 +- 1 ulp: keep the documented range [-1, 1] exact.
+      o[j] = std::min(1.0f, std::max(-1.0f, acc));
+    }
   }
 }
 

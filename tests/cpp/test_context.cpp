@@ -1,5 +1,10 @@
 #include <gtest/gtest.h>
 
+#include <opencv2/imgproc.hpp>
+
+#include <utility>
+#include <vector>
+
 #include "macronav/context.hpp"
 
 using namespace macronav;
@@ -48,4 +53,24 @@ TEST(Context, RejectsBadInput) {
   EXPECT_THROW(render_context(g.view(), Point(0.5, 0.5), 4, 0), InvalidArgument);
   EXPECT_THROW(render_context(g.view(), Point(4.5, 0.5), 4, 4), InvalidArgument);
   EXPECT_THROW(render_context(g.view(), Point(0.5, 0.5), kMaxContextSide + 1, 4), InvalidArgument);
+}
+
+TEST(Context, MatchesOpenCvInterArea) {
+  OccupancyGrid g(60, 70);
+  std::uint32_t state = 12345;
+  const std::int8_t values[] = {kFree, kFree, kOccupied, kUnknown, 40};
+  for (auto& v : g.storage()) v = values[((state = state * 1664525u + 1013904223u) >> 16) % 5];
+  for (const auto& [window, size] : std::vector<std::pair<int, int>>{{50, 16}, {37, 11}, {20, 20}, {13, 40}, {7, 3}}) {
+    const Point center(33.3, 29.8);
+    Grid<float> ours = render_context(g.view(), center, window, size);
+    const int row0 = context_window_origin(center.y(), window), col0 = context_window_origin(center.x(), window);
+    cv::Mat patch(window, window, CV_32FC1, cv::Scalar(0.0f));
+    for (int r = 0; r < window; ++r)
+      for (int c = 0; c < window; ++c)
+        if (g.view().contains(row0 + r, col0 + c)) patch.at<float>(r, c) = context_value(g(row0 + r, col0 + c));
+    cv::Mat want;
+    cv::resize(patch, want, cv::Size(size, size), 0.0, 0.0, cv::INTER_AREA);
+    for (int r = 0; r < size; ++r)
+      for (int c = 0; c < size; ++c) EXPECT_NEAR(ours(r, c), want.at<float>(r, c), 1e-5) << window << " " << size;
+  }
 }

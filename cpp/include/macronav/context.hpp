@@ -19,9 +19,10 @@ int context_window_origin(double center, int window) noexcept;
 
 /// Renders the `window x window` cells around `center` (see context_window_origin) as context values
 /// (cells outside the map are unknown, 0) and area-resamples them to `out` (`size x size`, row-major,
-/// row = y) with OpenCV `INTER_AREA`. Each output pixel is the area-weighted mean of the cells under its
-/// footprint, for downsampling and upsampling alike (OpenCV's INTER_AREA upscaling weights are exact
-/// overlaps), so an integer downsampling factor gives block means and an integer upsampling factor
+/// row = y): each output pixel is the area-weighted mean of the cells under its footprint, for
+/// downsampling and upsampling alike. That is what OpenCV `INTER_AREA` computes (the tests compare the
+/// two); a separable pass with precomputed overlap weights does it several times faster for
+/// non-integer factors. An integer downsampling factor gives block means, an integer upsampling factor
 /// repeats cells. The result is clamped to [-1, 1] against rounding. Only the window is read.
 /// @throws InvalidArgument for an empty belief, a centre outside the map, `window` or `size` outside
 ///         `[1, kMaxContextSide]`, or a missing output.

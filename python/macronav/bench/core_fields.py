@@ -6,7 +6,8 @@ Peers (optional bench dependencies, imported lazily):
 - sample_waypoints (K=20, radius 15 cells = 3 m at 0.2 m/px, clearance 1 cell): numpy rejection sampling
   on a full-map ``scipy.ndimage.distance_transform_edt`` with ``scipy.ndimage.label`` reachability;
 - distance_to_obstacle: ``scipy.ndimage.distance_transform_edt``;
-- render_context (window 192 cells -> 64 px): numpy window extraction and block mean.
+- render_context (window 192 cells -> 64 px): numpy window extraction and block mean (an integer factor,
+  so that the block mean is the exact area resampling).
 Each row reports per-map medians (median over maps); the peer's result is checked against ours.
 """
 
