@@ -7,3 +7,14 @@
 - :mod:`macronav.rl.agent`: :func:`load_policy` for ``macronav eval --policy checkpoint:PATH``.
 - :mod:`macronav.rl.cli`: ``macronav train``.
 """
+
+Design decisions the paper leaves open (see each module for details):
+
+- Actor and twin critics share one trunk *design* (node self-attention restricted to the observed kNN edges,
+  trajectory LSTM, two cross-attentions) but not weights; the critic sees exactly the policy's observation.
+- One context encoder serves actor and critics and is fine-tuned through the critic loss (the actor gets detached
+  tokens); a frozen encoder lets workers store its tokens in the replay buffer (``cache_tokens``) so the learner
+  never runs it.
+- The replay buffer keeps whole episodes and samples LSTM windows with burn-in, zero state at the window start.
+- The best checkpoint is chosen by periodic greedy validation on held-out episodes (an episode list, or procedural
+  seeds 900000+ while no list is shipped), never by replay reward.
