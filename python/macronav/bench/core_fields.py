@@ -108,7 +108,7 @@ def _numpy_context(grid, center, window, size) -> np.ndarray:
 
 # ------------------------------------------------------------------ rows
 def _geodesic_rows(maps, repeats) -> list[Row]:
-    ours, peer, errs_max, errs_mean = [], [], [], []
+    ours, peer, errs_max, errs_mean, errs_p99 = [], [], [], [], []
     path_ms = []
     try:
         import skfmm  # noqa: PLC0415
@@ -132,8 +132,10 @@ def _geodesic_rows(maps, repeats) -> list[Row]:
         rel = np.abs(field[both] - theirs[both]) / theirs[both]
         errs_max.append(float(rel.max()))
         errs_mean.append(float(rel.mean()))
+        errs_p99.append(float(np.percentile(rel, 99)))
     note = "scikit-fmm not installed" if skfmm is None else (
-        f"rel. error vs skfmm on reachable cells >=10 from goal: max {max(errs_max):.2%}, mean {np.mean(errs_mean):.3%}"
+        f"rel. diff. vs skfmm, reachable cells >=10 from goal: max {max(errs_max):.2%}, "
+        f"p99 {max(errs_p99):.2%}, mean {np.mean(errs_mean):.3%}"
     )
     rows_out = [
         Row("geodesic_field (640x480, FMM)", float(np.median(ours)), "scikit-fmm distance (order 2)",
