@@ -26,6 +26,7 @@ from macronav.envs.sources import (
     cell_value,
     clearance_cells,
     custom_setup,
+    difficulty_level,
 )
 
 UNKNOWN = -1
@@ -226,6 +227,8 @@ class NavEnv(gym.Env):
         self._optimal_length = setup.optimal_length_m
         if self._optimal_length is None:
             self._optimal_length = self._truth_distance_m(setup.start)
+        if setup.level is None:
+            setup.level = difficulty_level(self._optimal_length, float(np.hypot(*(setup.goal - setup.start))) * res)
         timings["setup"] = time.perf_counter() - t0
 
         self._belief = np.full(setup.truth.shape, UNKNOWN, dtype=np.int8)

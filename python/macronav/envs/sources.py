@@ -30,6 +30,18 @@ class EpisodeSetup:
     goal_field: np.ndarray | None = None  # float32 (H, W) geodesic field to the goal (cells), if already computed
 
 
+def difficulty_level(geodesic_m: float, euclidean_m: float) -> str | None:
+    """The episode level (easy / medium / hard) by the thresholds of ``macronav.maps.episodes`` on geodesic length
+    and tortuosity, so that self-drawn episodes are labelled like the shipped lists; None if unavailable."""
+    try:
+        from macronav.maps.episodes import DEFAULT_THRESHOLDS  # noqa: PLC0415
+    except ImportError:
+        return None
+    if not (math.isfinite(geodesic_m) and euclidean_m > 0):
+        return None
+    return DEFAULT_THRESHOLDS.level(geodesic_m, geodesic_m / euclidean_m)
+
+
 def clearance_cells(robot_radius_m: float, resolution: float) -> float:
     """Minimum ``distance_to_obstacle`` (centre to centre, cells) of a cell the robot may stand in: the robot
     radius plus half a cell, because a blocking cell's edge lies half a cell before its centre."""
