@@ -1,17 +1,37 @@
 """Combine several ``macronav eval`` output folders into one markdown table (policies x levels, SR / SPL in %).
 
     python -m macronav.evaluation.report out/eval/*-dungeon_test > table.md
+    python -m macronav.evaluation.report out/eval/*-dungeon_split --levels-from benchmarks/episodes/dungeon_test.json
+
+The table is recomputed from each folder's ``episodes.csv``. ``--levels-from LIST`` takes each episode's level from
+an episode list, matched by episode id (episodes it does not list keep their own level).
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
-import json
 import sys
 from pathlib import Path
 
-from macronav.evaluation.metrics import LEVELS
+from macronav.evaluation.metrics import LEVELS, EpisodeResult, summarize
+
+
+def read_results(folder: Path, levels: dict[str, str] | None = None) -> list[EpisodeResult]:
+    """The per-episode results of one ``macronav eval`` folder, optionally relabelled by episode id."""
+    with open(folder / "episodes.csv") as f:
+        rows = list(csv.DictReader(f))
+    return [
+        EpisodeResult(
+            episode_id=r["episode_id"],
+            level=(levels or {}).get(r["episode_id"], r["level"] or None),
+            success=r["success"] == "1",
+            path_length=float(r["path_length_m"]),
+            optimal_length=float(r["optimal_length_m"]),
+            steps=int(r["steps"]),
+        )
+        for r in rows
+    ]
 
 
 def _cell(row: dict) -> str:
@@ -20,18 +40,17 @@ def _cell(row: dict) -> str:
     return f"{100 * row['sr']:.1f} / {100 * row['spl']:.1f}"
 
 
-def combined_table(folders: list[Path], labels: list[str] | None = None) -> str:
-    """One row per folder (its ``summary.json``): ``SR / SPL`` per level and overall, with episode counts."""
+def combined_table(folders: list[Path], labels: list[str] | None = None, levels: dict[str, str] | None = None) -> str:
+    """One row per folder: ``SR / SPL`` per level and overall, and the mean number of steps."""
     labels = labels or [f.name for f in folders]
-    summaries = [json.loads((f / "summary.json").read_text()) for f in folders]
+    results = [read_results(f, levels) for f in folders]
+    summaries = [summarize(r) for r in results]
     counts = " / ".join(f"{name} {summaries[0][name]['n']}" for name in (*LEVELS, "all")) if summaries else ""
     lines = [f"SR / SPL in % (episodes: {counts})", "",
              "| policy | " + " | ".join((*LEVELS, "all")) + " | mean steps |",
              "|---|" + "---:|" * (len(LEVELS) + 2)]
-    for label, folder, summary in zip(labels, folders, summaries):
-        with open(folder / "episodes.csv") as f:
-            steps = [int(r["steps"]) for r in csv.DictReader(f)]
-        mean_steps = f"{sum(steps) / len(steps):.1f}" if steps else "–"
+    for label, result, summary in zip(labels, results, summaries):
+        mean_steps = f"{sum(r.steps for r in result) / len(result):.1f}" if result else "–"
         cells = [_cell(summary.get(name, {})) for name in (*LEVELS, "all")]
         lines.append(f"| {label} | " + " | ".join(cells) + f" | {mean_steps} |")
     return "\n".join(lines)
@@ -41,10 +60,16 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m macronav.evaluation.report", description=__doc__)
     parser.add_argument("folders", nargs="+", type=Path, help="macronav eval --out folders")
     parser.add_argument("--labels", nargs="*", default=None, help="row labels (default: folder names)")
+    parser.add_argument("--levels-from", type=Path, default=None, help="episode list whose levels (by id) to use")
     args = parser.parse_args(argv)
     if args.labels and len(args.labels) != len(args.folders):
         parser.error("--labels needs one label per folder")
-    print(combined_table(args.folders, args.labels))
+    levels = None
+    if args.levels_from is not None:
+        from macronav.maps.episodes import load_episodes  # noqa: PLC0415
+
+        levels = {ep.id: ep.level for ep in load_episodes(args.levels_from)}
+    print(combined_table(args.folders, args.labels, levels))
     return 0
 
 
