@@ -33,6 +33,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     show.add_argument("--scale", type=int, default=1, help="pixels per cell")
     show.add_argument("--no-path", action="store_true", help="do not draw the geodesic path")
 
+    lid = sub.add_parser("lidar", help="demo: simulated 3-D LiDAR -> OctoMap -> projected 2-D grid, written as PNG")
+    lid.add_argument("source", nargs="?", default=None, help="a map file (default: procedural dungeon, seed 0)")
+    lid.add_argument("--out", required=True, help="output PNG: truth | projection side by side")
+    lid.add_argument("--bt", default=None, help="also save the octree as this .bt file")
+    lid.add_argument("--voxel", type=float, default=0.2, help="octree resolution (m)")
+    lid.add_argument("--range", type=float, default=20.0, help="LiDAR range (m)")
+    lid.add_argument("--height", type=float, default=0.5, help="sensor height (m)")
+    lid.add_argument("--band", type=float, nargs=2, default=(0.3, 1.2), help="projected height band z_min z_max (m); keep z_min above the floor voxels")
+    lid.add_argument("--scans", type=int, default=6, help="scans along the geodesic path (start to goal)")
+
     st = sub.add_parser("stats", help="free area, tortuosity distribution and level counts")
     st.add_argument("source", help="a folder of maps (dungeon-nav N.png or other map files) or an episode list (.json)")
     st.add_argument("--limit", type=int, default=None, help="at most this many maps")
@@ -40,7 +50,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     try:
-        return {"generate": _generate, "show": _show, "stats": _stats}[args.action](args)
+        return {"generate": _generate, "show": _show, "stats": _stats, "lidar": _lidar}[args.action](args)
     except (ValueError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -165,4 +175,47 @@ def _stats(args) -> int:
         hist, edges = np.histogram(taus, bins=[1.0, 1.05, 1.1, 1.2, 1.3, 1.5, 2.0, np.inf])
         print("tau histogram: " + ", ".join(f"[{a:g},{b:g}): {n}" for a, b, n in zip(edges[:-1], edges[1:], hist)))
         print("levels: " + ", ".join(f"{lv} {levels.count(lv)}" for lv in LEVELS))
+    return 0
+
+
+def _lidar(args) -> int:
+    from macronav import _core, core  # noqa: PLC0415
+    from macronav.maps import GridMap, read_dungeon, read_map  # noqa: PLC0415
+    from macronav.maps.episodes import clearance_cells  # noqa: PLC0415
+
+    start = goal = None
+    if args.source is None:
+        gm = GridMap(core.generate_map(640, 480, 0))
+    elif Path(args.source).suffix.lower() == ".png":
+        gm, start, goal = read_dungeon(args.source)
+    else:
+        gm = read_map(args.source)
+    grid, res = gm.grid, gm.resolution
+    clearance = clearance_cells(0.2, res)
+    if start is None:  # two far-apart free cells with clearance
+        ok = np.argwhere(core.distance_to_obstacle(grid) >= clearance)
+        if len(ok) == 0:
+            raise ValueError("the map has no free cell with robot clearance")
+        start, goal = ok[0][::-1] + 0.5, ok[-1][::-1] + 0.5
+    field = core.geodesic_field(grid, goal, False, clearance)
+    path = np.asarray(core.shortest_path(field, start, goal)) if np.isfinite(field[int(start[1]), int(start[0])]) else np.array([start])
+    poses = path[np.linspace(0, len(path) - 1, max(1, args.scans)).round().astype(int)]
+    octo = core.OccupancyMap3D(args.voxel)
+    n_points = 0
+    for p in poses:
+        xy = gm.cell_to_world(p)
+        sensor = (float(xy[0]), float(xy[1]), args.height)
+        pts = core.simulate_lidar_3d(grid, res, gm.origin, sensor, max_range=args.range)
+        octo.insert_point_cloud(pts, sensor, args.range)
+        n_points += len(pts)
+    proj = octo.project(args.band[0], args.band[1], gm)
+    if args.bt:
+        octo.save(args.bt)
+    img = np.concatenate([render(grid, 1, start, goal, path), np.full((grid.shape[0], 8, 3), 255, np.uint8),
+                          render(proj, 1)], axis=1)
+    _core.write_image(args.out, img)
+    known = proj >= 0
+    agree = ((proj[known] >= 65) == (grid[known] >= 65)).mean() if known.any() else float("nan")
+    print(f"{len(poses)} scans, {n_points} points, {octo.num_leaves} leaves; projection: {known.mean():.1%} known, "
+          f"{agree:.1%} of known cells agree with the truth; wrote {args.out}")
     return 0
