@@ -278,3 +278,31 @@ def test_visited_flags_follow_the_driven_path():
         distances.append(np.hypot(*(p - (start + t * (target - start)))))
     np.testing.assert_array_equal(flags, np.asarray(distances) <= radius)
     assert flags[0] and not flags[2]
+
+
+def test_episode_list_source(tmp_path):
+    from macronav.maps.episodes import EpisodeConfig, load_episodes, make_procedural_episodes, write_episodes
+
+    cfg = EpisodeConfig(per_level=1, seed=700_000, width=200, height=150, min_geodesic_m=5.0,
+                        thresholds=EpisodeConfig().thresholds)
+    episodes = make_procedural_episodes(cfg, max_maps=40)
+    assert episodes
+    path = tmp_path / "list.json"
+    write_episodes(path, episodes, "test", cfg, "procedural")
+    listed = load_episodes(path)
+    env = NavEnv(NavConfig(episodes=str(path)))
+    seen = []
+    for i in range(len(listed) + 1):  # iterates in order and wraps around
+        obs, info = env.reset()
+        ep = listed[i % len(listed)]
+        assert info["episode_id"] == ep.id and info["level"] == ep.level
+        assert info["optimal_length"] == pytest.approx(ep.geodesic)
+        np.testing.assert_allclose(env.robot_xy, ep.start)
+        np.testing.assert_allclose(env.goal_xy, ep.goal)
+        seen.append(info["episode_id"])
+    _, info = env.reset(options={"episode_index": len(listed) - 1})
+    assert info["episode_id"] == listed[-1].id
+    _, info = env.reset(seed=len(listed) + 0)  # a seed restarts the cycle at seed % n
+    assert info["episode_id"] == listed[0].id
+    with pytest.raises(ValueError, match="episode_index"):
+        env.reset(options={"episode_index": len(listed)})

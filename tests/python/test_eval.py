@@ -124,3 +124,30 @@ def test_eval_cli_on_dungeon_split(tmp_path, capsys):
     rows = list(csv.DictReader(open(tmp_path / "episodes.csv")))
     assert [r["episode_id"] for r in rows] == ["dungeon-test-1", "dungeon-test-2"]
     assert "oracle on dungeon_test" in capsys.readouterr().out
+
+
+def test_eval_cli_on_an_episode_list(tmp_path, capsys):
+    from macronav.evaluation import cli
+    from macronav.maps.episodes import EpisodeConfig, make_procedural_episodes, write_episodes
+
+    cfg = EpisodeConfig(per_level=1, seed=710_000, width=160, height=120, min_geodesic_m=5.0)
+    episodes = make_procedural_episodes(cfg, max_maps=40)
+    path = tmp_path / "list.json"
+    write_episodes(path, episodes, "test", cfg, "procedural")
+    parser = argparse.ArgumentParser()
+    cli.add_arguments(parser)
+    out = tmp_path / "out"
+    args = parser.parse_args(["--policy", "oracle", "--episodes", str(path), "--workers", "1", "--out", str(out),
+                              "--no-progress", "--pngs", "1", "--gif", "-1"])
+    assert cli.run(args) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["all"]["n"] == len(episodes)
+    assert sum(summary[level]["n"] for level in ("easy", "medium", "hard")) == len(episodes)
+    rows = list(csv.DictReader(open(out / "episodes.csv")))
+    assert [r["episode_id"] for r in rows] == [ep.id for ep in episodes]
+    assert [r["level"] for r in rows] == [ep.level for ep in episodes]
+    # a list that reaches into the training seeds is refused
+    bad = [type(ep)(**{**ep.__dict__, "map": {**ep.map, "seed": 1_000_000}}) for ep in episodes[:1]]
+    write_episodes(tmp_path / "bad.json", bad, "test", cfg, "procedural")
+    args = parser.parse_args(["--policy", "oracle", "--episodes", str(tmp_path / "bad.json"), "--no-progress"])
+    assert cli.run(args) == 2
