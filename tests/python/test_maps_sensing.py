@@ -118,3 +118,24 @@ def test_octomap_argument_errors():
     with pytest.raises(ValueError, match="sensor"):
         simulate_lidar_3d(room_grid(), 0.1, (0, 0), (0.1, 0.1, 1.0))
     assert m.project(0, 1, GridMap(np.zeros((4, 4), np.int8), 0.1)).tolist() == [[-1] * 4] * 4
+
+
+def test_maps_lidar_demo_cli(tmp_path, capsys):
+    import argparse
+
+    from macronav import _core
+    from macronav.maps import write_map
+    from macronav.maps import cli
+
+    write_map(GridMap(generate_map(320, 240, 2)), tmp_path / "m.npz")
+    parser = argparse.ArgumentParser()
+    cli.add_arguments(parser)
+    args = parser.parse_args(["lidar", str(tmp_path / "m.npz"), "--out", str(tmp_path / "l.png"), "--bt",
+                              str(tmp_path / "l.bt"), "--scans", "2", "--range", "10"])
+    assert cli.run(args) == 0
+    out = capsys.readouterr().out
+    assert "2 scans" in out and "agree with the truth" in out
+    agree = float(out.split("known, ")[1].split("%")[0])
+    assert agree > 90.0
+    assert _core.read_image(tmp_path / "l.png").shape == (240, 2 * 320 + 8, 3)
+    assert OccupancyMap3D.load(tmp_path / "l.bt").num_leaves > 0
