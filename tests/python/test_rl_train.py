@@ -244,3 +244,15 @@ def test_workers_and_validation_run_on_the_real_environment():
     assert result.stage_seconds  # the env's per-stage timings are collected
     val = greedy_validation(model, EnvSpec("nav", nav.replace(procedural_seed_offset=0).to_dict()), 2, [900_000, 900_001])
     assert val["episodes"] == 2 and 0.0 <= val["sr"] <= 1.0 and val["steps"] <= 4
+
+
+def test_resume_can_switch_the_validation_set(tmp_path):
+    out = tmp_path / "run"
+    Trainer(toy_config(total_steps=48), out, progress=False).run()
+    other = ToyNavConfig(num_candidates=6, max_steps=12, context_size=16, episode_seeds=[101, 102])
+    trainer = Trainer(toy_config(total_steps=80), out, resume=True, progress=False,
+                      new_validation=(EnvSpec("toy", other.to_dict()), None))
+    assert trainer.best == (-1.0, -1.0) and trainer.config.val_env.config["episode_seeds"] == [101, 102]
+    summary = trainer.run()
+    assert summary["best_validation"] is not None
+    assert '"episode_seeds": [\n' in (out / "config.json").read_text() or "101" in (out / "config.json").read_text()

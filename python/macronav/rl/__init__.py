@@ -6,7 +6,6 @@
 - :mod:`macronav.rl.trainer`: the training loop, validation, logs and checkpoints.
 - :mod:`macronav.rl.agent`: :func:`load_policy` for ``macronav eval --policy checkpoint:PATH``.
 - :mod:`macronav.rl.cli`: ``macronav train``.
-"""
 
 Design decisions the paper leaves open (see each module for details):
 
@@ -18,3 +17,4 @@ Design decisions the paper leaves open (see each module for details):
 - The replay buffer keeps whole episodes and samples LSTM windows with burn-in, zero state at the window start.
 - The best checkpoint is chosen by periodic greedy validation on held-out episodes (an episode list, or procedural
   seeds 900000+ while no list is shipped), never by replay reward.
+"""

@@ -49,7 +49,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--steps-per-round", type=int, default=32, help="env steps per worker between weight syncs")
     parser.add_argument("--val-episodes", default="auto",
                         help="validation episode list (JSON); 'auto' = benchmarks/episodes/procedural_val*.json; "
-                             "'none' disables validation")
+                             "'none' disables validation. With --resume, an explicit value replaces the run's "
+                             "validation set (and resets its best result)")
     parser.add_argument("--val-count", type=int, default=20, help="validation episodes per evaluation")
     parser.add_argument("--eval-every", type=int, default=2_000, help="env steps between greedy validations")
     parser.add_argument("--checkpoint-every", type=int, default=1_000, help="env steps between checkpoints")
@@ -160,7 +161,25 @@ def run(args: argparse.Namespace) -> int:
             learner_threads=args.threads, seed=args.seed, sac=sac,
             cache_tokens=bool(args.freeze_encoder and args.encoder != "none" and not args.no_cache_tokens),
         )
-    trainer = Trainer(config, args.out, resume=args.resume, progress=not args.no_progress)
+    new_validation = None
+    if args.resume and args.val_episodes != "auto":
+        stored = json.loads((Path(args.out) / "config.json").read_text())
+        train_env = EnvSpec(**stored["env"])
+        if train_env.kind != "nav":
+            raise SystemExit("--val-episodes with --resume only applies to NavEnv runs")
+        from macronav.envs import NavConfig
+
+        train = NavConfig.from_dict(train_env.config)
+        if args.val_episodes == "none":
+            new_validation = (None, None)
+        else:
+            path = Path(args.val_episodes)
+            if not path.is_file():
+                raise SystemExit(f"--val-episodes: no such episode list {path}")
+            val = train.replace(map_source="episodes", episodes=str(path.resolve()))
+            new_validation = (EnvSpec("nav", val.to_dict()), None)
+    trainer = Trainer(config, args.out, resume=args.resume, progress=not args.no_progress,
+                      new_validation=new_validation)
     summary = trainer.run()
     print(json.dumps({k: summary.get(k) for k in ("env_steps", "updates", "avg_env_steps_per_s", "avg_updates_per_s",
                                                  "train_sr", "best_validation")}, default=float))

@@ -141,14 +141,21 @@ def build_policy(config: TrainConfig, sizes: dict[str, Any]) -> PolicyModel:
 def greedy_validation(
     policy: PolicyModel, spec: EnvSpec, episodes: int, seeds: list[int] | None = None
 ) -> dict[str, float]:
-    """Greedy (argmax) rollouts on the first ``episodes`` of the validation list (or on ``reset(seed=seeds[i])``):
-    SR, SPL, mean return and steps."""
+    """Greedy (argmax) rollouts on ``episodes`` episodes of the validation list, spread evenly over it (lists are
+    ordered by level), or on ``reset(seed=seeds[i])``: SR, SPL, mean return and steps."""
     from macronav.evaluation.metrics import spl_term
 
     env = spec.make()
+    indices = list(range(episodes))
+    list_path = spec.config.get("episodes") if spec.kind == "nav" else None
+    if seeds is None and list_path:
+        from macronav.maps.episodes import load_episodes
+
+        total = len(load_episodes(list_path))
+        indices = sorted({int(round(x)) for x in np.linspace(0, total - 1, min(episodes, total))})
     policy.eval()
     successes, spls, returns, lengths = [], [], [], []
-    for i in range(episodes):
+    for i in indices:
         if seeds is not None:
             obs, info = env.reset(seed=int(seeds[i % len(seeds)]))
         else:
@@ -171,7 +178,7 @@ def greedy_validation(
         "spl": float(np.mean(spls)),
         "return": float(np.mean(returns)),
         "steps": float(np.mean(lengths)),
-        "episodes": episodes,
+        "episodes": len(indices),
     }
 
 
@@ -209,7 +216,12 @@ class CsvLog:
 class Trainer:
     """Owns learner, replay, backend and logs for one run folder."""
 
-    def __init__(self, config: TrainConfig, out: str | Path, *, resume: bool = False, progress: bool = True) -> None:
+    def __init__(
+        self, config: TrainConfig, out: str | Path, *, resume: bool = False, progress: bool = True,
+        new_validation: tuple[EnvSpec | None, list[int] | None] | None = None,
+    ) -> None:
+        """``new_validation``: on resume, replace the stored validation environment and seeds (the best result so
+        far is forgotten, since it was measured on other episodes)."""
         self.out = Path(out)
         self.progress = progress
         last = self.out / "last.pt"
@@ -227,6 +239,8 @@ class Trainer:
             for name in ("total_steps", "backend", "workers", "learner_threads", "eval_every", "checkpoint_every"):
                 setattr(stored, name, getattr(config, name))
             config = stored
+            if new_validation is not None:
+                config.val_env, config.val_seeds = new_validation
         self.config = config
         self.out.mkdir(parents=True, exist_ok=True)
         torch.set_num_threads(max(1, config.learner_threads))
@@ -262,7 +276,7 @@ class Trainer:
             self.learner.load_state_dict(state["learner"])
             self.env_steps = int(state["env_steps"])
             self.episodes = int(state["episodes"])
-            self.best = tuple(state["best"])
+            self.best = tuple(state["best"]) if new_validation is None else (-1.0, -1.0)
             self.last_eval_step = int(state["last_eval_step"])
             self.last_ckpt_step = self.env_steps
             self.session = int(state.get("session", 0)) + 1
