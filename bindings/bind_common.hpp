@@ -30,7 +30,8 @@ inline py::array as_ndarray(const py::handle& obj, const char* name) {
 template <class T>
 GridView<const T> grid_arg(const py::handle& obj, const char* name) {
   py::array a = as_ndarray(obj, name);
-  if (!a.dtype().is(py::dtype::of<T>()))
+  // Equivalence, not identity: unpickled arrays (e.g. from Ray workers) carry equal but distinct dtype objects.
+  if (!py::detail::npy_api::get().PyArray_EquivTypes_(a.dtype().ptr(), py::dtype::of<T>().ptr()))
     throw py::type_error(std::string(name) + ": expected dtype " + py::str(py::dtype::of<T>()).cast<std::string>() +
                          ", got " + dtype_name(a));
   if (a.ndim() != 2)

@@ -11,16 +11,27 @@ namespace {
 
 constexpr std::int64_t kLatticeOne = std::int64_t{1} << kLatticeBits;
 
-std::int64_t to_lattice(double v) { return static_cast<std::int64_t>(std::floor(std::ldexp(v, kLatticeBits))); }
+constexpr double kLatticeScale = static_cast<double>(kLatticeOne);
+
+// floor(v * 2^16) for |v| <= kMaxSegmentCoordinate; the product is exact (power of two), and a truncating cast
+// corrected by one below zero is floor without a libm call (this runs once per segment end, millions of times).
+inline std::int64_t to_lattice(double v) {
+  const double scaled = v * kLatticeScale;
+  const auto truncated = static_cast<std::int64_t>(scaled);
+  return truncated - (static_cast<double>(truncated) > scaled);
+}
 
 // Floor division by the lattice unit (an arithmetic shift would do on every compiler we use, but this is portable).
-int lattice_cell(std::int64_t v) {
+inline int lattice_cell(std::int64_t v) {
   return static_cast<int>(v >= 0 ? v / kLatticeOne : -((-v + kLatticeOne - 1) / kLatticeOne));
 }
 
-void require_segment_coordinate(double v) {
-  if (!std::isfinite(v) || std::abs(v) > kMaxSegmentCoordinate)
-    throw InvalidArgument("segment: coordinates must be finite and within +-2^29 cells, got " + std::to_string(v));
+inline bool valid_segment_coordinate(double v) { return std::abs(v) <= kMaxSegmentCoordinate; }  // false for NaN
+
+[[noreturn]] void throw_bad_segment(const Point& a, const Point& b) {
+  throw InvalidArgument("segment: coordinates must be finite and within +-2^29 cells, got (" + std::to_string(a.x()) +
+                        ", " + std::to_string(a.y()) + ") -> (" + std::to_string(b.x()) + ", " +
+                        std::to_string(b.y()) + ")");
 }
 
 // Unit direction of beam i of n; multiples of 45 degrees are exact so axis and diagonal beams hit corners exactly.
@@ -70,10 +81,9 @@ bool free_segment(ConstOccupancyView grid, const Point& a, const Point& b) {
 }  // namespace
 
 SupercoverSegment::SupercoverSegment(const Point& a, const Point& b) {
-  require_segment_coordinate(a.x());
-  require_segment_coordinate(a.y());
-  require_segment_coordinate(b.x());
-  require_segment_coordinate(b.y());
+  if (!(valid_segment_coordinate(a.x()) && valid_segment_coordinate(a.y()) && valid_segment_coordinate(b.x()) &&
+        valid_segment_coordinate(b.y())))
+    throw_bad_segment(a, b);
   ax_ = to_lattice(a.x());
   ay_ = to_lattice(a.y());
   const std::int64_t bx = to_lattice(b.x()), by = to_lattice(b.y());
@@ -87,12 +97,39 @@ SupercoverSegment::SupercoverSegment(const Point& a, const Point& b) {
   adx_ = std::abs(bx - ax_);
   ady_ = std::abs(by - ay_);
   // Lattice distances from the start to the first x and y cell boundaries in the direction of travel.
-  const std::int64_t dx0 = sx_ > 0 ? std::int64_t{c0_ + 1} * kLatticeOne - ax_ : ax_ - std::int64_t{c0_} * kLatticeOne;
-  const std::int64_t dy0 = sy_ > 0 ? std::int64_t{r0_ + 1} * kLatticeOne - ay_ : ay_ - std::int64_t{r0_} * kLatticeOne;
+  dx0_ = sx_ > 0 ? std::int64_t{c0_ + 1} * kLatticeOne - ax_ : ax_ - std::int64_t{c0_} * kLatticeOne;
+  dy0_ = sy_ > 0 ? std::int64_t{r0_ + 1} * kLatticeOne - ay_ : ay_ - std::int64_t{r0_} * kLatticeOne;
   // err = dx * ady - dy * adx compares the parameters dx / adx and dy / ady of the next crossings exactly.
-  err0_ = dx0 * ady_ - dy0 * adx_;
+  err0_ = dx0_ * ady_ - dy0_ * adx_;
   step_x_ = kLatticeOne * ady_;
   step_y_ = kLatticeOne * adx_;
+}
+
+SupercoverSegment::State SupercoverSegment::state_after(int k) const {
+  const bool x_major = nx_ >= ny_;
+  const std::int64_t ad_u = x_major ? adx_ : ady_, ad_v = x_major ? ady_ : adx_;
+  const std::int64_t d_u0 = x_major ? dx0_ : dy0_, d_v0 = x_major ? dy0_ : dx0_;
+  const int n_v = x_major ? ny_ : nx_;
+  int kv = 0;
+  if (k > 0 && n_v > 0) {
+    // Minor crossings j done by the k-th major crossing (ties are corner steps, so they count):
+    // (d_v0 + (j-1) Q) / ad_v <= (d_u0 + (k-1) Q) / ad_u.
+    using Wide = __int128;
+    const Wide major_time = static_cast<Wide>(d_u0 + static_cast<std::int64_t>(k - 1) * kLatticeOne) * ad_v;
+    const Wide first_minor = static_cast<Wide>(d_v0) * ad_u;
+    if (major_time >= first_minor) {
+      // floor(num / den) + 1 without a 128-bit division: a floating estimate corrected exactly.
+      const Wide num = major_time - first_minor, den = static_cast<Wide>(kLatticeOne) * ad_u;
+      auto j = static_cast<std::int64_t>(static_cast<double>(num) / static_cast<double>(den));
+      while (j > 0 && static_cast<Wide>(j) * den > num) --j;
+      while (static_cast<Wide>(j + 1) * den <= num) ++j;
+      kv = static_cast<int>(std::min<std::int64_t>(j + 1, n_v));
+    }
+  }
+  const int kx = x_major ? k : kv, ky = x_major ? kv : k;
+  const __int128 err = static_cast<__int128>(dx0_ + static_cast<std::int64_t>(kx) * kLatticeOne) * ady_ -
+                       static_cast<__int128>(dy0_ + static_cast<std::int64_t>(ky) * kLatticeOne) * adx_;
+  return {c0_ + sx_ * kx, r0_ + sy_ * ky, nx_ - kx, ny_ - ky, static_cast<std::int64_t>(err)};
 }
 
 double SupercoverSegment::entry_param(int col, int row) const noexcept {
@@ -134,10 +171,9 @@ int simulate_scan(ConstOccupancyView truth, OccupancyView belief, const Point& o
   auto observe = [&](std::ptrdiff_t idx) {
     const std::int8_t v = src[idx];
     if (is_free(v)) {
-      if (dst[idx] != kFree) {
-        dst[idx] = kFree;
-        ++changed;
-      }
+      // Unconditional store: whether a cell was already free is unpredictable, a branch on it costs more.
+      changed += dst[idx] != kFree;
+      dst[idx] = kFree;
       return true;
     }
     if (is_occupied(v) && dst[idx] != kOccupied) {
@@ -285,19 +321,27 @@ void count_visible(ConstOccupancyView grid, const Point* points, std::size_t n, 
   const double r2 = max_range * max_range;
   const int K = TargetTiles::kTile;
 
-  // The window every checked pair lies in: the union of the points' range boxes, clipped to the map.
+  // The window every checked pair lies in: the bounding box of the points inside the map and the target cells
+  // (the cells of a segment lie in the box of its end cells), so the table costs no more than the inputs span.
   int wc0 = grid.cols, wr0 = grid.rows, wc1 = -1, wr1 = -1;
-  for (std::size_t i = 0; i < n; ++i) {
-    if (!grid.contains(points[i])) continue;
-    const double reach = std::min(max_range + 1.0, static_cast<double>(grid.cols + grid.rows));
-    wc0 = std::min(wc0, static_cast<int>(std::max(0.0, std::floor(points[i].x() - reach))));
-    wr0 = std::min(wr0, static_cast<int>(std::max(0.0, std::floor(points[i].y() - reach))));
-    wc1 = std::max(wc1, static_cast<int>(std::min(grid.cols - 1.0, std::floor(points[i].x() + reach))));
-    wr1 = std::max(wr1, static_cast<int>(std::min(grid.rows - 1.0, std::floor(points[i].y() + reach))));
-  }
-  if (wc1 < 0) return;
+  auto include = [&](int c, int r) {
+    wc0 = std::min(wc0, c);
+    wr0 = std::min(wr0, r);
+    wc1 = std::max(wc1, c);
+    wr1 = std::max(wr1, r);
+  };
+  bool any_point = false;
+  for (std::size_t i = 0; i < n; ++i)
+    if (grid.contains(points[i])) {
+      include(static_cast<int>(std::floor(points[i].x())), static_cast<int>(std::floor(points[i].y())));
+      any_point = true;
+    }
+  if (!any_point) return;
+  for (const auto& cell : tiles.cells) include(cell.x(), cell.y());
   const BlockedSums sums(grid, wc0, wr0, wc1, wr1);
-
+  const std::int8_t* data = grid.data;
+  const std::size_t cols = static_cast<std::size_t>(grid.cols);
+  constexpr int kVisibilityChunk = 16;  // dominant steps per box query
   for (std::size_t i = 0; i < n; ++i) {
     const Point& p = points[i];
     if (!grid.contains(p)) continue;
@@ -309,8 +353,14 @@ void count_visible(ConstOccupancyView grid, const Point* points, std::size_t n, 
     const int tx0 = tile_index(p.x() - reach, tiles.tiles_x - 1), tx1 = tile_index(p.x() + reach, tiles.tiles_x - 1);
     const int ty0 = tile_index(p.y() - reach, tiles.tiles_y - 1), ty1 = tile_index(p.y() + reach, tiles.tiles_y - 1);
     std::int32_t seen = 0;
+    const double r2_cull = r2 * (1.0 + 1e-9) + 1e-9;  // conservative: a tile is skipped only when surely out of range
     for (int ty = ty0; ty <= ty1; ++ty) {
+      const double y_lo = ty * K + 0.5, y_hi = std::min(ty * K + K, grid.rows) - 0.5;
+      const double ddy = std::max({y_lo - p.y(), p.y() - y_hi, 0.0});
       for (int tx = tx0; tx <= tx1; ++tx) {
+        const double x_lo = tx * K + 0.5, x_hi = std::min(tx * K + K, grid.cols) - 0.5;
+        const double ddx = std::max({x_lo - p.x(), p.x() - x_hi, 0.0});
+        if (ddx * ddx + ddy * ddy > r2_cull) continue;
         const int t = ty * tiles.tiles_x + tx;
         for (int k = tiles.start[t]; k < tiles.start[t + 1]; ++k) {
           const Eigen::Vector2i& cell = tiles.cells[k];
@@ -318,9 +368,17 @@ void count_visible(ConstOccupancyView grid, const Point* points, std::size_t n, 
           if ((centre - p).squaredNorm() > r2) continue;
           // Every cell of the segment lies in the box spanned by its end cells: an all-free box means sight.
           if (sums.all_free(std::min(pc, cell.x()), std::min(pr, cell.y()), std::max(pc, cell.x()),
-                            std::max(pr, cell.y())) ||
-              free_segment(grid, p, centre))
+                            std::max(pr, cell.y()))) {
             ++seen;
+            continue;
+          }
+          // Walk from the target: frontier targets border unknown cells, so hidden ones stop within a few
+          // steps. The covered cells do not depend on the direction (tested), so this equals line_of_sight.
+          // Long runs through open space are skipped with one box query each (exact, see walk_chunked).
+          seen += SupercoverSegment(centre, p).walk_chunked(
+              kVisibilityChunk,
+              [&sums](int ca, int ra, int cb, int rb) { return sums.all_free(ca, ra, cb, rb); },
+              [data, cols](int c, int r) { return is_free(data[static_cast<std::size_t>(r) * cols + c]); });
         }
       }
     }

@@ -17,6 +17,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <algorithm>
 #include <cstdlib>
 #include <vector>
 
@@ -63,7 +64,7 @@ bool raytrace_line(int x0, int y0, int x1, int y1, Visit&& visit) {
 /// Bits of the sub-cell lattice that segment endpoints are snapped to (see the file comment).
 constexpr int kLatticeBits = 16;
 /// Largest coordinate magnitude, in cells, that a supercover segment accepts (keeps the integer arithmetic exact).
-constexpr double kMaxSegmentCoordinate = 1099511627776.0 / 4.0;  // 2^38 cells
+constexpr double kMaxSegmentCoordinate = 536870912.0;  // 2^29 cells: lattice products stay below 2^63
 
 /// A segment prepared for an exact supercover traversal (see the file comment for the rule).
 class SupercoverSegment {
@@ -171,6 +172,79 @@ class SupercoverSegment {
     return finish(WalkEnd::kReachedEnd, c, r);
   }
 
+  /// Traversal state: current cell, steps left on each axis, and the crossing-order term.
+  struct State {
+    int col, row, nx, ny;
+    std::int64_t err;
+  };
+
+  /// The state right after the `k`-th step along the dominant axis (the one with more steps; `k = 0` is the start),
+  /// computed in O(1) with exact integer arithmetic. `k` must be in `[0, dominant_steps()]`.
+  State state_after(int k) const;
+  /// Number of steps along the dominant axis.
+  int dominant_steps() const noexcept { return nx_ >= ny_ ? nx_ : ny_; }
+
+  /// Same result as walk() with `visit = free(col, row)`, but skips chunks: for each run of `chunk` dominant steps
+  /// it first asks `all_free(col_min, row_min, col_max, row_max)` about the bounding box of the run's cells (which
+  /// contains every cell the run covers) and walks the run cell by cell only when that box is not all free.
+  template <class AllFree, class Free>
+  bool walk_chunked(int chunk, AllFree&& all_free, Free&& free) const {
+    const int total = dominant_steps();
+    const bool x_major = nx_ >= ny_;
+    State s = state_after(0);
+    if (!free(s.col, s.row)) return false;
+    for (int k = 0; k < total;) {
+      const int k2 = std::min(total, k + chunk);
+      const State e = state_after(k2);
+      if (!all_free(std::min(s.col, e.col), std::min(s.row, e.row), std::max(s.col, e.col), std::max(s.row, e.row))) {
+        // walk the run exactly: until k2 dominant steps are done
+        for (int done = k; done < k2;) {
+          bool major_step;
+          if (s.nx > 0 && s.ny > 0 && s.err == 0) {
+            if (!free(s.col + sx_, s.row) || !free(s.col, s.row + sy_)) return false;
+            s.col += sx_;
+            s.row += sy_;
+            --s.nx;
+            --s.ny;
+            s.err += step_x_ - step_y_;
+            major_step = true;
+          } else if (s.ny == 0 || (s.nx > 0 && s.err < 0)) {
+            s.col += sx_;
+            --s.nx;
+            s.err += step_x_;
+            major_step = x_major;
+          } else {
+            s.row += sy_;
+            --s.ny;
+            s.err -= step_y_;
+            major_step = !x_major;
+          }
+          if (!free(s.col, s.row)) return false;
+          done += major_step;
+        }
+      }
+      s = e;
+      k = k2;
+    }
+    // Minor-axis steps after the last dominant step, up to the end cell.
+    const int ec = last_col(), er = last_row();
+    if (s.col == ec && s.row == er) return true;
+    return all_free(std::min(s.col, ec), std::min(s.row, er), std::max(s.col, ec), std::max(s.row, er)) ||
+           [&] {
+             for (; s.ny > 0 || s.nx > 0;) {
+               if (s.nx > 0) {
+                 s.col += sx_;
+                 --s.nx;
+               } else {
+                 s.row += sy_;
+                 --s.ny;
+               }
+               if (!free(s.col, s.row)) return false;
+             }
+             return true;
+           }();
+  }
+
   /// Segment parameter `t` in `[0, 1]` at which the traversal enters cell `(col, row)` (0 for the first cell).
   /// Only meaningful for cells the traversal visits, or the first cell it would visit past a stop.
   double entry_param(int col, int row) const noexcept;
@@ -182,6 +256,7 @@ class SupercoverSegment {
 
  private:
   std::int64_t ax_, ay_, adx_, ady_;  // lattice start and absolute lattice extent
+  std::int64_t dx0_, dy0_;            // lattice distances from the start to the first x and y boundaries
   int c0_, r0_, sx_, sy_, nx_, ny_;   // first cell, step directions, number of x and y steps
   std::int64_t err0_, step_x_, step_y_;
 };
