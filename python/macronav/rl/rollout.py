@@ -213,7 +213,7 @@ def _worker_process(conn, env_spec: EnvSpec, model_meta: dict[str, Any], worker_
     while True:
         try:
             command, payload = conn.recv()
-        except (EOFError, KeyboardInterrupt):
+        except (EOFError, OSError, KeyboardInterrupt):  # the learner went away
             return
         if command == "close":
             return

@@ -191,6 +191,24 @@ ROUND_FIELDS = (
 VAL_FIELDS = ("env_steps", "updates", "wall_s", "sr", "spl", "return", "steps", "episodes", "best")
 
 
+def truncate_csv(path: Path, max_env_steps: int) -> None:
+    """Drop the rows of a run log whose ``env_steps`` exceed ``max_env_steps`` (atomic rewrite)."""
+    if not path.is_file():
+        return
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    if not rows or "env_steps" not in rows[0]:
+        return
+    col = rows[0].index("env_steps")
+    kept = [rows[0]] + [r for r in rows[1:] if r and float(r[col]) <= max_env_steps]
+    if len(kept) == len(rows):
+        return
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", newline="") as fh:
+        csv.writer(fh).writerows(kept)
+    os.replace(tmp, path)
+
+
 class CsvLog:
     """Append-only CSV with a fixed header (kept across resumes)."""
 
@@ -285,6 +303,8 @@ class Trainer:
                 self.replay.load(replay_path)
                 self.replay.rng = np.random.default_rng([config.seed, self.session])
             torch.set_rng_state(state["torch_rng"])
+            for name in ("train.csv", "validation.csv"):  # rows written after the checkpoint are redone now
+                truncate_csv(self.out / name, self.env_steps)
         with open(self.out / "config.json", "w") as fh:
             json.dump(config.to_dict(), fh, indent=2, default=str)
         with open(self.out / "commands.txt", "a") as fh:
