@@ -91,6 +91,88 @@ def _get_numba_scan():
     return _numba_scan
 
 
+_numba_supercover = None
+
+
+def _get_numba_supercover_scan():
+    """Compiles a numba port of the core's own beam model (exact integer supercover, corners block both ways).
+    It verifies the C++ scan cell for cell; it is a straightforward port, not tuned for speed."""
+    global _numba_supercover
+    if _numba_supercover is None:
+        from numba import njit  # noqa: PLC0415
+
+        @njit(cache=False, nogil=True, inline="always")
+        def visit(truth, belief, c, r, h, w, changed):
+            # returns (continue?, changed)
+            if c < 0 or r < 0 or c >= w or r >= h:
+                return False, changed
+            v = truth[r, c]
+            if 0 <= v < 25:
+                if belief[r, c] != 0:
+                    belief[r, c] = 0
+                    changed += 1
+                return True, changed
+            if v >= 65 and belief[r, c] != 100:
+                belief[r, c] = 100
+                changed += 1
+            return False, changed
+
+        @njit(cache=False, nogil=True)
+        def scan(truth, belief, ox, oy, max_range, n_beams):
+            h, w = truth.shape
+            one = 65536
+            reach = min(max_range, math.hypot(w, h) + 2.0)
+            ax, ay = int(math.floor(ox * one)), int(math.floor(oy * one))
+            changed = 0
+            for i in range(n_beams):
+                if (8 * i) % n_beams == 0:
+                    o = (8 * i // n_beams) % 8
+                    s = math.sqrt(0.5)
+                    dxs = (1.0, s, 0.0, -s, -1.0, -s, 0.0, s)
+                    dys = (0.0, s, 1.0, s, 0.0, -s, -1.0, -s)
+                    ux, uy = dxs[o], dys[o]
+                else:
+                    a = 2.0 * math.pi * i / n_beams
+                    ux, uy = math.cos(a), math.sin(a)
+                bx, by = int(math.floor((ox + reach * ux) * one)), int(math.floor((oy + reach * uy) * one))
+                c, r = ax >> 16, ay >> 16
+                ec, er = bx >> 16, by >> 16
+                sx = 1 if ec >= c else -1
+                sy = 1 if er >= r else -1
+                nx, ny = abs(ec - c), abs(er - r)
+                adx, ady = abs(bx - ax), abs(by - ay)
+                dx0 = (c + 1) * one - ax if sx > 0 else ax - c * one
+                dy0 = (r + 1) * one - ay if sy > 0 else ay - r * one
+                err = dx0 * ady - dy0 * adx
+                go, changed = visit(truth, belief, c, r, h, w, changed)
+                while go and (nx > 0 or ny > 0):
+                    if nx > 0 and ny > 0 and err == 0:
+                        go, changed = visit(truth, belief, c + sx, r, h, w, changed)
+                        if not go:
+                            break
+                        go, changed = visit(truth, belief, c, r + sy, h, w, changed)
+                        if not go:
+                            break
+                        c += sx
+                        r += sy
+                        nx -= 1
+                        ny -= 1
+                        err += one * (ady - adx)
+                    elif ny == 0 or (nx > 0 and err < 0):
+                        c += sx
+                        nx -= 1
+                        err += one * ady
+                    else:
+                        r += sy
+                        ny -= 1
+                        err -= one * adx
+                    go, changed = visit(truth, belief, c, r, h, w, changed)
+            return changed
+
+        _numba_supercover = scan
+    return _numba_supercover
+
+
 def numpy_frontiers(belief: np.ndarray):
     """Vectorised peer: (cells (M, 2) (x, y) raster order, sizes per cluster in first-appearance order)."""
     from scipy import ndimage  # noqa: PLC0415
@@ -175,6 +257,7 @@ def run(maps: list[np.ndarray], repeats: int) -> list[Row]:
     """Times scan, frontiers and graph on ``maps``; returns one Row per operation (medians over all maps)."""
     rows: list[Row] = []
     scans_ours, scans_peer, agree_obs, agree_val = [], [], [], []
+    scans_same, same_agree = [], []
     fr_ours, fr_peer, fr_agree = [], [], True
     gr_ours, gr_peer, gr_agree = [], [], True
     for m, truth in enumerate(maps):
@@ -201,6 +284,18 @@ def run(maps: list[np.ndarray], repeats: int) -> list[Row]:
             agree_obs.append((seen_o & seen_p).sum() / max((seen_o | seen_p).sum(), 1))
             both = seen_o & seen_p
             agree_val.append(bool((ours_b[both] == peer_b[both]).all()))
+        except ImportError:
+            pass
+        try:
+            sc_scan = _get_numba_supercover_scan()
+            sc_b = np.full_like(truth, UNKNOWN)
+
+            def same_model_scan():
+                sc_b.fill(UNKNOWN)
+                sc_scan(truth, sc_b, origin[0], origin[1], SCAN_RANGE, N_BEAMS)
+
+            scans_same.append(median_ms(same_model_scan, repeats))
+            same_agree.append(float((sc_b == ours_b).mean()))
         except ImportError:
             pass
         # frontiers
@@ -235,6 +330,9 @@ def run(maps: list[np.ndarray], repeats: int) -> list[Row]:
         if agree_obs else "numba missing"
     )
     rows.append(Row("simulate_scan", med(scans_ours), "numba Bresenham scan", med(scans_peer), 3.0, scan_note))
+    rows.append(Row("simulate_scan", med(scans_ours), "numba supercover scan (same beam model)", med(scans_same),
+                    None, f"independent port of our beam model, checks it cell for cell (not tuned for speed): cells equal "
+                    f"to ours {min(same_agree):.5f}" if same_agree else "numba missing"))
     rows.append(Row("frontiers", med(fr_ours), "numpy mask + scipy.ndimage.label", med(fr_peer), 5.0,
                     f"agreement (cells, sizes, centroids): {fr_agree}" if fr_peer else "scipy missing"))
     rows.append(Row(f"knn_graph ({GRAPH_POINTS} pts, k={GRAPH_K})", med(gr_ours), "cKDTree + Python LOS",
