@@ -17,11 +17,13 @@ std::vector<Point> waypoint_candidates(ConstOccupancyView belief, const Point& c
   if (!(std::isfinite(clearance) && clearance >= 0.0))
     throw InvalidArgument("clearance: expected a non-negative finite number, got " + std::to_string(clearance));
 
-  // Bounding box of the cells whose centre may lie in the disk, clipped to the map.
-  const int r_lo = std::max(0, static_cast<int>(std::floor(center.y() - radius - 0.5)));
-  const int r_hi = std::min(belief.rows - 1, static_cast<int>(std::ceil(center.y() + radius - 0.5)));
-  const int c_lo = std::max(0, static_cast<int>(std::floor(center.x() - radius - 0.5)));
-  const int c_hi = std::min(belief.cols - 1, static_cast<int>(std::ceil(center.x() + radius - 0.5)));
+  // Bounding box of the cells whose centre may lie in the disk, clipped to the map (the reach is capped
+  // first: a disk wider than the map covers it all, and huge radii must not overflow the int casts).
+  const double reach = std::min(radius, static_cast<double>(belief.rows) + belief.cols);
+  const int r_lo = std::max(0, static_cast<int>(std::floor(center.y() - reach - 0.5)));
+  const int r_hi = std::min(belief.rows - 1, static_cast<int>(std::ceil(center.y() + reach - 0.5)));
+  const int c_lo = std::max(0, static_cast<int>(std::floor(center.x() - reach - 0.5)));
+  const int c_hi = std::min(belief.cols - 1, static_cast<int>(std::ceil(center.x() + reach - 0.5)));
   const int rows = r_hi - r_lo + 1, cols = c_hi - c_lo + 1;
   const std::size_t n = static_cast<std::size_t>(rows) * cols;
 

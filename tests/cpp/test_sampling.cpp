@@ -43,6 +43,12 @@ TEST(Sampling, OpenDiskGivesAllCellsInside) {
   EXPECT_EQ(unique.size(), pts.size());
 }
 
+TEST(Sampling, HugeRadiusCoversTheMap) {
+  OccupancyGrid g(7, 9, kFree);
+  EXPECT_EQ(waypoint_candidates(g.view(), Point(4.5, 3.5), 1e300, 0.0).size(), 63u);
+  EXPECT_EQ(waypoint_candidates(g.view(), Point(4.5, 3.5), 1e300, 1e300).size(), 0u);
+}
+
 TEST(Sampling, WallCutsOffTheFarSide) {
   OccupancyGrid g(30, 30, kFree);
   for (int r = 0; r < 30; ++r) g(r, 18) = kOccupied;

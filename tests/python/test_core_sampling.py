@@ -129,6 +129,8 @@ def test_center_cell_handling_and_edge_cases():
     assert core.sample_waypoints(np.full((5, 5), UNK, np.int8), (2.5, 2.5), 3.0, 4).shape == (0, 2)
     np.testing.assert_array_equal(core.sample_waypoints(np.zeros((1, 1), np.int8), (0.5, 0.5), 3.0, 4), [[0.5, 0.5]])
     assert core.sample_waypoints(np.zeros((1, 1), np.int8), (0.5, 0.5), 3.0, 4, clearance=1.5).shape == (0, 2)
+    # A huge disk covers the whole map.
+    assert len(core.sample_waypoints(np.zeros((7, 9), np.int8), (4.5, 3.5), 1e300, 100)) == 63
 
 
 @settings(max_examples=40, deadline=None)
