@@ -9,10 +9,11 @@ Two presets, each a factory function:
 
 - :func:`paper_config`: 224 input, P = 8 (784 tokens), d = 512, L = 6, 4 heads, MLP ratio 2.
 - :func:`small_config`: 64 input (the env's default ``context_size``), P = 4 (a 16 x 16 patch grid, 256 tokens),
-  d = 128, L = 4, 4 heads, MLP ratio 2 (about 0.56 M parameters). Why: keeping a 16 x 16 patch grid keeps the
-  SSL masks meaningful (FOV radii 6.4 / 7.6 patches, SPM walks of ~77 steps, close to the paper's 7 / 9 patches
-  on 28 x 28), while d = 128 and L = 4 cut the compute per sample ~25x against the paper preset so that joint
-  pre-training runs for tens of thousands of samples per CPU-hour.
+  d = 64, L = 4, 4 heads, MLP ratio 2 (0.15 M parameters). Why: keeping a 16 x 16 patch grid keeps the SSL
+  masks meaningful (FOV radii 6.4 / 7.6 patches, SPM walks of ~77 steps; a patch is 3.2 m of the env's 51.2 m
+  window), while d = 64 and L = 4 cut the training compute per sample ~60x against the paper preset. Measured on
+  the shared 2-core machine (1 thread, under load), d = 64 trains 2.2x faster than d = 128 for the uniform task
+  mix (16 vs 7 samples/s), which is what lets an hour of joint pre-training see ~50k samples.
 
 The SSL tasks use the building blocks directly: :meth:`ContextEncoder.embed` (projection, no position),
 :attr:`ContextEncoder.pos_embedding`, and :meth:`ContextEncoder.encode` (blocks over any token subset, with an
@@ -52,7 +53,7 @@ class EncoderConfig:
 
     input_size: int = 64
     patch_size: int = 4
-    dim: int = 128
+    dim: int = 64
     depth: int = 4
     heads: int = 4
     mlp_ratio: float = 2.0
@@ -104,8 +105,8 @@ def paper_config(**overrides) -> EncoderConfig:
 
 
 def small_config(**overrides) -> EncoderConfig:
-    """The CPU preset: 64 x 64 input, P = 4 (256 tokens), d = 128, L = 4, 4 heads, MLP ratio 2 (see module doc)."""
-    return replace(EncoderConfig(input_size=64, patch_size=4, dim=128, depth=4, heads=4, mlp_ratio=2.0), **overrides)
+    """The CPU preset: 64 x 64 input, P = 4 (256 tokens), d = 64, L = 4, 4 heads, MLP ratio 2 (see module doc)."""
+    return replace(EncoderConfig(input_size=64, patch_size=4, dim=64, depth=4, heads=4, mlp_ratio=2.0), **overrides)
 
 
 PRESETS = {"paper": paper_config, "small": small_config}

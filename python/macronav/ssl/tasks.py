@@ -47,9 +47,9 @@ class TaskConfig:
     fov_rho: float = 0.5
     fov_expand: float = 0.2
     mae_ratio: float = 0.75
-    decoder_dim: int = 64
+    decoder_dim: int = 32
     decoder_depth: int = 2
-    decoder_heads: int = 4
+    decoder_heads: int = 2
     decoder_mlp_ratio: float = 2.0
 
     def to_dict(self) -> dict:
@@ -67,7 +67,7 @@ class TaskConfig:
 
 
 def task_config_for(preset: str, **overrides) -> TaskConfig:
-    """Decoder sizes per encoder preset: paper 3 x 256 (4 heads), small 2 x 64 (4 heads)."""
+    """Decoder sizes per encoder preset: paper 3 x 256 (4 heads), small 2 x 32 (2 heads)."""
     base = {"paper": dict(decoder_dim=256, decoder_depth=3, decoder_heads=4), "small": {}}
     if preset not in base:
         raise ValueError(f"preset must be one of {sorted(base)}, got {preset!r}")
