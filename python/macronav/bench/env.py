@@ -2,6 +2,8 @@
 
 Random valid actions (no policy network) on the default NavConfig (procedural 640 x 480 maps, 720-beam 20 m LiDAR,
 K = 20, kNN k = 10, 64 x 64 context). Steps/s counts step() calls only; reset time is reported separately.
+Both wall-clock and process CPU time are reported: on a shared machine the CPU time is the fairer measure of what
+one core costs per step (it leaves out the time the process waited for a core).
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ def main(argv: list[str] | None = None) -> int:
     reset_times = []
     reset_stage = defaultdict(float)
     step_times = []
+    step_cpu = []
     episode = 0
     t_reset = time.perf_counter()
     obs, info = env.reset(seed=args.seed + episode)
@@ -39,9 +42,10 @@ def main(argv: list[str] | None = None) -> int:
         reset_stage[name] += seconds
     while len(step_times) < args.steps:
         action = int(rng.choice(np.flatnonzero(obs["action_mask"])))
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         obs, _, terminated, truncated, info = env.step(action)
         step_times.append(time.perf_counter() - t0)
+        step_cpu.append(time.process_time() - c0)
         for name, seconds in info["timings"].items():
             stage[name] += seconds
         if terminated or truncated:
@@ -54,7 +58,10 @@ def main(argv: list[str] | None = None) -> int:
     total = float(np.sum(step_times))
     n = len(step_times)
     print(f"maps: procedural {width}x{height}, {n} steps over {episode + 1} episodes, random valid actions, no network")
-    print(f"env step: {n / total:.0f} steps/s (mean {1e3 * total / n:.3f} ms, median {1e3 * np.median(step_times):.3f} ms)")
+    cpu = float(np.sum(step_cpu))
+    print(f"env step, wall clock: {n / total:.0f} steps/s (mean {1e3 * total / n:.3f} ms, median "
+          f"{1e3 * np.median(step_times):.3f} ms)")
+    print(f"env step, process CPU time (one core): {n / cpu:.0f} steps/s (mean {1e3 * cpu / n:.3f} ms)")
     print(f"reset: mean {1e3 * np.mean(reset_times):.2f} ms ({len(reset_times)} resets: map, start/goal, truth field)")
     lo, hi = PEER_STEP_MS
     print(f"peers (SPEC §10, ARiADNE / HD Planner step): {lo:.0f}-{hi:.0f} ms -> {lo * n / (1e3 * total):.0f}-"
