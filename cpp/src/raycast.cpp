@@ -280,8 +280,14 @@ struct TargetTiles {
 // Summed-area table of blocked (non-free) cells over a window, for O(1) "this rectangle is all free" checks.
 class BlockedSums {
  public:
+  /// Windows above kMaxCells get no table (memory, int32 counts); all_free() then answers false, which only
+  /// disables the shortcut.
+  static constexpr std::size_t kMaxCells = std::size_t{1} << 26;
+
   BlockedSums(ConstOccupancyView grid, int c0, int r0, int c1, int r1) : c0_(c0), r0_(r0), w_(c1 - c0 + 2) {
     const int h = r1 - r0 + 2;
+    enabled_ = w_ * static_cast<std::size_t>(h) <= kMaxCells;
+    if (!enabled_) return;
     sums_.assign(static_cast<std::size_t>(w_) * h, 0);
     for (int r = r0; r <= r1; ++r) {
       const std::int8_t* row = grid.data + grid.index(r, 0);
@@ -296,6 +302,7 @@ class BlockedSums {
   }
   /// True when every cell of [ca, cb] x [ra, rb] (inclusive, inside the window) is free.
   bool all_free(int ca, int ra, int cb, int rb) const noexcept {
+    if (!enabled_) return false;
     const std::size_t x0 = ca - c0_, x1 = cb - c0_ + 1, y0 = ra - r0_, y1 = rb - r0_ + 1;
     return sums_[y1 * w_ + x1] - sums_[y0 * w_ + x1] - sums_[y1 * w_ + x0] + sums_[y0 * w_ + x0] == 0;
   }
@@ -303,6 +310,7 @@ class BlockedSums {
  private:
   int c0_, r0_;
   std::size_t w_;
+  bool enabled_ = false;
   std::vector<std::int32_t> sums_;
 };
 
