@@ -27,9 +27,12 @@ std::size_t insert_scan(FloatView logodds, const Point& origin, const Point* end
   require_inside(logodds, origin, "origin");
   check_params(params, max_range);
   enum : std::uint8_t { kUntouched = 0, kMiss = 1, kHit = 2 };
-  std::vector<std::uint8_t> state(logodds.size(), kUntouched);
-  std::vector<std::size_t> touched;
-  touched.reserve(4096);
+  // Per-thread scratch, all kUntouched between calls (only touched entries are reset), so a scan costs
+  // O(cells crossed) rather than O(grid).
+  thread_local std::vector<std::uint8_t> state;
+  thread_local std::vector<std::size_t> touched;
+  if (state.size() < logodds.size()) state.assign(logodds.size(), kUntouched);
+  touched.clear();
   auto mark = [&](std::size_t idx, std::uint8_t s) {
     if (state[idx] == kUntouched) touched.push_back(idx);
     state[idx] = std::max(state[idx], s);
@@ -84,6 +87,7 @@ std::size_t insert_scan(FloatView logodds, const Point& origin, const Point* end
   for (std::size_t idx : touched) {
     float& v = logodds.data[idx];
     v = std::clamp(v + (state[idx] == kHit ? l_hit : l_miss), lo, hi);
+    state[idx] = kUntouched;
   }
   return touched.size();
 }
