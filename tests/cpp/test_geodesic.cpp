@@ -1,8 +1,10 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "macronav/geodesic.hpp"
+#include "macronav/random.hpp"
 
 using namespace macronav;
 
@@ -113,4 +115,34 @@ TEST(Geodesic, RejectsBadInput) {
   Grid<float> f = geodesic_field(g.view(), Point(1.5, 1.5));
   EXPECT_THROW(shortest_path(f.view(), Point(-1.0, 1.0)), InvalidArgument);
   EXPECT_THROW(shortest_path(f.view(), Point(4.5, 4.5), Point(3.5, 3.5)), InvalidArgument);
+}
+
+TEST(Geodesic, RandomGridsGiveMonotonePathsOnFiniteCells) {
+  SplitMix64 rng(11);
+  const std::int8_t values[] = {kFree, kFree, kFree, kOccupied, kUnknown, 40};
+  for (int trial = 0; trial < 150; ++trial) {
+    const int rows = 1 + static_cast<int>(rng.below(20)), cols = 1 + static_cast<int>(rng.below(20));
+    OccupancyGrid g(rows, cols);
+    for (auto& v : g.storage()) v = values[rng.below(6)];
+    const Point goal(rng.uniform() * cols, rng.uniform() * rows);
+    GeodesicOptions opts;
+    opts.unknown_is_free = rng.below(2) == 1;
+    opts.clearance = rng.below(3) * 0.75;
+    Grid<float> f = geodesic_field(g.view(), goal, opts);
+    for (int r = 0; r < rows; ++r)
+      for (int c = 0; c < cols; ++c) {
+        if (!std::isfinite(f(r, c))) continue;
+        const Point start(c + rng.uniform(), r + rng.uniform());
+        auto path = shortest_path(f.view(), start, goal);
+        ASSERT_FALSE(path.empty());
+        EXPECT_EQ(path.front(), start);
+        EXPECT_EQ(path.back(), goal);
+        for (std::size_t i = 1; i < path.size(); ++i)
+          for (int s = 0; s <= 50; ++s) {
+            const Point q = path[i - 1] + (path[i] - path[i - 1]) * (s / 50.0);
+            const int qr = std::min(rows - 1, static_cast<int>(q.y())), qc = std::min(cols - 1, static_cast<int>(q.x()));
+            ASSERT_TRUE(std::isfinite(f(qr, qc))) << trial;
+          }
+      }
+  }
 }

@@ -111,3 +111,29 @@ TEST(Sampling, RejectsBadInput) {
   EXPECT_THROW(sample_waypoints(g.view(), Point(10.0, 5), SamplingOptions{}), InvalidArgument);
   EXPECT_THROW(sample_waypoints(g.view(), Point(std::nan(""), 5), SamplingOptions{}), InvalidArgument);
 }
+
+TEST(Sampling, RandomGridsStayInsideTheRules) {
+  SplitMix64 rng(5);
+  const std::int8_t values[] = {kFree, kFree, kFree, kOccupied, kUnknown, 40};
+  for (int trial = 0; trial < 300; ++trial) {
+    const int rows = 1 + static_cast<int>(rng.below(30)), cols = 1 + static_cast<int>(rng.below(30));
+    OccupancyGrid g(rows, cols);
+    for (auto& v : g.storage()) v = values[rng.below(6)];
+    const Point center(rng.uniform() * cols, rng.uniform() * rows);
+    SamplingOptions opts{rng.uniform() * 20.0, 1 + static_cast<int>(rng.below(40)), rng.below(4) * 0.8,
+                         static_cast<std::uint64_t>(trial)};
+    Grid<float> dist = distance_to_obstacle(g.view());
+    auto pts = sample_waypoints(g.view(), center, opts);
+    EXPECT_LE(pts.size(), static_cast<std::size_t>(opts.k));
+    std::set<std::pair<double, double>> unique;
+    for (const auto& p : pts) {
+      const int r = static_cast<int>(p.y()), c = static_cast<int>(p.x());
+      ASSERT_TRUE(g.view().contains(r, c));
+      EXPECT_TRUE(is_free(g(r, c)));
+      EXPECT_GE(dist(r, c), opts.clearance);
+      EXPECT_LE((p - center).norm(), opts.radius);
+      unique.insert({p.x(), p.y()});
+    }
+    EXPECT_EQ(unique.size(), pts.size());
+  }
+}
