@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import importlib.util
 import sys
 
 # name -> (module, one-line help). Each module defines add_arguments(parser) and run(args) -> int.
@@ -20,31 +19,18 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
-def _available() -> dict[str, tuple[str, str]]:
-    found = {}
-    for name, (module, text) in COMMANDS.items():
-        if importlib.util.find_spec(module.rsplit(".", 1)[0]) is None:
-            continue
-        try:
-            if importlib.util.find_spec(module) is not None:
-                found[name] = (module, text)
-        except ModuleNotFoundError:
-            continue
-    return found
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="macronav", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
-    available = _available()
-    for name, (_, text) in available.items():
+    for name, (_, text) in COMMANDS.items():
         sub.add_parser(name, help=text, add_help=False)
     argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or argv[0] not in available:
+    if not argv or argv[0] not in COMMANDS:
         parser.parse_args(argv)  # prints usage or the error and exits
         return 2
-    module = importlib.import_module(available[argv[0]][0])
-    cmd_parser = argparse.ArgumentParser(prog=f"macronav {argv[0]}", description=available[argv[0]][1])
+    # Imported only now, so one subcommand's heavy (or broken) imports never affect another.
+    module = importlib.import_module(COMMANDS[argv[0]][0])
+    cmd_parser = argparse.ArgumentParser(prog=f"macronav {argv[0]}", description=COMMANDS[argv[0]][1])
     module.add_arguments(cmd_parser)
     args = cmd_parser.parse_args(argv[1:])
     return int(module.run(args) or 0)

@@ -23,7 +23,7 @@ def test_cli_lists_its_commands(capsys):
     except SystemExit as e:
         assert e.code == 0
     out = capsys.readouterr().out
-    for name in cli._available():
+    for name in cli.COMMANDS:
         assert name in out
 
 
@@ -37,3 +37,11 @@ def test_bench_entry_rejects_unknown_suite():
     proc = subprocess.run([sys.executable, "-m", "macronav.bench", "nope"], capture_output=True, text=True)
     assert proc.returncode == 2
     assert "usage" in proc.stderr
+
+
+def test_every_cli_command_module_exposes_the_protocol():
+    import importlib
+
+    for name, (module, _) in cli.COMMANDS.items():
+        mod = importlib.import_module(module)
+        assert callable(mod.add_arguments) and callable(mod.run), name
