@@ -174,3 +174,11 @@ def test_cli_smoke_run_with_figures(tmp_path, data_dir):
     for name in ("reconstructions.png", "attention.png", "curves.png"):
         assert (out / "figures" / name).stat().st_size > 1000
     assert json.loads((out / "summary.json").read_text())["tasks"] == ["spm", "mae"]
+    before = json.loads((out / "metrics.json").read_text())
+    (out / "metrics.json").unlink()
+    assert main(["pretrain", "--out", str(out), "--eval-only", "--no-figures"]) == 0
+    assert json.loads((out / "metrics.json").read_text()) == pytest.approx(before)
+    from macronav.ssl.train import table
+
+    row = table([out]).splitlines()[-1]
+    assert row.startswith("| cli |  | x | x | 2/2 |")

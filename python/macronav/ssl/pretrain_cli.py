@@ -31,8 +31,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tasks", default=",".join(TASKS), help="comma list of spm,fov,mae")
     parser.add_argument("--mode", choices=("sample", "joint"), default="sample",
                         help="sample: one uniformly drawn task per step (paper); joint: sum all task losses")
-    parser.add_argument("--data", required=True, help="folder written by `macronav ssl-data`")
-    parser.add_argument("--out", required=True, help="run folder (checkpoints, logs, metrics.json, figures)")
+    parser.add_argument("--data", default=None, help="folder written by `macronav ssl-data` (required for training)")
+    parser.add_argument("--out", default=None, help="run folder (checkpoints, logs, metrics.json, figures)")
+    parser.add_argument("--eval-only", action="store_true",
+                        help="validate OUT/last.pt again (metrics.json, figures) without training; --data optional")
+    parser.add_argument("--table", nargs="+", metavar="RUN", default=None,
+                        help="print the Table III-style validation MSE of finished run folders and exit")
     parser.add_argument("--steps", type=int, default=3000, help="total optimiser steps (schedule length; small for a smoke run)")
     parser.add_argument("--batch-size", type=int, default=64)
     parser.add_argument("--lr", type=float, default=1e-4)
@@ -55,8 +59,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from macronav.ssl.train import PretrainConfig, Pretrainer  # noqa: PLC0415
+    from macronav.ssl.train import PretrainConfig, Pretrainer, evaluate_run, table  # noqa: PLC0415
 
+    if args.table:
+        print(table(args.table))
+        return 0
+    if not args.out:
+        raise SystemExit("macronav pretrain: --out is required")
+    if args.eval_only:
+        metrics = evaluate_run(args.out, args.data, figures=not args.no_figures)
+        print("validation MSE over masked patches: " + "  ".join(f"{t.upper()} {metrics[t]:.4f}" for t in ("fov", "spm", "mae")))
+        return 0
+    if not args.data:
+        raise SystemExit("macronav pretrain: --data is required for training")
     config = PretrainConfig(
         preset=args.preset, tasks=tuple(t.strip() for t in args.tasks.split(",") if t.strip()), mode=args.mode,
         data=args.data, out=args.out, steps=args.steps, batch_size=args.batch_size, lr=args.lr,

@@ -392,3 +392,37 @@ class Pretrainer:
             tb.add_scalar(f"val/{t}", v, self.step)
         self.val_history.append({"step": self.step, **metrics})
         return metrics
+
+
+def evaluate_run(run_dir: str | Path, data: str | None = None, figures: bool = True) -> dict[str, float]:
+    """Validate ``run_dir/last.pt`` on its held-out maps again (or those of ``data``); rewrites metrics.json, figures."""
+    run_dir = Path(run_dir)
+    saved = read_checkpoint(run_dir / "last.pt")
+    if saved.get("format") != CHECKPOINT_FORMAT:
+        raise ValueError(f"{run_dir / 'last.pt'}: not a pre-training checkpoint")
+    cfg = dict(saved["config"])
+    cfg.update(out=str(run_dir), data=data or cfg["data"], figures=figures, resume=True)
+    trainer = Pretrainer(PretrainConfig(**cfg))
+    trainer.load(run_dir / "last.pt")
+    metrics = trainer.validate()
+    (run_dir / "metrics.json").write_text(json.dumps({t: metrics[t] for t in ("fov", "spm", "mae")}, indent=2))
+    if figures:
+        from macronav.ssl import figures as F  # noqa: PLC0415
+
+        F.write_all(trainer, run_dir / "figures")
+    return metrics
+
+
+def table(run_dirs: list[str | Path]) -> str:
+    """Markdown table in the form of the paper's Table III: trained tasks, then validation MSE FOV / SPM / MAE."""
+    lines = ["| run | FOV | SPM | MAE | steps | val FOV MSE | val SPM MSE | val MAE MSE |", "|---|:-:|:-:|:-:|---:|---:|---:|---:|"]
+    for d in run_dirs:
+        d = Path(d)
+        metrics = json.loads((d / "metrics.json").read_text())
+        summary = json.loads((d / "summary.json").read_text()) if (d / "summary.json").exists() else {}
+        tasks = summary.get("tasks", [])
+        marks = ["x" if t in tasks else "" for t in ("fov", "spm", "mae")]
+        steps = f"{summary.get('step', '?')}/{summary.get('steps', '?')}"
+        lines.append(f"| {d.name} | " + " | ".join(marks) + f" | {steps} | " +
+                     " | ".join(f"{metrics[t]:.4f}" for t in ("fov", "spm", "mae")) + " |")
+    return "\n".join(lines)
