@@ -99,15 +99,17 @@ void bind_raycast(py::module_& m) {
         py::arg("max_range"), py::arg("n_beams") = 720,
         R"doc(Simulated 2-D LiDAR scan from ``origin`` on ``truth``, written into ``belief`` in place.
 
-Beam ``i`` leaves at angle ``2*pi*i/n_beams`` (from +x towards +y; multiples of 45 degrees exact) and covers the
-supercover cells up to ``max_range`` cells. Free truth cells are written FREE, the first occupied cell is written
+All beams start at the centre of the cell containing ``origin`` (its sub-cell position is not used). Beam ``i``
+leaves at angle ``2*pi*i/n_beams`` (from +x towards +y; multiples of 45 degrees exact) and covers the supercover
+cells of the segment ``(0.5, 0.5) -> (0.5, 0.5) + r*(cos, sin)`` shifted by the origin cell, with
+``r = min(max_range, hypot(W, H) + 2)``. Free truth cells are written FREE, the first occupied cell is written
 OCCUPIED and ends the beam; beams also end (unwritten) at the map border and at unknown/uncertain truth cells, so
 they never see through walls.
 
 Args:
     truth: int8 (H, W) ground truth, C-contiguous (not modified unless it is ``belief``).
     belief: int8 (H, W) writeable belief, updated in place.
-    origin: (x, y) in cell units, inside the map.
+    origin: (x, y) in cell units, inside the map; the beams start at the centre of its cell.
     max_range: beam length in cells (>= 0).
     n_beams: number of beams (> 0).
 

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <limits>
+#include <memory>
+#include <mutex>
 #include <random>
 #include <string>
 
@@ -156,6 +158,112 @@ std::vector<Eigen::Vector2i> supercover_cells(const Point& a, const Point& b) {
   return cells;
 }
 
+namespace {
+
+// Beam tables: the supercover cells of every beam from the centre (0.5, 0.5) of cell (0, 0), as offsets. A scan
+// from any cell is the same table shifted by that cell (integer shifts do not change the lattice traversal).
+constexpr double kMaxTableRange = 4096.0;         // offsets then fit int16
+constexpr double kMaxTableCells = double(1 << 23);  // bounded memory: 8 bytes a cell, 64 MiB per table at most
+constexpr std::size_t kTableCacheSize = 8;
+
+struct CellOffset {
+  std::int16_t dx, dy;
+  bool operator==(const CellOffset& o) const noexcept { return dx == o.dx && dy == o.dy; }
+};
+
+struct BeamBox {
+  std::int16_t dx_min, dy_min, dx_max, dy_max;  // offsets spanned by a whole beam
+};
+
+struct BeamTable {
+  int n_beams = 0;
+  double range = 0.0;
+  int cols = 0;                         // row length the linear offsets are for
+  std::vector<CellOffset> cells;        // all beams, concatenated in beam order
+  std::vector<std::int32_t> linear;     // dy * cols + dx of each cell
+  std::vector<std::int32_t> start;      // beam i is cells[start[i], start[i+1])
+  std::vector<std::int32_t> shared;     // shared[i]: common prefix length of beams i-1 and i (shared[0] = 0)
+  std::vector<BeamBox> boxes;           // per beam: a beam inside the map needs no border checks
+};
+
+const Point kCellCentre(0.5, 0.5);
+
+// Beam along `dir` from kCellCentre, of length `range` (the same end rule as cast_rays).
+SupercoverSegment centre_beam(const Point& dir, double range) { return {kCellCentre, kCellCentre + range * dir}; }
+
+std::shared_ptr<const BeamTable> build_beam_table(int n_beams, double range, int cols) {
+  auto table = std::make_shared<BeamTable>();
+  table->n_beams = n_beams;
+  table->range = range;
+  table->cols = cols;
+  table->start.assign(static_cast<std::size_t>(n_beams) + 1, 0);
+  table->shared.assign(static_cast<std::size_t>(n_beams), 0);
+  table->boxes.resize(static_cast<std::size_t>(n_beams));
+  const std::vector<Point>& dirs = beam_directions(n_beams);
+  for (std::size_t i = 0; i < static_cast<std::size_t>(n_beams); ++i) {
+    const std::size_t begin = table->cells.size();
+    BeamBox box{0, 0, 0, 0};  // every beam starts at offset (0, 0)
+    centre_beam(dirs[i], range).walk([&](int c, int r) {
+      const auto dx = static_cast<std::int16_t>(c), dy = static_cast<std::int16_t>(r);
+      table->cells.push_back({dx, dy});
+      table->linear.push_back(static_cast<std::int32_t>(r) * cols + c);
+      box = {std::min(box.dx_min, dx), std::min(box.dy_min, dy), std::max(box.dx_max, dx), std::max(box.dy_max, dy)};
+      return true;
+    });
+    table->boxes[i] = box;
+    table->start[i + 1] = static_cast<std::int32_t>(table->cells.size());
+    if (i > 0) {
+      const std::size_t prev = static_cast<std::size_t>(table->start[i - 1]);
+      const std::size_t prev_len = begin - prev, len = table->cells.size() - begin;
+      std::size_t k = 0;
+      while (k < prev_len && k < len && table->cells[prev + k] == table->cells[begin + k]) ++k;
+      table->shared[i] = static_cast<std::int32_t>(k);
+    }
+  }
+  return table;
+}
+
+// The table for (n_beams, range, cols), from a small shared cache; null when a table would be too large (the
+// caller then traverses directly).
+std::shared_ptr<const BeamTable> beam_table(int n_beams, double range, int cols) {
+  // Each beam covers at most nx + ny + 1 cells plus two per corner: below 3 (range + 2).
+  if (range > kMaxTableRange || static_cast<double>(n_beams) * 3.0 * (range + 2.0) > kMaxTableCells) return nullptr;
+  // Linear offsets must fit int32: |dy * cols + dx| <= 4098 * cols + 4098.
+  if ((range + 2.0) * (static_cast<double>(cols) + 1.0) >= 2147483647.0) return nullptr;
+  static std::mutex mutex;
+  static std::vector<std::shared_ptr<const BeamTable>> cache;  // most recently used first
+  {
+    const std::lock_guard<std::mutex> lock(mutex);
+    for (auto it = cache.begin(); it != cache.end(); ++it)
+      if ((*it)->n_beams == n_beams && (*it)->range == range && (*it)->cols == cols) {
+        std::rotate(cache.begin(), it, it + 1);
+        return cache.front();
+      }
+  }
+  auto table = build_beam_table(n_beams, range, cols);  // outside the lock: other scans go on meanwhile
+  const std::lock_guard<std::mutex> lock(mutex);
+  cache.insert(cache.begin(), table);
+  if (cache.size() > kTableCacheSize) cache.pop_back();
+  return table;
+}
+
+// Observes one cell: FREE or OCCUPIED into dst as truth says, counting changes; returns whether the beam goes on.
+inline bool observe_cell(const std::int8_t* src, std::int8_t* dst, std::ptrdiff_t idx, int& changed) {
+  const std::int8_t v = src[idx];
+  if (is_free(v)) {
+    changed += dst[idx] != kFree;  // unconditional store: a branch on the old value mispredicts
+    dst[idx] = kFree;
+    return true;
+  }
+  if (is_occupied(v)) {
+    changed += dst[idx] != kOccupied;
+    dst[idx] = kOccupied;
+  }
+  return false;  // occupied ends the beam; unknown or uncertain truth ends it unobserved
+}
+
+}  // namespace
+
 int simulate_scan(ConstOccupancyView truth, OccupancyView belief, const Point& origin, double max_range,
                   int n_beams) {
   check_scan_args(truth, origin, max_range, n_beams);
@@ -165,25 +273,52 @@ int simulate_scan(ConstOccupancyView truth, OccupancyView belief, const Point& o
                           ") must match truth (" + std::to_string(truth.rows) + ", " + std::to_string(truth.cols) +
                           ")");
   const double range = effective_range(truth, max_range);
-  const std::int8_t* src = truth.data;
-  std::int8_t* dst = belief.data;
+  const int cols = truth.cols, rows = truth.rows;
+  const int c0 = static_cast<int>(std::floor(origin.x())), r0 = static_cast<int>(std::floor(origin.y()));
+  const unsigned ucols = static_cast<unsigned>(cols), urows = static_cast<unsigned>(rows);
+  const std::int8_t* const src = truth.data;
+  std::int8_t* const dst = belief.data;
+  const std::ptrdiff_t origin_idx = static_cast<std::ptrdiff_t>(r0) * cols + c0;
   int changed = 0;
-  auto observe = [&](std::ptrdiff_t idx) {
-    const std::int8_t v = src[idx];
-    if (is_free(v)) {
-      // Unconditional store: whether a cell was already free is unpredictable, a branch on it costs more.
-      changed += dst[idx] != kFree;
-      dst[idx] = kFree;
-      return true;
+  const std::shared_ptr<const BeamTable> table = beam_table(n_beams, range, cols);
+  if (!table) {  // direct traversal of the same shifted beams (huge ranges or beam counts)
+    for (const Point& dir : beam_directions(n_beams))
+      centre_beam(dir, range).walk([&](int dc, int dr) {
+        return static_cast<unsigned>(c0 + dc) < ucols && static_cast<unsigned>(r0 + dr) < urows &&
+               observe_cell(src, dst, origin_idx + static_cast<std::ptrdiff_t>(dr) * cols + dc, changed);
+      });
+    return changed;
+  }
+  const CellOffset* const cells = table->cells.data();
+  const std::int32_t* const linear = table->linear.data();
+  const std::int32_t* const start = table->start.data();
+  const std::int32_t* const shared = table->shared.data();
+  const BeamBox* const boxes = table->boxes.data();
+  const std::int8_t* const src_at = src + origin_idx;  // the origin cell: beam offsets are relative to it
+  std::int8_t* const dst_at = dst + origin_idx;
+  std::int32_t prev_end = 0;  // step at which the previous beam ended (its length when it ran to max range)
+  for (int i = 0; i < n_beams; ++i) {
+    const std::int32_t begin = start[i], len = start[i + 1] - begin;
+    std::int32_t k = 0;
+    if (i > 0) {
+      // The first shared[i] cells equal the previous beam's: a beam that ended among them ends this one at the
+      // same cell; otherwise they were written already (re-observing a written cell changes nothing, even aliased).
+      if (prev_end < shared[i]) continue;
+      k = shared[i];
     }
-    if (is_occupied(v) && dst[idx] != kOccupied) {
-      dst[idx] = kOccupied;
-      ++changed;
+    const BeamBox& box = boxes[i];
+    if (c0 + box.dx_min >= 0 && r0 + box.dy_min >= 0 && c0 + box.dx_max < cols && r0 + box.dy_max < rows) {
+      const std::int32_t* const beam = linear + begin;  // the whole beam is inside: no border checks
+      while (k < len && observe_cell(src_at, dst_at, beam[k], changed)) ++k;
+    } else {
+      const CellOffset* const beam = cells + begin;
+      for (; k < len; ++k) {
+        if (static_cast<unsigned>(c0 + beam[k].dx) >= ucols || static_cast<unsigned>(r0 + beam[k].dy) >= urows) break;
+        if (!observe_cell(src_at, dst_at, linear[begin + k], changed)) break;
+      }
     }
-    return false;  // occupied ends the beam; unknown or uncertain truth ends it unobserved
-  };
-  for (const Point& dir : beam_directions(n_beams))
-    SupercoverSegment(origin, origin + range * dir).walk_map(truth.cols, truth.rows, observe);
+    prev_end = k;
+  }
   return changed;
 }
 

@@ -2,9 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <random>
 #include <set>
+#include <string>
 #include <utility>
+#include <vector>
 
 #include "macronav/raycast.hpp"
 
@@ -170,6 +173,157 @@ TEST(SimulateScan, RejectsBadArguments) {
   EXPECT_THROW(simulate_scan(truth.view(), belief.view(), {1.0, 1.0}, 3.0, 0), InvalidArgument);
   EXPECT_THROW(simulate_scan(truth.view(), other.view(), {1.0, 1.0}, 3.0), InvalidArgument);
   EXPECT_THROW(simulate_scan(truth.view(), belief.view(), {std::nan(""), 1.0}, 3.0), InvalidArgument);
+}
+
+// Brute-force reference scan: beam i walks the supercover cells of (0.5, 0.5) -> (0.5, 0.5) + r d_i shifted by the
+// origin cell, one beam after the other (no table, no shared prefixes), with the documented write/stop rules.
+Point reference_direction(int i, int n) {
+  if ((8LL * i) % n == 0) {
+    const double s = std::sqrt(0.5);
+    const Point table[8] = {{1, 0}, {s, s}, {0, 1}, {-s, s}, {-1, 0}, {-s, -s}, {0, -1}, {s, -s}};
+    return table[(8LL * i / n) % 8];
+  }
+  const double angle = 2.0 * M_PI * static_cast<double>(i) / static_cast<double>(n);
+  return {std::cos(angle), std::sin(angle)};
+}
+
+int reference_scan(const OccupancyGrid& truth, OccupancyGrid& belief, const Point& origin, double max_range,
+                   int n_beams) {
+  const int c0 = static_cast<int>(std::floor(origin.x())), r0 = static_cast<int>(std::floor(origin.y()));
+  const double range = std::min(max_range, std::hypot(double(truth.cols()), double(truth.rows())) + 2.0);
+  int changed = 0;
+  const Point centre(0.5, 0.5);
+  for (int i = 0; i < n_beams; ++i) {
+    for (const auto& cell : supercover_cells(centre, centre + range * reference_direction(i, n_beams))) {
+      const int c = c0 + cell.x(), r = r0 + cell.y();
+      if (c < 0 || r < 0 || c >= truth.cols() || r >= truth.rows()) break;
+      const std::int8_t v = truth(r, c);
+      if (is_free(v)) {
+        changed += belief(r, c) != kFree;
+        belief(r, c) = kFree;
+        continue;
+      }
+      if (is_occupied(v)) {
+        changed += belief(r, c) != kOccupied;
+        belief(r, c) = kOccupied;
+      }
+      break;
+    }
+  }
+  return changed;
+}
+
+OccupancyGrid random_grid(int rows, int cols, std::mt19937& rng, const std::vector<std::int8_t>& values) {
+  OccupancyGrid g(rows, cols, kUnknown);
+  std::uniform_int_distribution<std::size_t> pick(0, values.size() - 1);
+  for (int r = 0; r < rows; ++r)
+    for (int c = 0; c < cols; ++c) g(r, c) = values[pick(rng)];
+  return g;
+}
+
+int count_differences(const OccupancyGrid& a, const OccupancyGrid& b) {
+  int n = 0;
+  for (int r = 0; r < a.rows(); ++r)
+    for (int c = 0; c < a.cols(); ++c) n += a(r, c) != b(r, c);
+  return n;
+}
+
+void expect_same_grid(const OccupancyGrid& a, const OccupancyGrid& b, const std::string& what) {
+  ASSERT_EQ(count_differences(a, b), 0) << what;
+}
+
+TEST(SimulateScan, MatchesBruteForceReferenceOnRandomGrids) {
+  std::mt19937 rng(11);
+  const std::vector<std::int8_t> truth_values = {kFree, kFree, kFree, kFree, 10, kOccupied, 70, kUnknown, 40};
+  const std::vector<std::int8_t> belief_values = {kUnknown, kFree, kOccupied, 40};
+  const int beam_counts[] = {1, 3, 8, 13, 720, 1441};
+  const double ranges[] = {0.0, 0.3, 1.0, 2.5, 17.0, 100.0, 150.0};
+  const std::pair<int, int> shapes[] = {{1, 1}, {1, 7}, {6, 1}, {2, 2}, {9, 14}, {33, 41}};
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  int cases = 0;
+  for (const auto& [rows, cols] : shapes)
+    for (int n : beam_counts)
+      for (double range : ranges)
+        for (int trial = 0; trial < 2; ++trial) {
+          // Mostly free truth so beams run far; every second trial is denser.
+          OccupancyGrid truth = random_grid(rows, cols, rng, trial ? truth_values : std::vector<std::int8_t>{kFree, kFree, kFree, kFree, kFree, kFree, kFree, kOccupied});
+          const OccupancyGrid before = random_grid(rows, cols, rng, belief_values);
+          // Origins anywhere, including the border cells and the last sub-cell positions.
+          Point origin(unit(rng) * cols, unit(rng) * rows);
+          if (trial == 0) origin = Point(cols - 1e-9 * cols, unit(rng) * rows);
+          if (n == 3) origin = Point(0.0, rows - 0.25);
+          origin = Point(std::min(origin.x(), std::nextafter(double(cols), 0.0)),
+                         std::min(origin.y(), std::nextafter(double(rows), 0.0)));
+          OccupancyGrid ours = before, ref = before;
+          const int changed = simulate_scan(truth.view(), ours.view(), origin, range, n);
+          const int ref_changed = reference_scan(truth, ref, origin, range, n);
+          const std::string what = "shape " + std::to_string(rows) + "x" + std::to_string(cols) + " n_beams " +
+                                   std::to_string(n) + " range " + std::to_string(range);
+          expect_same_grid(ours, ref, what);
+          EXPECT_EQ(changed, ref_changed) << what;
+          EXPECT_EQ(changed, count_differences(ours, before)) << what;
+          // belief aliasing truth: the same cells, and only occupied/free values normalised.
+          OccupancyGrid alias = truth, alias_ref = truth;
+          const int alias_changed = simulate_scan(alias.view(), alias.view(), origin, range, n);
+          EXPECT_EQ(alias_changed, reference_scan(alias_ref, alias_ref, origin, range, n)) << what;
+          expect_same_grid(alias, alias_ref, what + " aliased");
+          EXPECT_EQ(alias_changed, count_differences(alias, truth)) << what;
+          ++cases;
+        }
+  EXPECT_EQ(cases, 6 * 6 * 7 * 2);
+}
+
+TEST(SimulateScan, SubCellOriginDoesNotMatter) {
+  std::mt19937 rng(12);
+  const OccupancyGrid truth = random_grid(30, 30, rng, {kFree, kFree, kFree, kFree, kFree, kOccupied, kUnknown});
+  OccupancyGrid a(30, 30, kUnknown), b(30, 30, kUnknown);
+  const int na = simulate_scan(truth.view(), a.view(), {12.5, 17.5}, 40.0, 720);
+  const int nb = simulate_scan(truth.view(), b.view(), {12.01, 17.99}, 40.0, 720);
+  EXPECT_EQ(na, nb);
+  expect_same_grid(a, b, "same origin cell");
+}
+
+TEST(SimulateScan, RepeatedCallsWithAlternatingParametersAgree) {
+  std::mt19937 rng(13);
+  // Two map widths (tables hold row-major offsets for one width) and more distinct (n_beams, range) pairs than the
+  // cache holds: hits, misses and evictions.
+  const OccupancyGrid wide = random_grid(60, 50, rng, {kFree, kFree, kFree, kFree, kFree, kFree, kOccupied, 10});
+  const OccupancyGrid tall = random_grid(50, 60, rng, {kFree, kFree, kFree, kFree, kFree, kFree, kOccupied, 10});
+  const std::pair<int, double> params[] = {{720, 100.0}, {3, 1.0},  {720, 100.0}, {1441, 150.0}, {8, 5.0},
+                                           {9, 5.0},     {10, 5.0}, {11, 5.0},    {12, 5.0},     {13, 5.0},
+                                           {14, 5.0},    {15, 5.0}, {720, 100.0}, {3, 1.0},      {720, 99.0},
+                                           {720, 100.0}};
+  std::vector<OccupancyGrid> first;
+  for (int round = 0; round < 2; ++round)
+    for (std::size_t k = 0; k < std::size(params); ++k) {
+      const auto [n, range] = params[k];
+      const OccupancyGrid& truth = k % 3 == 1 ? tall : wide;
+      const Point origin(std::fmod(1.0 + k * 3.7, truth.cols()), std::fmod(2.0 + k * 4.1, truth.rows()));
+      OccupancyGrid ours(truth.rows(), truth.cols(), kUnknown), ref(truth.rows(), truth.cols(), kUnknown);
+      const int changed = simulate_scan(truth.view(), ours.view(), origin, range, n);
+      EXPECT_EQ(changed, reference_scan(truth, ref, origin, range, n));
+      expect_same_grid(ours, ref, "call " + std::to_string(k));
+      if (round == 0) first.push_back(ours);
+      else expect_same_grid(ours, first[k], "repeat " + std::to_string(k));
+    }
+}
+
+TEST(SimulateScan, HugeRangesAndBeamCountsTraverseDirectly) {
+  std::mt19937 rng(14);
+  // Map diagonal above the table range limit (4096 cells): direct traversal.
+  const OccupancyGrid wide = random_grid(2, 4200, rng, {kFree, kFree, kFree, kFree, kFree, kFree, kFree, kFree, kOccupied});
+  for (const Point origin : {Point(0.5, 0.5), Point(2100.3, 1.7), Point(4199.9, 0.2)}) {
+    OccupancyGrid ours(2, 4200, kUnknown), ref(2, 4200, kUnknown);
+    const int changed = simulate_scan(wide.view(), ours.view(), origin, 1e9, 64);
+    EXPECT_EQ(changed, reference_scan(wide, ref, origin, 1e9, 64));
+    expect_same_grid(ours, ref, "wide map");
+  }
+  // A table above 2^24 cells would be built: direct traversal too.
+  const OccupancyGrid small = random_grid(20, 20, rng, {kFree, kFree, kFree, kOccupied});
+  OccupancyGrid ours(20, 20, kUnknown), ref(20, 20, kUnknown);
+  const int changed = simulate_scan(small.view(), ours.view(), {10.2, 3.9}, 50.0, 200000);
+  EXPECT_EQ(changed, reference_scan(small, ref, {10.2, 3.9}, 50.0, 200000));
+  expect_same_grid(ours, ref, "many beams");
 }
 
 TEST(CastRays, RangesToWallAndBorder) {

@@ -132,8 +132,14 @@ def test_los_many_matches_single(grid, seed):
 
 
 # ---------------------------------------------------------------- simulate_scan
+def _cell_centre(origin):
+    return (math.floor(origin[0]) + 0.5, math.floor(origin[1]) + 0.5)
+
+
 def _beam_segments(origin, max_range, n_beams, shape):
+    """Float beam segments; beams start at the centre of the origin's cell."""
     h, w = shape
+    origin = _cell_centre(origin)
     reach = min(max_range, math.hypot(w, h) + 2)
     ang = 2 * np.pi * np.arange(n_beams) / n_beams
     ends = np.stack([origin[0] + reach * np.cos(ang), origin[1] + reach * np.sin(ang)], 1)
@@ -142,6 +148,74 @@ def _beam_segments(origin, max_range, n_beams, shape):
 
 def _float_interval(a, b, c, r, grow):
     return _clip_interval(a, b, (c - grow, r - grow), (c + 1 + grow, r + 1 + grow))
+
+
+LATTICE = 1 << 16  # the documented 1/65536-cell snapping lattice
+
+
+def _beam_direction(i, n):
+    """Unit direction of beam i of n as documented: multiples of 45 degrees exact, else (cos, sin)."""
+    if (8 * i) % n == 0:
+        s = math.sqrt(0.5)
+        return [(1, 0), (s, s), (0, 1), (-s, s), (-1, 0), (-s, -s), (0, -1), (s, -s)][(8 * i // n) % 8]
+    angle = 2.0 * math.pi * i / n
+    return math.cos(angle), math.sin(angle)
+
+
+def supercover_reference(a, b):
+    """Supercover cells (col, row) of a -> b in order, from exact rational crossing parameters.
+
+    Endpoints are snapped down to the lattice; the x and y grid-line crossings are merged by their parameter t
+    (Fractions); equal parameters are a corner crossing, which adds the x side cell, the y side cell, then the
+    diagonal cell.
+    """
+    ax, ay, bx, by = (Fraction(math.floor(v * LATTICE), LATTICE) for v in (*a, *b))
+    c, r = math.floor(ax), math.floor(ay)
+    c1, r1 = math.floor(bx), math.floor(by)
+    sx, sy = (1 if c1 >= c else -1), (1 if r1 >= r else -1)
+
+    def crossings(a0, b0, cell, last, step):
+        lines = range(cell + 1, last + 1) if step > 0 else range(cell, last, -1)
+        return [(line - a0) / (b0 - a0) for line in lines]
+
+    tx, ty = crossings(ax, bx, c, c1, sx), crossings(ay, by, r, r1, sy)
+    cells, i, j = [(c, r)], 0, 0
+    while i < len(tx) or j < len(ty):
+        if j == len(ty) or (i < len(tx) and tx[i] < ty[j]):
+            c, i = c + sx, i + 1
+        elif i == len(tx) or ty[j] < tx[i]:
+            r, j = r + sy, j + 1
+        else:
+            cells += [(c + sx, r), (c, r + sy)]
+            c, r, i, j = c + sx, r + sy, i + 1, j + 1
+        cells.append((c, r))
+    return cells
+
+
+def scan_reference(truth, belief, origin, max_range, n_beams):
+    """simulate_scan in plain Python: each beam walks its cells from the origin cell's centre, one by one.
+
+    Only for max_range below the map diagonal + 2 (no range cut, so no hypot rounding is involved).
+    """
+    h, w = truth.shape
+    c0, r0 = math.floor(origin[0]), math.floor(origin[1])
+    changed = 0
+    for i in range(n_beams):
+        dx, dy = _beam_direction(i, n_beams)
+        for c, r in supercover_reference((0.5, 0.5), (0.5 + max_range * dx, 0.5 + max_range * dy)):
+            c, r = c + c0, r + r0
+            if not (0 <= c < w and 0 <= r < h):
+                break
+            v = int(truth[r, c])
+            if 0 <= v < 25:
+                changed += int(belief[r, c] != FREE)
+                belief[r, c] = FREE
+                continue
+            if v >= 65:
+                changed += int(belief[r, c] != OCC)
+                belief[r, c] = OCC
+            break
+    return changed
 
 
 def test_scan_open_room_analytic():
@@ -241,6 +315,60 @@ def test_scan_properties_random(grid, data):
         assert ok, f"cell {(c, r)} written off every beam or behind a wall ({origin}, {max_range}, {n_beams})"
 
 
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(grid=grids(max_side=12), data=st.data())
+def test_scan_matches_exact_reference(grid, data):
+    h, w = grid.shape
+    belief = np.array(data.draw(st.lists(st.sampled_from([UNKNOWN, FREE, OCC, 40]), min_size=h * w,
+                                         max_size=h * w)), np.int8).reshape(h, w)
+    origin = (data.draw(st.floats(0, w, exclude_max=True)), data.draw(st.floats(0, h, exclude_max=True)))
+    max_range = data.draw(st.one_of(st.sampled_from([0.0, 0.3, 1.0]), st.floats(0, math.hypot(w, h) + 1.5)))
+    n_beams = data.draw(st.one_of(st.sampled_from([1, 3, 8, 720]), st.integers(1, 64)))
+    ours, ref = belief.copy(), belief.copy()
+    changed = core.simulate_scan(grid, ours, origin, max_range, n_beams)
+    assert changed == scan_reference(grid, ref, origin, max_range, n_beams)
+    np.testing.assert_array_equal(ours, ref)
+    assert changed == int((ours != belief).sum())
+
+
+def test_supercover_reference_matches_core_cells():
+    """The Python reference walk agrees with line_of_sight on single blocked cells (sanity of the reference)."""
+    rng = np.random.default_rng(3)
+    for _ in range(40):
+        a = tuple(rng.uniform(0.0, 9.0, 2))
+        b = tuple(rng.uniform(0.0, 9.0, 2))
+        cells = set(supercover_reference(a, b))
+        for r in range(9):
+            for c in range(9):
+                g = np.zeros((9, 9), np.int8)
+                g[r, c] = OCC
+                assert core.line_of_sight(g, a, b) == ((c, r) not in cells)
+
+
+def test_scan_uses_origin_cell_centre():
+    rng = np.random.default_rng(4)
+    truth = np.where(rng.random((25, 30)) < 0.1, OCC, FREE).astype(np.int8)
+    a, b = np.full_like(truth, UNKNOWN), np.full_like(truth, UNKNOWN)
+    assert core.simulate_scan(truth, a, (12.5, 7.5), 20.0) == core.simulate_scan(truth, b, (12.02, 7.97), 20.0)
+    np.testing.assert_array_equal(a, b)
+
+
+def test_scan_repeated_alternating_parameters():
+    rng = np.random.default_rng(6)
+    truth = np.where(rng.random((40, 40)) < 0.08, OCC, FREE).astype(np.int8)
+    params = [(720, 30.0), (3, 1.0), (720, 30.0), (1441, 50.0), (8, 5.0), (9, 5.0), (10, 5.0), (720, 30.0)]
+    first = {}
+    for _ in range(2):
+        for n, rng_cells in params:
+            belief = np.full_like(truth, UNKNOWN)
+            changed = core.simulate_scan(truth, belief, (20.3, 19.6), rng_cells, n)
+            if (n, rng_cells) in first:
+                assert changed == first[(n, rng_cells)][0]
+                np.testing.assert_array_equal(belief, first[(n, rng_cells)][1])
+            else:
+                first[(n, rng_cells)] = (changed, belief)
+
+
 def test_scan_idempotent_and_aliasing():
     truth = np.zeros((30, 30), np.int8)
     truth[10:20, 15] = OCC
@@ -276,7 +404,7 @@ def test_cast_rays_ranges_noise_and_dropout():
 def test_cast_rays_agree_with_scan():
     rng = np.random.default_rng(5)
     truth = np.where(rng.random((40, 50)) < 0.05, OCC, FREE).astype(np.int8)
-    origin = (25.3, 19.7)
+    origin = (25.5, 19.5)  # the scan starts at the cell centre; cast_rays at the origin itself
     truth[19, 25] = FREE
     r, hit = core.cast_rays(truth, origin, 30.0, n_beams=360)
     belief = np.full_like(truth, UNKNOWN)

@@ -272,10 +272,19 @@ std::vector<Eigen::Vector2i> supercover_cells(const Point& a, const Point& b);
 
 /// Simulated 2-D LiDAR scan written into a belief map.
 ///
-/// Beam `i` leaves `origin` at angle `2*pi*i / n_beams` (from `+x` towards `+y`; multiples of 45 degrees are
-/// exact) and covers the supercover cells up to distance `max_range`. Along each beam, free cells of `truth` are
-/// written FREE into `belief`; the first occupied cell is written OCCUPIED and ends the beam. A beam also ends,
-/// without writing, at the map border and at a truth cell that is neither free nor occupied (unknown or uncertain).
+/// All beams start at the centre of the cell `(c0, r0)` containing `origin` (the sub-cell position is not used, as
+/// in a grid sensor model). Beam `i` has direction `d_i` at angle `2*pi*i / n_beams` (from `+x` towards `+y`;
+/// multiples of 45 degrees are exact) and covers the supercover cells of the segment `(0.5, 0.5) -> (0.5, 0.5) +
+/// r * d_i` shifted by `(c0, r0)`, where `r = min(max_range, hypot(cols, rows) + 2)`: the beam from the cell centre
+/// with its end snapped to the lattice relative to the cell, so every origin cell sees the same cell pattern.
+/// Along each beam, free cells of `truth` are written FREE into `belief`; the first occupied cell is written
+/// OCCUPIED and ends the beam. A beam also ends, without writing, at the map border and at a truth cell that is
+/// neither free nor occupied (unknown or uncertain).
+///
+/// Speed (exact, same result): the beams' cell offsets are precomputed once per `(n_beams, r, cols)` and kept in a
+/// small thread-safe cache, a beam that shares its first cells with the previous beam resumes after them (or is
+/// skipped when the previous beam ended among them), and beams that stay inside the map skip border checks.
+/// Ranges above 4096 cells or tables above 2^23 cells are traversed directly instead.
 /// @param truth ground-truth grid; @param belief grid of the same shape, updated in place (may alias `truth`).
 /// @param origin sensor position inside the map; @param max_range range in cells (>= 0); @param n_beams > 0.
 /// @return the number of belief cells whose value changed.
