@@ -51,7 +51,7 @@ test: cpp-test onboard pytest
 
 bench: deps $(BUILD)/CMakeCache.txt
 	cmake --build $(BUILD) -j $(JOBS) --target macronav_bench
-	./$(BUILD)/cpp/bench/macronav_bench --benchmark_min_time=0.2s
+	./$(BUILD)/cpp/bench/macronav_bench --benchmark_min_time=0.2
 	$(PYTHON) -m pip install --quiet ".[bench]"
 	$(PYTHON) -m macronav.bench core
 

@@ -1,7 +1,6 @@
 // Bindings for macronav/context.hpp.
 #include "macronav/context.hpp"
-
-#include "bind_fields.hpp"
+#include "bind_common.hpp"
 
 namespace macronav::bind {
 void bind_context(py::module_& m) {

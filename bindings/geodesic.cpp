@@ -1,7 +1,6 @@
 // Bindings for macronav/geodesic.hpp.
 #include "macronav/geodesic.hpp"
-
-#include "bind_fields.hpp"
+#include "bind_common.hpp"
 
 namespace macronav::bind {
 void bind_geodesic(py::module_& m) {
@@ -80,7 +79,7 @@ Raises:
 
   m.def(
       "path_length",
-      [](const py::object& points_obj) { return path_length(points_array_arg(points_obj, "points")); },
+      [](const py::object& points_obj) { return path_length(points_arg(points_obj, "points")); },
       py::arg("points"), "Total length (cells) of an (m, 2) polyline; 0 for fewer than two points.");
 }
 }  // namespace macronav::bind

@@ -3,7 +3,7 @@
 
 #include <limits>
 
-#include "bind_args.hpp"
+#include "bind_common.hpp"
 
 namespace macronav::bind {
 

@@ -1,7 +1,6 @@
 // Bindings for macronav/sampling.hpp.
 #include "macronav/sampling.hpp"
-
-#include "bind_fields.hpp"
+#include "bind_common.hpp"
 
 namespace macronav::bind {
 void bind_sampling(py::module_& m) {
@@ -17,7 +16,7 @@ void bind_sampling(py::module_& m) {
         opts.k = positive_int_arg(k_obj, "k");
         opts.clearance = real_arg(clearance_obj, "clearance");
         require_non_negative(opts.clearance, "clearance");
-        const long long seed = integer_arg(seed_obj, "seed");
+        const long long seed = int_arg(seed_obj, "seed");
         if (seed < 0) throw py::value_error("seed: expected a non-negative integer, got " + std::to_string(seed));
         opts.seed = static_cast<std::uint64_t>(seed);
         std::vector<Point> points;
