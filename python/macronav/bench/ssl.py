@@ -171,7 +171,7 @@ def main(argv: list[str] | None = None) -> int:
     for preset in args.presets.split(","):
         batch = args.small_batch if preset == "small" else args.paper_batch
         rates = training_rates(preset, batch, args.repeats, device)
-        print(f"| {preset} | {batch} | " + " | ".join(f"{rates[t]:.1f}" for t in TASKS) + f" | {rates['mix']:.1f} |", flush=True)
+        print(f"| {preset} | {batch} | " + " | ".join(f"{rates[t]:.3g}" for t in TASKS) + f" | {rates['mix']:.3g} |", flush=True)
         rows.append(ours_vs_timm(preset, batch, args.repeats, device))
     print()
     print(format_table(rows))
