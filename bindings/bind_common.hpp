@@ -97,8 +97,9 @@ Point point_in_grid_arg(const py::handle& obj, const GridView<T>& g, const char*
   return p;
 }
 
-/// An `(n, 2)` array of finite points (any real dtype; copied into Eigen points, which are small).
-inline std::vector<Point> points_arg(const py::handle& obj, const char* name) {
+/// A float64 C-contiguous `(n, cols)` array converted from any real array (a copy only when the input is not
+/// already one); TypeError / ValueError name `name`.
+inline py::array_t<double> float64_rows_arg(const py::handle& obj, const char* name, int cols) {
   py::array_t<double, py::array::c_style | py::array::forcecast> a;
   try {
     a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(obj);
@@ -107,12 +108,18 @@ inline std::vector<Point> points_arg(const py::handle& obj, const char* name) {
   }
   if (!a) {
     PyErr_Clear();
-    throw py::type_error(std::string(name) + ": expected an (n, 2) array of points");
+    throw py::type_error(std::string(name) + ": expected an (n, " + std::to_string(cols) + ") array of numbers");
   }
-  if (a.ndim() != 2 || a.shape(1) != 2)
-    throw py::value_error(std::string(name) + ": expected shape (n, 2), got " +
+  if (a.ndim() != 2 || a.shape(1) != cols)
+    throw py::value_error(std::string(name) + ": expected shape (n, " + std::to_string(cols) + "), got " +
                           py::str(py::tuple(py::cast(std::vector<py::ssize_t>(a.shape(), a.shape() + a.ndim()))))
                               .cast<std::string>());
+  return a;
+}
+
+/// An `(n, 2)` array of finite points (any real dtype; copied into Eigen points, which are small).
+inline std::vector<Point> points_arg(const py::handle& obj, const char* name) {
+  const py::array_t<double> a = float64_rows_arg(obj, name, 2);
   const py::ssize_t n = a.shape(0);
   std::vector<Point> pts(static_cast<std::size_t>(n));
   const double* d = a.data();

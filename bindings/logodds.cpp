@@ -5,23 +5,6 @@
 
 namespace macronav::bind {
 
-/// A float64 C-contiguous (n, cols) array converted from any real array; TypeError / ValueError name `name`.
-py::array_t<double> float64_rows_arg(const py::handle& obj, const char* name, int cols) {
-  py::array_t<double, py::array::c_style | py::array::forcecast> a;
-  try {
-    a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(obj);
-  } catch (const py::error_already_set&) {
-    a = {};
-  }
-  if (!a) {
-    PyErr_Clear();
-    throw py::type_error(std::string(name) + ": expected an (n, " + std::to_string(cols) + ") array of numbers");
-  }
-  if (a.ndim() != 2 || a.shape(1) != cols)
-    throw py::value_error(std::string(name) + ": expected shape (n, " + std::to_string(cols) + ")");
-  return a;
-}
-
 namespace {
 
 // (n, 2) endpoints; unlike points_arg, NaN rows are allowed (dropped beams).

@@ -11,10 +11,9 @@
 
 namespace macronav::bind {
 
-// Defined in image_io.cpp and logodds.cpp.
+// Defined in image_io.cpp.
 std::string path_arg(const py::handle& obj, const char* name);
 void translating_file_errors(const std::function<void()>& f);
-py::array_t<double> float64_rows_arg(const py::handle& obj, const char* name, int cols);
 
 namespace {
 
