@@ -1,6 +1,7 @@
 #include "macronav/frontiers.hpp"
 
 #include <algorithm>
+#include <cstring>
 #include <string>
 
 #include <opencv2/imgproc.hpp>
@@ -38,52 +39,64 @@ Frontiers frontiers(ConstOccupancyView belief, int min_cluster_size) {
   if (min_cluster_size < 1)
     throw InvalidArgument("min_cluster_size: expected an integer >= 1, got " + std::to_string(min_cluster_size));
   std::vector<std::uint8_t> mask = frontier_mask(belief);
-  // Label only the bounding box of the frontier cells; frontiers are sparse.
-  int r0 = belief.rows, r1 = -1, c0 = belief.cols, c1 = -1;
-  for (int r = 0; r < belief.rows; ++r) {
-    const std::uint8_t* row = mask.data() + belief.index(r, 0);
-    const std::uint8_t* first = std::find(row, row + belief.cols, 1);
-    if (first == row + belief.cols) continue;
-    const std::uint8_t* last = std::find(std::make_reverse_iterator(row + belief.cols),
-                                         std::make_reverse_iterator(row), 1).base() - 1;
-    r0 = std::min(r0, r);
-    r1 = r;
-    c0 = std::min(c0, static_cast<int>(first - row));
-    c1 = std::max(c1, static_cast<int>(last - row));
+  // Frontier cells are sparse: gather them in raster order once, label only their bounding box with OpenCV,
+  // and read labels back at those cells instead of sweeping the whole label image.
+  std::vector<std::size_t> cells;
+  {
+    const std::uint8_t* data = mask.data();
+    const std::size_t n = mask.size();
+    for (std::size_t i = 0; i < n;) {
+      const void* hit = std::memchr(data + i, 1, n - i);
+      if (hit == nullptr) break;
+      const std::size_t j = static_cast<std::size_t>(static_cast<const std::uint8_t*>(hit) - data);
+      cells.push_back(j);
+      i = j + 1;
+    }
   }
   Frontiers out;
-  if (r1 < 0) return out;
+  if (cells.empty()) return out;
+  const std::size_t cols = static_cast<std::size_t>(belief.cols);
+  const int r0 = static_cast<int>(cells.front() / cols), r1 = static_cast<int>(cells.back() / cols);
+  int c0 = belief.cols, c1 = -1;
+  for (std::size_t j : cells) {
+    const int c = static_cast<int>(j % cols);
+    c0 = std::min(c0, c);
+    c1 = std::max(c1, c);
+  }
   const cv::Mat full(belief.rows, belief.cols, CV_8U, mask.data());
   const cv::Mat roi = full(cv::Range(r0, r1 + 1), cv::Range(c0, c1 + 1));
-  cv::Mat labels, stats, centroids;
-  const int n_labels = cv::connectedComponentsWithStats(roi, labels, stats, centroids, 8, CV_32S);
+  cv::Mat labels;
+  const int n_labels = cv::connectedComponents(roi, labels, 8, CV_32S);
+  std::vector<std::int32_t> cell_label(cells.size());
+  std::vector<std::int32_t> area(static_cast<std::size_t>(n_labels), 0);
+  for (std::size_t k = 0; k < cells.size(); ++k) {
+    const int r = static_cast<int>(cells[k] / cols), c = static_cast<int>(cells[k] % cols);
+    cell_label[k] = labels.at<std::int32_t>(r - r0, c - c0);
+    ++area[cell_label[k]];
+  }
 
   // Renumber the OpenCV labels by first appearance in raster order, dropping small clusters.
   std::vector<std::int32_t> final_label(static_cast<std::size_t>(n_labels), -2);  // -2: not seen yet
   std::int32_t next = 0;
   std::vector<std::int64_t> sum_x, sum_y;
-  for (int r = 0; r < labels.rows; ++r) {
-    const std::int32_t* lab = labels.ptr<std::int32_t>(r);
-    for (int c = 0; c < labels.cols; ++c) {
-      const std::int32_t l = lab[c];
-      if (l == 0) continue;
-      std::int32_t& f = final_label[l];
-      if (f == -2) {
-        f = stats.at<std::int32_t>(l, cv::CC_STAT_AREA) >= min_cluster_size ? next++ : -1;
-        if (f >= 0) {
-          out.sizes.push_back(0);
-          sum_x.push_back(0);
-          sum_y.push_back(0);
-        }
+  for (std::size_t k = 0; k < cells.size(); ++k) {
+    std::int32_t& f = final_label[cell_label[k]];
+    if (f == -2) {
+      f = area[cell_label[k]] >= min_cluster_size ? next++ : -1;
+      if (f >= 0) {
+        out.sizes.push_back(0);
+        sum_x.push_back(0);
+        sum_y.push_back(0);
       }
-      if (f < 0) continue;
-      out.cells.push_back(c + c0);
-      out.cells.push_back(r + r0);
-      out.labels.push_back(f);
-      ++out.sizes[f];
-      sum_x[f] += c + c0;
-      sum_y[f] += r + r0;
     }
+    if (f < 0) continue;
+    const int r = static_cast<int>(cells[k] / cols), c = static_cast<int>(cells[k] % cols);
+    out.cells.push_back(c);
+    out.cells.push_back(r);
+    out.labels.push_back(f);
+    ++out.sizes[f];
+    sum_x[f] += c;
+    sum_y[f] += r;
   }
   out.centroids.resize(2 * out.sizes.size());
   for (std::size_t k = 0; k < out.sizes.size(); ++k) {
