@@ -13,11 +13,12 @@ transitions carry the loss (``loss_mask``), and every transition's next observat
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from macronav._atomic import atomic_write
 
 # Observation fields and their storage dtypes. Contexts are stored as float16 (halves memory, error < 1e-3 on [-1, 1]).
 OBS_DTYPES: dict[str, Any] = {
@@ -171,9 +172,8 @@ class SequenceReplay:
     def save(self, path: str | Path) -> None:
         """Write the whole buffer atomically (``path`` ends in ``.npz``)."""
         path = Path(path)
-        tmp = path.with_name(path.name + ".tmp.npz")
-        np.savez(tmp, **self.state_arrays())
-        os.replace(tmp, path)
+        with atomic_write(path) as f:
+            np.savez(f, **self.state_arrays())
 
     def load(self, path: str | Path) -> None:
         """Restore a buffer written by :meth:`save`; shapes and capacity must match this one."""

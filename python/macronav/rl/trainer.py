@@ -27,6 +27,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from macronav._atomic import atomic_write
+from macronav.models.checkpoint import atomic_torch_save
 from macronav.models.policy import policy_config
 from macronav.models.registry import build_context_branch
 from macronav.rl.replay import SequenceReplay
@@ -89,16 +91,6 @@ class TrainConfig:
         data["val_env"] = EnvSpec(**data["val_env"]) if data.get("val_env") else None
         data["sac"] = SACConfig(**data["sac"])
         return cls(**data)
-
-
-def atomic_torch_save(obj: Any, path: Path) -> None:
-    """``torch.save`` to a temporary file in the same folder, fsync, then rename over ``path``."""
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as fh:
-        torch.save(obj, fh)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
 
 
 def policy_checkpoint(policy: PolicyModel, config: TrainConfig, extra: dict[str, Any]) -> dict[str, Any]:
@@ -203,10 +195,8 @@ def truncate_csv(path: Path, max_env_steps: int) -> None:
     kept = [rows[0]] + [r for r in rows[1:] if r and float(r[col]) <= max_env_steps]
     if len(kept) == len(rows):
         return
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", newline="") as fh:
+    with atomic_write(path, "w", newline="") as fh:
         csv.writer(fh).writerows(kept)
-    os.replace(tmp, path)
 
 
 class CsvLog:

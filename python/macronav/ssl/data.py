@@ -21,13 +21,14 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Iterator
 
 import numpy as np
+
+from macronav._atomic import atomic_write
 
 SCALE = 127
 MANIFEST = "manifest.json"
@@ -300,10 +301,8 @@ class ShardWriter:
         data = np.concatenate(self.buffer) if len(self.buffer) > 1 else self.buffer[0]
         chunk, rest = data[:n], data[n:]
         name = f"{self.split}-{len(self.shards):05d}.npy"
-        tmp = self.out / f".{name}.tmp"
-        with open(tmp, "wb") as f:
+        with atomic_write(self.out / name) as f:
             np.save(f, np.ascontiguousarray(chunk, dtype=np.int8))
-        os.replace(tmp, self.out / name)
         self.shards.append({"file": name, "count": int(len(chunk))})
         self.count += len(chunk)
         self.buffer = [rest] if len(rest) else []
@@ -316,9 +315,8 @@ class ShardWriter:
 
 
 def write_manifest(out: Path, manifest: dict) -> None:
-    tmp = Path(out) / f".{MANIFEST}.tmp"
-    tmp.write_text(json.dumps(manifest, indent=2))
-    os.replace(tmp, Path(out) / MANIFEST)
+    with atomic_write(Path(out) / MANIFEST, "w") as f:
+        f.write(json.dumps(manifest, indent=2))
 
 
 def write_arrays(out: str | Path, splits: dict[str, np.ndarray], meta: dict | None = None, shard_size: int = 4096) -> dict:

@@ -16,7 +16,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import os
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -25,10 +24,10 @@ import numpy as np
 import torch
 
 from macronav.models.checkpoint import atomic_torch_save, read_checkpoint
-from macronav.models.encoder import ContextEncoder, EncoderConfig, PRESETS, encoder_from_payload, encoder_payload, save_encoder
+from macronav.models.encoder import ContextEncoder, PRESETS, encoder_from_payload, encoder_payload, save_encoder
 from macronav.ssl import augment
 from macronav.ssl import data as D
-from macronav.ssl.tasks import TASKS, SSLModel, TaskConfig, make_masks, task_config_for
+from macronav.ssl.tasks import TASKS, SSLModel, make_masks, task_config_for
 
 CHECKPOINT_FORMAT = "macronav-ssl-pretrain"
 MODES = ("sample", "joint")
