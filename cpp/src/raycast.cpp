@@ -1,10 +1,11 @@
 #include "macronav/raycast.hpp"
 
+#include "macronav/random.hpp"
+
 #include <algorithm>
 #include <limits>
 #include <memory>
 #include <mutex>
-#include <random>
 #include <string>
 
 namespace macronav {
@@ -331,9 +332,7 @@ void cast_rays(ConstOccupancyView truth, const Point& origin, double max_range, 
   if (!(options.dropout >= 0.0 && options.dropout <= 1.0))
     throw InvalidArgument("dropout: expected a probability in [0, 1], got " + std::to_string(options.dropout));
   const double range = effective_range(truth, max_range);
-  std::mt19937_64 rng(options.seed);
-  std::uniform_real_distribution<double> uniform(0.0, 1.0);
-  std::normal_distribution<double> normal(0.0, 1.0);
+  SplitMix64 rng(options.seed);  // portable stream: the same noise for a seed on every platform
   const std::vector<Point>& dirs = beam_directions(options.n_beams);
   for (int i = 0; i < options.n_beams; ++i) {
     const SupercoverSegment seg(origin, origin + range * dirs[static_cast<std::size_t>(i)]);
@@ -350,7 +349,7 @@ void cast_rays(ConstOccupancyView truth, const Point& origin, double max_range, 
     const bool reached_end = end == SupercoverSegment::WalkEnd::kReachedEnd;
     if (end == SupercoverSegment::WalkEnd::kLeftMap) hit = false;
     double beam_range = reached_end ? max_range : seg.entry_param(stop_c, stop_r) * range;
-    const double u = uniform(rng), z = normal(rng);
+    const double u = rng.uniform(), z = rng.normal();
     if (u < options.dropout) {
       ranges[i] = std::numeric_limits<double>::quiet_NaN();
       hits[i] = false;

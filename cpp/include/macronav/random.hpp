@@ -2,6 +2,7 @@
 /// @brief A portable random stream, identical on every platform and compiler (unlike `std::` distributions).
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 
 namespace macronav {
@@ -28,6 +29,13 @@ class SplitMix64 {
   }
   /// Uniform double in `[0, 1)` from the top 53 bits.
   double uniform() noexcept { return static_cast<double>(next() >> 11) * 0x1.0p-53; }
+  /// Standard normal draw by Box-Muller on exactly two uniform draws (the second variate is not kept, so each
+  /// call consumes a fixed amount of the stream). Equal across platforms up to libm rounding of log and cos.
+  double normal() noexcept {
+    const double u1 = 1.0 - uniform();  // in (0, 1], so log is finite
+    const double u2 = uniform();
+    return std::sqrt(-2.0 * std::log(u1)) * std::cos(6.283185307179586 * u2);
+  }
 
  private:
   std::uint64_t state_;

@@ -306,7 +306,8 @@ struct RayCastOptions {
 /// A beam that enters an occupied cell reports the distance from `origin` to where it enters that cell and hit=true
 /// (plus noise, clamped to `[0, max_range]`). Otherwise it reports `max_range`, or the distance to where it leaves
 /// the map or enters a non-free, non-occupied cell, with hit=false (no noise). Dropped beams report NaN, hit=false.
-/// Each beam draws one uniform and one normal number in order, so results are reproducible for a seed.
+/// Each beam draws one uniform and one normal number, in order, from a SplitMix64 stream seeded by `seed`, so results
+/// are reproducible for a seed on every platform (up to libm rounding of the Box-Muller log and cos).
 void cast_rays(ConstOccupancyView truth, const Point& origin, double max_range, const RayCastOptions& options,
                double* ranges, bool* hits);
 
