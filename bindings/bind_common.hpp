@@ -30,12 +30,18 @@ inline py::array as_ndarray(const py::handle& obj, const char* name) {
   return py::reinterpret_borrow<py::array>(obj);
 }
 
+/// True when `a` has dtype `T`. Equivalence, not identity: unpickled arrays (e.g. from Ray workers) carry equal but
+/// distinct dtype objects.
+template <class T>
+bool has_dtype(const py::array& a) {
+  return py::detail::npy_api::get().PyArray_EquivTypes_(a.dtype().ptr(), py::dtype::of<T>().ptr());
+}
+
 /// Checks dtype, rank 2, C-contiguity and non-emptiness of a grid argument; returns a zero-copy view.
 template <class T>
 GridView<const T> grid_arg(const py::handle& obj, const char* name) {
   py::array a = as_ndarray(obj, name);
-  // Equivalence, not identity: unpickled arrays (e.g. from Ray workers) carry equal but distinct dtype objects.
-  if (!py::detail::npy_api::get().PyArray_EquivTypes_(a.dtype().ptr(), py::dtype::of<T>().ptr()))
+  if (!has_dtype<T>(a))
     throw py::type_error(std::string(name) + ": expected dtype " + py::str(py::dtype::of<T>()).cast<std::string>() +
                          ", got " + dtype_name(a));
   if (a.ndim() != 2)

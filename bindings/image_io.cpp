@@ -55,7 +55,7 @@ void bind_image_io(py::module_& m) {
       [](py::object path, py::object image) {
         const std::string p = path_arg(path, "path");
         py::array a = as_ndarray(image, "image");
-        if (!a.dtype().is(py::dtype::of<std::uint8_t>()))
+        if (!has_dtype<std::uint8_t>(a))
           throw py::type_error("image: expected dtype uint8, got " + dtype_name(a));
         if (!(a.flags() & py::array::c_style))
           throw py::value_error("image: expected a C-contiguous array (use numpy.ascontiguousarray)");

@@ -36,7 +36,7 @@ void bind_logodds(py::module_& m) {
         py::array_t<std::uint8_t> hits;
         if (!hits_obj.is_none()) {
           py::array h = as_ndarray(hits_obj, "hits");
-          if (!h.dtype().is(py::dtype::of<bool>()) && !h.dtype().is(py::dtype::of<std::uint8_t>()))
+          if (!has_dtype<bool>(h) && !has_dtype<std::uint8_t>(h))
             throw py::type_error("hits: expected dtype bool, got " + dtype_name(h));
           if (h.ndim() != 1 || static_cast<std::size_t>(h.shape(0)) != endpoints.size())
             throw py::value_error("hits: expected shape (n,) matching endpoints");

@@ -6,10 +6,8 @@ Every suite times MacroNav against a peer in the same run and reports the ratio 
 
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -44,49 +42,16 @@ def median_ms(fn: Callable[[], object], repeats: int = 20, warmup: int = 2, min_
     return float(np.median(times) * 1e3)
 
 
-def dungeon_root() -> Path | None:
-    """The dungeon-nav dataset folder, if present (``MACRONAV_DUNGEON_ROOT`` overrides the search)."""
-    env = os.environ.get("MACRONAV_DUNGEON_ROOT")
-    candidates = [Path(env)] if env else []
-    here = Path(__file__).resolve()
-    candidates += [p / "shared" / "datasets" / "dungeon-nav" for p in here.parents]
-    candidates += [Path.cwd().parent / "shared" / "datasets" / "dungeon-nav"]
-    for c in candidates:
-        if (c / "test").is_dir():
-            return c
-    return None
-
-
-def _standin_map(seed: int, height: int = 480, width: int = 640) -> np.ndarray:
-    """A seeded room-and-corridor grid used when neither the dataset nor the generator is available."""
-    rng = np.random.default_rng(seed)
-    g = np.zeros((height, width), dtype=np.int8)
-    g[:4, :] = g[-4:, :] = g[:, :4] = g[:, -4:] = 100
-    for x in range(80, width - 4, 80):
-        g[4:-4, x : x + 3] = 100
-        for y0 in rng.choice(np.arange(10, height - 40, 40), size=3, replace=False):
-            g[y0 : y0 + 20, x : x + 3] = 0
-    for y in range(120, height - 4, 120):
-        g[y : y + 3, 4:-4] = 100
-        for x0 in rng.choice(np.arange(10, width - 40, 40), size=4, replace=False):
-            g[y : y + 3, x0 : x0 + 20] = 0
-    return g
-
-
 def bench_maps(n: int = 3, seed: int = 0) -> tuple[list[np.ndarray], str]:
     """``n`` 640 x 480 ground-truth grids: dungeon-nav test maps when present, else procedural ones."""
+    from macronav.core import generate_map  # noqa: PLC0415
+    from macronav.maps import dungeon_root, read_dungeon  # noqa: PLC0415
+
     root = dungeon_root()
     if root is not None:
-        from macronav.maps import read_dungeon  # noqa: PLC0415
-
         maps = [read_dungeon(root / "test" / f"{i + 1}.png")[0].grid for i in range(n)]
         return maps, f"dungeon-nav test maps 1..{n}"
-    try:
-        from macronav.core import generate_map  # noqa: PLC0415
-
-        return [generate_map(640, 480, seed + i) for i in range(n)], "procedural (generate_map)"
-    except ImportError:
-        return [_standin_map(seed + i) for i in range(n)], "seeded stand-in maps"
+    return [generate_map(640, 480, seed + i) for i in range(n)], "procedural (generate_map)"
 
 
 def format_table(rows: list[Row]) -> str:
