@@ -92,6 +92,35 @@ py::array_t<std::int32_t> count_visible_py(const py::object& grid_obj, const py:
   return out;
 }
 
+py::array_t<std::int32_t> count_visible_mask_py(const py::object& grid_obj, const py::object& points_obj,
+                                                const py::object& mask_obj, const py::object& max_range_obj) {
+  const ConstOccupancyView grid = occupancy_arg(grid_obj, "grid");
+  const std::vector<Point> points = points_arg(points_obj, "points");
+  // bool (a numpy mask such as frontier_mask's) or uint8; both are one byte a cell, nonzero = target.
+  const py::array mask_array = as_ndarray(mask_obj, "mask");
+  GridView<const std::uint8_t> mask;
+  if (has_dtype<bool>(mask_array)) {
+    const GridView<const bool> m = grid_arg<bool>(mask_obj, "mask");
+    mask = {reinterpret_cast<const std::uint8_t*>(m.data), m.rows, m.cols};
+  } else if (has_dtype<std::uint8_t>(mask_array)) {
+    mask = grid_arg<std::uint8_t>(mask_obj, "mask");
+  } else {
+    throw py::type_error("mask: expected dtype bool or uint8, got " + dtype_name(mask_array));
+  }
+  if (mask.rows != grid.rows || mask.cols != grid.cols)
+    throw py::value_error("mask: shape (" + std::to_string(mask.rows) + ", " + std::to_string(mask.cols) +
+                          ") must match grid (" + std::to_string(grid.rows) + ", " + std::to_string(grid.cols) + ")");
+  const double max_range = real_arg(max_range_obj, "max_range");
+  require_non_negative(max_range, "max_range");
+  py::array_t<std::int32_t> out(static_cast<py::ssize_t>(points.size()));
+  std::int32_t* o = out.mutable_data();
+  {
+    py::gil_scoped_release release;
+    count_visible_mask(grid, points.data(), points.size(), mask, max_range, o);
+  }
+  return out;
+}
+
 }  // namespace
 
 void bind_raycast(py::module_& m) {
@@ -147,6 +176,22 @@ Args:
 
 Returns:
     int32 (n,) counts; exactly ``sum_j line_of_sight(grid, p, centre_j) and |centre_j - p| <= max_range``.)doc");
+  m.def("count_visible_mask", &count_visible_mask_py, py::arg("grid"), py::arg("points"), py::arg("mask"),
+        py::arg("max_range"),
+        R"doc(``count_visible`` with the targets given as a mask: for each point, how many cells with a nonzero
+``mask`` value have their centre within ``max_range`` and in line of sight.
+
+Equals ``count_visible(grid, points, cells, max_range)`` with ``cells`` the (col, row) of every nonzero mask cell,
+without building that list: only the mask cells within range of the points are read.
+
+Args:
+    grid: int8 (H, W) belief.
+    points: (n, 2) float (x, y) viewpoints in cell units; points outside the map see nothing.
+    mask: bool or uint8 (H, W), C-contiguous, the target cells (e.g. ``frontier_mask(belief)``).
+    max_range: range in cells (>= 0).
+
+Returns:
+    int32 (n,) counts.)doc");
 }
 
 }  // namespace macronav::bind

@@ -3,6 +3,7 @@
 #include "macronav/random.hpp"
 
 #include <algorithm>
+#include <cstring>
 #include <limits>
 #include <memory>
 #include <mutex>
@@ -380,34 +381,55 @@ void line_of_sight_many(ConstOccupancyView grid, const Point* a, const Point* b,
 
 namespace {
 
-// Free target cells sorted into square tiles, so each point only looks at tiles that reach its disc.
+// A target cell, (col, row).
+struct TargetCell {
+  int col, row;
+};
+
+// Free target cells sorted into square tiles, so each point only looks at the tiles that reach its disc. Only
+// non-empty tiles are listed (targets such as frontier cells are sparse). Also keeps the bounding box of the cells,
+// which bounds the window every checked segment lies in.
 struct TargetTiles {
   static constexpr int kTile = 16;
-  int tiles_x = 0, tiles_y = 0;
-  std::vector<int> start;                  // per tile, offset into cells; size tiles + 1
-  std::vector<Eigen::Vector2i> cells;      // (col, row), grouped by tile
+  struct Tile {
+    int begin, end;                  // cells[begin, end)
+    double x_lo, x_hi, y_lo, y_hi;   // extreme cell-centre coordinates the tile can hold
+  };
+  std::vector<Tile> tiles;
+  std::vector<TargetCell> cells;   // grouped by tile, in input order within a tile
+  int col_min, row_min, col_max = -1, row_max = -1;
 
-  TargetTiles(ConstOccupancyView grid, const Point* targets, std::size_t m) {
-    tiles_x = (grid.cols + kTile - 1) / kTile;
-    tiles_y = (grid.rows + kTile - 1) / kTile;
+  // `raw` holds in-map cells; those not free in `grid` are dropped (a blocked cell is never in sight).
+  TargetTiles(ConstOccupancyView grid, const std::vector<TargetCell>& raw) : col_min(grid.cols), row_min(grid.rows) {
+    const int tiles_x = (grid.cols + kTile - 1) / kTile, tiles_y = (grid.rows + kTile - 1) / kTile;
     const std::size_t n_tiles = static_cast<std::size_t>(tiles_x) * tiles_y;
-    std::vector<int> tile_of(m, -1);
-    start.assign(n_tiles + 1, 0);
-    for (std::size_t j = 0; j < m; ++j) {
-      const double x = std::floor(targets[j].x()), y = std::floor(targets[j].y());
-      if (!(x >= 0 && y >= 0 && x < grid.cols && y < grid.rows)) continue;  // also rejects NaN
-      const int c = static_cast<int>(x), r = static_cast<int>(y);
-      if (!is_free(grid(r, c))) continue;  // a blocked target cell is never in sight
-      tile_of[j] = (r / kTile) * tiles_x + c / kTile;
-      ++start[tile_of[j] + 1];
+    std::vector<int> start(n_tiles + 1, 0);
+    std::vector<int> tile_of(raw.size());
+    for (std::size_t j = 0; j < raw.size(); ++j) {
+      const TargetCell& cell = raw[j];
+      if (!is_free(grid(cell.row, cell.col))) {
+        tile_of[j] = -1;
+        continue;
+      }
+      tile_of[j] = (cell.row / kTile) * tiles_x + cell.col / kTile;
+      ++start[static_cast<std::size_t>(tile_of[j]) + 1];
+      col_min = std::min(col_min, cell.col);
+      row_min = std::min(row_min, cell.row);
+      col_max = std::max(col_max, cell.col);
+      row_max = std::max(row_max, cell.row);
     }
-    for (std::size_t t = 0; t < n_tiles; ++t) start[t + 1] += start[t];
-    cells.resize(start[n_tiles]);
-    std::vector<int> fill(start.begin(), start.end() - 1);
-    for (std::size_t j = 0; j < m; ++j)
-      if (tile_of[j] >= 0)
-        cells[fill[tile_of[j]]++] = Eigen::Vector2i(static_cast<int>(std::floor(targets[j].x())),
-                                                    static_cast<int>(std::floor(targets[j].y())));
+    for (std::size_t t = 0; t < n_tiles; ++t) {
+      if (start[t + 1] > 0) {
+        const int tx = static_cast<int>(t % static_cast<std::size_t>(tiles_x));
+        const int ty = static_cast<int>(t / static_cast<std::size_t>(tiles_x));
+        tiles.push_back({start[t], start[t] + start[t + 1], tx * kTile + 0.5, std::min(tx * kTile + kTile, grid.cols) - 0.5,
+                         ty * kTile + 0.5, std::min(ty * kTile + kTile, grid.rows) - 0.5});
+      }
+      start[t + 1] += start[t];
+    }
+    cells.resize(static_cast<std::size_t>(start[n_tiles]));
+    for (std::size_t j = 0; j < raw.size(); ++j)
+      if (tile_of[j] >= 0) cells[static_cast<std::size_t>(start[static_cast<std::size_t>(tile_of[j])]++)] = raw[j];
   }
 };
 
@@ -422,16 +444,20 @@ class BlockedSums {
     const int h = r1 - r0 + 2;
     enabled_ = w_ * static_cast<std::size_t>(h) <= kMaxCells;
     if (!enabled_) return;
-    sums_.assign(static_cast<std::size_t>(w_) * h, 0);
+    sums_.resize(static_cast<std::size_t>(w_) * h);
+    std::fill(sums_.begin(), sums_.begin() + static_cast<std::ptrdiff_t>(w_), 0);
+    const std::size_t n = w_ - 1;
     for (int r = r0; r <= r1; ++r) {
-      const std::int8_t* row = grid.data + grid.index(r, 0);
-      std::int32_t* above = &sums_[static_cast<std::size_t>(r - r0) * w_];
-      std::int32_t* here = above + w_;
-      std::int32_t run = 0;
-      for (int c = c0; c <= c1; ++c) {
-        run += !is_free(row[c]);
-        here[c - c0 + 1] = above[c - c0 + 1] + run;
-      }
+      const auto* row = reinterpret_cast<const std::uint8_t*>(grid.data + grid.index(r, c0));
+      const std::int32_t* above = &sums_[static_cast<std::size_t>(r - r0) * w_] + 1;
+      std::int32_t* here = &sums_[static_cast<std::size_t>(r - r0 + 1) * w_];
+      here[0] = 0;
+      ++here;
+      // Blocked flags first (vectorisable: free is 0 <= v < 25, i.e. v < 25 as unsigned), then the serial row
+      // prefix, then the column sum (vectorisable). Three simple passes beat one fused loop here.
+      for (std::size_t c = 0; c < n; ++c) here[c] = row[c] >= kFreeThreshold;
+      for (std::size_t c = 1; c < n; ++c) here[c] += here[c - 1];
+      for (std::size_t c = 0; c < n; ++c) here[c] += above[c];
     }
   }
   /// True when every cell of [ca, cb] x [ra, rb] (inclusive, inside the window) is free.
@@ -448,84 +474,170 @@ class BlockedSums {
   std::vector<std::int32_t> sums_;
 };
 
-}  // namespace
+// Whether the supercover segment from the centre of the free cell `(col, row)` to the point with lattice
+// coordinates `(px, py)` in cell `(pc, pr)` crosses only free cells. The same traversal as
+// SupercoverSegment(centre, point).walk() (same cells, same corner rule), specialised for a start at a cell centre:
+// there the distances to the first boundaries are half a cell on both axes, so the crossing-order term and its
+// steps share the factor 2^15 and are kept divided by it. Both ends lie in the map, so no border checks are needed
+// (every covered cell lies in the box of the two end cells).
+inline bool clear_from_cell_centre(const std::int8_t* data, std::ptrdiff_t cols, int col, int row, int pc, int pr,
+                                   std::int64_t px, std::int64_t py) {
+  const std::int64_t tx = std::int64_t{col} * kLatticeOne + kLatticeOne / 2;
+  const std::int64_t ty = std::int64_t{row} * kLatticeOne + kLatticeOne / 2;
+  const std::int64_t adx = px >= tx ? px - tx : tx - px, ady = py >= ty ? py - ty : ty - py;
+  const std::ptrdiff_t step_col = pc >= col ? 1 : -1, step_row = pr >= row ? cols : -cols;
+  int nx = pc >= col ? pc - col : col - pc, ny = pr >= row ? pr - row : row - pr;
+  const std::int64_t step_x = 2 * ady, step_y = 2 * adx;
+  std::int64_t err = ady - adx;
+  const auto* cell = reinterpret_cast<const std::uint8_t*>(data) + row * cols + col;  // free: not checked again
+  auto free = [](std::uint8_t v) { return v < kFreeThreshold; };  // 0 <= v < 25 for the int8 value
+  while (nx > 0 && ny > 0) {
+    if (err != 0) {
+      // The next x boundary comes first when err < 0. Masks instead of a branch: the x/y pattern of a segment
+      // is hard to predict.
+      const std::int64_t x_first = err >> 63;  // all ones or zero
+      cell += (step_col & x_first) | (step_row & ~x_first);
+      err += (step_x & x_first) | (-step_y & ~x_first);
+      nx += static_cast<int>(x_first);
+      ny -= static_cast<int>(x_first + 1);
+    } else {  // exactly through a corner: the two side cells touch the segment as well
+      if (!free(cell[step_col]) || !free(cell[step_row])) return false;
+      cell += step_col + step_row;
+      --nx;
+      --ny;
+      err += step_x - step_y;
+    }
+    if (!free(*cell)) return false;
+  }
+  for (; nx > 0; --nx) {
+    cell += step_col;
+    if (!free(*cell)) return false;
+  }
+  for (; ny > 0; --ny) {
+    cell += step_row;
+    if (!free(*cell)) return false;
+  }
+  return true;
+}
 
-void count_visible(ConstOccupancyView grid, const Point* points, std::size_t n, const Point* targets, std::size_t m,
-                   double max_range, std::int32_t* out) {
-  require_nonempty(grid, "grid");
-  if (!(std::isfinite(max_range) && max_range >= 0.0))
-    throw InvalidArgument("max_range: expected a non-negative finite number, got " + std::to_string(max_range));
-  for (std::size_t i = 0; i < n; ++i) require_finite(points[i], "points");
+// The shared core of count_visible() and count_visible_mask(): counts for every point the target cells within
+// range and in line of sight. `raw` holds in-map target cells.
+void count_visible_cells(ConstOccupancyView grid, const Point* points, std::size_t n,
+                         const std::vector<TargetCell>& raw, double max_range, std::int32_t* out) {
   std::fill(out, out + n, 0);
-  if (n == 0 || m == 0) return;
-  const TargetTiles tiles(grid, targets, m);
+  if (n == 0 || raw.empty()) return;
+  const TargetTiles tiles(grid, raw);
   if (tiles.cells.empty()) return;
   const double r2 = max_range * max_range;
-  const int K = TargetTiles::kTile;
 
   // The window every checked pair lies in: the bounding box of the points inside the map and the target cells
   // (the cells of a segment lie in the box of its end cells), so the table costs no more than the inputs span.
-  int wc0 = grid.cols, wr0 = grid.rows, wc1 = -1, wr1 = -1;
-  auto include = [&](int c, int r) {
-    wc0 = std::min(wc0, c);
-    wr0 = std::min(wr0, r);
-    wc1 = std::max(wc1, c);
-    wr1 = std::max(wr1, r);
-  };
+  int wc0 = tiles.col_min, wr0 = tiles.row_min, wc1 = tiles.col_max, wr1 = tiles.row_max;
   bool any_point = false;
   for (std::size_t i = 0; i < n; ++i)
     if (grid.contains(points[i])) {
-      include(static_cast<int>(std::floor(points[i].x())), static_cast<int>(std::floor(points[i].y())));
+      const int c = static_cast<int>(std::floor(points[i].x())), r = static_cast<int>(std::floor(points[i].y()));
+      wc0 = std::min(wc0, c);
+      wr0 = std::min(wr0, r);
+      wc1 = std::max(wc1, c);
+      wr1 = std::max(wr1, r);
       any_point = true;
     }
   if (!any_point) return;
-  for (const auto& cell : tiles.cells) include(cell.x(), cell.y());
   const BlockedSums sums(grid, wc0, wr0, wc1, wr1);
   const std::int8_t* data = grid.data;
-  const std::size_t cols = static_cast<std::size_t>(grid.cols);
-  constexpr int kVisibilityChunk = 16;  // dominant steps per box query
+  const std::ptrdiff_t cols = grid.cols;
+  const double r2_cull = r2 * (1.0 + 1e-9) + 1e-9;  // conservative: a tile is skipped only when surely out of range
   for (std::size_t i = 0; i < n; ++i) {
     const Point& p = points[i];
     if (!grid.contains(p)) continue;
     const int pc = static_cast<int>(std::floor(p.x())), pr = static_cast<int>(std::floor(p.y()));
-    const double reach = std::min(max_range + 1.0, static_cast<double>(grid.cols + grid.rows));
-    auto tile_index = [&](double v, int last) {
-      return static_cast<int>(std::clamp(std::floor(v / K), 0.0, static_cast<double>(last)));
-    };
-    const int tx0 = tile_index(p.x() - reach, tiles.tiles_x - 1), tx1 = tile_index(p.x() + reach, tiles.tiles_x - 1);
-    const int ty0 = tile_index(p.y() - reach, tiles.tiles_y - 1), ty1 = tile_index(p.y() + reach, tiles.tiles_y - 1);
+    const std::int64_t px = to_lattice(p.x()), py = to_lattice(p.y());  // the segment end, snapped (file comment)
     std::int32_t seen = 0;
-    const double r2_cull = r2 * (1.0 + 1e-9) + 1e-9;  // conservative: a tile is skipped only when surely out of range
-    for (int ty = ty0; ty <= ty1; ++ty) {
-      const double y_lo = ty * K + 0.5, y_hi = std::min(ty * K + K, grid.rows) - 0.5;
-      const double ddy = std::max({y_lo - p.y(), p.y() - y_hi, 0.0});
-      for (int tx = tx0; tx <= tx1; ++tx) {
-        const double x_lo = tx * K + 0.5, x_hi = std::min(tx * K + K, grid.cols) - 0.5;
-        const double ddx = std::max({x_lo - p.x(), p.x() - x_hi, 0.0});
-        if (ddx * ddx + ddy * ddy > r2_cull) continue;
-        const int t = ty * tiles.tiles_x + tx;
-        for (int k = tiles.start[t]; k < tiles.start[t + 1]; ++k) {
-          const Eigen::Vector2i& cell = tiles.cells[k];
-          const Point centre(cell.x() + 0.5, cell.y() + 0.5);
-          if ((centre - p).squaredNorm() > r2) continue;
-          // Every cell of the segment lies in the box spanned by its end cells: an all-free box means sight.
-          if (sums.all_free(std::min(pc, cell.x()), std::min(pr, cell.y()), std::max(pc, cell.x()),
-                            std::max(pr, cell.y()))) {
-            ++seen;
-            continue;
-          }
-          // Walk from the target: frontier targets border unknown cells, so hidden ones stop within a few
-          // steps. The covered cells do not depend on the direction (tested), so this equals line_of_sight.
-          // Long runs through open space are skipped with one box query each (exact, see walk_chunked).
-          seen += SupercoverSegment(centre, p).walk_chunked(
-              kVisibilityChunk,
-              [&sums](int ca, int ra, int cb, int rb) { return sums.all_free(ca, ra, cb, rb); },
-              [data, cols](int c, int r) { return is_free(data[static_cast<std::size_t>(r) * cols + c]); });
+    for (const TargetTiles::Tile& tile : tiles.tiles) {
+      const double ddx = std::max({tile.x_lo - p.x(), p.x() - tile.x_hi, 0.0});
+      const double ddy = std::max({tile.y_lo - p.y(), p.y() - tile.y_hi, 0.0});
+      if (ddx * ddx + ddy * ddy > r2_cull) continue;
+      for (int k = tile.begin; k < tile.end; ++k) {
+        const TargetCell cell = tiles.cells[static_cast<std::size_t>(k)];
+        const double dx = cell.col + 0.5 - p.x(), dy = cell.row + 0.5 - p.y();
+        if (dx * dx + dy * dy > r2) continue;
+        // Every cell of the segment lies in the box spanned by its end cells: an all-free box means sight.
+        if (sums.all_free(std::min(pc, cell.col), std::min(pr, cell.row), std::max(pc, cell.col),
+                          std::max(pr, cell.row))) {
+          ++seen;
+          continue;
         }
+        // Walk from the target: frontier targets border unknown cells, so hidden ones stop within a few
+        // steps. The covered cells do not depend on the direction (tested), so this equals line_of_sight.
+        seen += clear_from_cell_centre(data, cols, cell.col, cell.row, pc, pr, px, py);
       }
     }
     out[i] = seen;
   }
+}
+
+void check_count_args(ConstOccupancyView grid, const Point* points, std::size_t n, double max_range) {
+  require_nonempty(grid, "grid");
+  if (!(std::isfinite(max_range) && max_range >= 0.0))
+    throw InvalidArgument("max_range: expected a non-negative finite number, got " + std::to_string(max_range));
+  for (std::size_t i = 0; i < n; ++i) require_finite(points[i], "points");
+}
+
+}  // namespace
+
+void count_visible(ConstOccupancyView grid, const Point* points, std::size_t n, const Point* targets, std::size_t m,
+                   double max_range, std::int32_t* out) {
+  check_count_args(grid, points, n, max_range);
+  std::vector<TargetCell> raw;
+  raw.reserve(m);
+  for (std::size_t j = 0; j < m; ++j) {
+    const double x = std::floor(targets[j].x()), y = std::floor(targets[j].y());
+    if (!(x >= 0 && y >= 0 && x < grid.cols && y < grid.rows)) continue;  // also rejects NaN
+    raw.push_back({static_cast<int>(x), static_cast<int>(y)});
+  }
+  count_visible_cells(grid, points, n, raw, max_range, out);
+}
+
+void count_visible_mask(ConstOccupancyView grid, const Point* points, std::size_t n,
+                        GridView<const std::uint8_t> mask, double max_range, std::int32_t* out) {
+  check_count_args(grid, points, n, max_range);
+  require_nonempty(mask, "mask");
+  if (mask.rows != grid.rows || mask.cols != grid.cols)
+    throw InvalidArgument("mask: shape (" + std::to_string(mask.rows) + ", " + std::to_string(mask.cols) +
+                          ") must match grid (" + std::to_string(grid.rows) + ", " + std::to_string(grid.cols) + ")");
+  // Only mask cells whose centre may lie within range of some point in the map can count: scan the bounding box
+  // of the points' range squares (one cell of margin for the centre offset and rounding).
+  const double reach = std::min(max_range, static_cast<double>(grid.cols + grid.rows)) + 1.0;
+  double x_lo = grid.cols, y_lo = grid.rows, x_hi = -1.0, y_hi = -1.0;
+  for (std::size_t i = 0; i < n; ++i)
+    if (grid.contains(points[i])) {
+      x_lo = std::min(x_lo, points[i].x() - reach);
+      y_lo = std::min(y_lo, points[i].y() - reach);
+      x_hi = std::max(x_hi, points[i].x() + reach);
+      y_hi = std::max(y_hi, points[i].y() + reach);
+    }
+  std::vector<TargetCell> raw;
+  if (x_hi >= 0.0) {
+    const int c0 = static_cast<int>(std::max(std::floor(x_lo), 0.0));
+    const int r0 = static_cast<int>(std::max(std::floor(y_lo), 0.0));
+    const int c1 = static_cast<int>(std::min(std::floor(x_hi), grid.cols - 1.0));
+    const int r1 = static_cast<int>(std::min(std::floor(y_hi), grid.rows - 1.0));
+    for (int r = r0; r <= r1; ++r) {
+      const std::uint8_t* row = mask.data + mask.index(r, 0);
+      int c = c0;
+      for (; c + 8 <= c1 + 1; c += 8) {  // masks are sparse: skip eight empty cells at a time
+        std::uint64_t word;
+        std::memcpy(&word, row + c, sizeof word);
+        if (word == 0) continue;
+        for (int k = c; k < c + 8; ++k)
+          if (row[k]) raw.push_back({k, r});
+      }
+      for (; c <= c1; ++c)
+        if (row[c]) raw.push_back({c, r});
+    }
+  }
+  count_visible_cells(grid, points, n, raw, max_range, out);
 }
 
 }  // namespace macronav

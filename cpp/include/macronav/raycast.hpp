@@ -324,4 +324,14 @@ void line_of_sight_many(ConstOccupancyView grid, const Point* a, const Point* b,
 void count_visible(ConstOccupancyView grid, const Point* points, std::size_t n, const Point* targets, std::size_t m,
                    double max_range, std::int32_t* out);
 
+/// count_visible() with the targets given as a mask: `out[i]` is the number of cells `(r, c)` with `mask(r, c) != 0`
+/// whose centre lies within `max_range` of `points[i]` and is in line of sight of `points[i]` (line_of_sight() to
+/// the centre), i.e. count_visible() with one target per nonzero mask cell. Points outside the map see nothing.
+/// Saves the caller building a target list (e.g. the frontier mask of the belief, for node utilities): only the
+/// mask cells within range of the points are read.
+/// @param mask a grid of the same shape as `grid` (nonzero = target).
+/// @throws InvalidArgument for empty or mismatched grids, non-finite points, or a negative / non-finite range.
+void count_visible_mask(ConstOccupancyView grid, const Point* points, std::size_t n,
+                        GridView<const std::uint8_t> mask, double max_range, std::int32_t* out);
+
 }  // namespace macronav

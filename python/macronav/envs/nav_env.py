@@ -32,6 +32,17 @@ from macronav.envs.sources import (
 UNKNOWN = -1
 
 
+def _polyline_length(path: np.ndarray) -> float:
+    """Length of the (m, 2) polyline ``path`` in its units (0 for one vertex)."""
+    if len(path) == 2:  # the common straight drive, without the array machinery (same float operations)
+        dx, dy = float(path[1, 0] - path[0, 0]), float(path[1, 1] - path[0, 1])
+        return math.sqrt(dx * dx + dy * dy)
+    if len(path) < 2:
+        return 0.0
+    seg = np.diff(path, axis=0)
+    return float(np.sqrt((seg**2).sum(axis=1)).sum())
+
+
 class NodeActionSpace(spaces.Discrete):
     """``Discrete(K_max)`` whose ``sample()`` without a mask draws among the currently valid nodes.
 
@@ -272,8 +283,7 @@ class NavEnv(gym.Env):
         t = time.perf_counter()
         target = self._node_xy[index].copy()
         path = self._drive_path(index, target)
-        seg = np.diff(path, axis=0)
-        length_cells = float(np.sqrt((seg**2).sum(axis=1)).sum()) if len(path) > 1 else 0.0
+        length_cells = _polyline_length(path)
         poses = self._scan_poses(path)
         timings["drive"] = time.perf_counter() - t
 
@@ -335,10 +345,10 @@ class NavEnv(gym.Env):
         """float64 (m, 2) polyline from the robot to ``target``: straight when the segment is known free, else
         the geodesic on the belief (unknown blocks) in a local window, with robot clearance."""
         start = self._robot
-        if index == 0 or np.array_equal(start, target):
+        if index == 0 or (start[0] == target[0] and start[1] == target[1]):
             return start[None, :].copy()
         if core.line_of_sight(self._belief, start, target):
-            return np.stack([start, target])
+            return np.array((start, target))
         h, w = self._belief.shape
         margin = self._local_cells + 4.0
         c0 = max(int(math.floor(min(start[0], target[0]) - margin)), 0)
@@ -379,19 +389,20 @@ class NavEnv(gym.Env):
             r1 = min(int(math.ceil(max(a[1], b[1]) + radius)) + 1, h)
             if c0 >= c1 or r0 >= r1:
                 continue
-            ys, xs = np.mgrid[r0:r1, c0:c1]
-            px, py = xs + 0.5 - a[0], ys + 0.5 - a[1]
+            px = np.arange(c0, c1) + 0.5 - a[0]  # (w,), broadcast against the (h, 1) rows
+            py = (np.arange(r0, r1) + 0.5 - a[1])[:, None]
             ab = b - a
-            t = np.clip((px * ab[0] + py * ab[1]) / max(float(ab @ ab), 1e-12), 0.0, 1.0)
+            t = (px * ab[0] + py * ab[1]) / max(float(ab @ ab), 1e-12)
+            np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)  # clip to the segment
             dx, dy = px - t * ab[0], py - t * ab[1]
             self._visited[r0:r1, c0:c1] |= dx * dx + dy * dy <= radius * radius
 
     def _visited_flags(self, points: np.ndarray) -> np.ndarray:
         """bool (n,): nodes whose cell centre lies within visited_radius_m of the driven path."""
         h, w = self._visited.shape
-        cols = np.clip(np.floor(points[:, 0]).astype(np.intp), 0, w - 1)
-        rows = np.clip(np.floor(points[:, 1]).astype(np.intp), 0, h - 1)
-        return self._visited[rows, cols]
+        cells = np.floor(points).astype(np.intp)  # (n, 2) col, row
+        np.minimum(np.maximum(cells, 0, out=cells), (w - 1, h - 1), out=cells)
+        return self._visited[cells[:, 1], cells[:, 0]]
 
     def _scan_poses(self, path: np.ndarray) -> list[np.ndarray]:
         """Scan poses along ``path`` (start excluded, it was scanned): every vertex, plus interpolated poses at most
@@ -438,22 +449,26 @@ class NavEnv(gym.Env):
         )
         timings["sample"] = time.perf_counter() - t
 
+        # Valid slots: the robot, the candidates, then the goal in the last slot; `points` lists them in that order.
+        n_cand = len(cand)
+        n = 1 + n_cand + int(goal_node)
+        points = np.empty((n, 2))
+        points[0] = robot
+        points[1 : 1 + n_cand] = cand
         node_xy = np.full((k_max, 2), np.nan)
-        node_xy[0] = robot
-        node_xy[1 : 1 + len(cand)] = cand
-        slots = [0, *range(1, 1 + len(cand))]
+        node_xy[: 1 + n_cand] = points[: 1 + n_cand]
+        slots = np.arange(n)
         if goal_node:
+            points[n - 1] = goal
             node_xy[k_max - 1] = goal
-            slots.append(k_max - 1)
-        slots = np.asarray(slots)
-        points = np.ascontiguousarray(node_xy[slots])
+            slots[n - 1] = k_max - 1
 
         t = time.perf_counter()
         adjacency = np.zeros((k_max, k_max), dtype=np.int8)
-        if len(points) > 1:
+        if n > 1:
             edges = np.asarray(core.knn_graph(points, cfg.knn_k, self._belief)).reshape(-1, 2)
             if len(edges):
-                i, j = slots[edges[:, 0]], slots[edges[:, 1]]
+                i, j = (slots[edges[:, 0]], slots[edges[:, 1]]) if goal_node else (edges[:, 0], edges[:, 1])
                 adjacency[i, j] = 1
                 adjacency[j, i] = 1
         timings["graph"] = time.perf_counter() - t
@@ -467,26 +482,28 @@ class NavEnv(gym.Env):
         timings["context"] = time.perf_counter() - t
 
         t = time.perf_counter()
-        n = len(points)
-        rows = np.zeros((n, len(self.NODE_FEATURES)), dtype=np.float64)
+        rows = np.zeros((n, len(self.NODE_FEATURES)))  # float64, cast once into the float32 observation
         to_goal = goal - points
         dist = np.hypot(to_goal[:, 0], to_goal[:, 1])
         np.divide(to_goal, dist[:, None], out=rows[:, 0:2], where=dist[:, None] > 1e-9)
-        rows[:, 2] = np.minimum(utility / cfg.utility_norm, 1.0)
+        np.minimum(utility / cfg.utility_norm, 1.0, out=rows[:, 2])
         rows[:, 3] = self._visited_flags(points)
-        rows[:, 4:6] = np.clip((points - robot) / (self._window_cells / 2.0), -1.0, 1.0)
-        rows[:, 6] = np.minimum(dist * (self._res / cfg.goal_distance_clip_m), 1.0)
+        rel = (points - robot) / (self._window_cells / 2.0)
+        np.minimum(np.maximum(rel, -1.0, out=rel), 1.0, out=rows[:, 4:6])  # clip to the context window
+        np.minimum(dist * (self._res / cfg.goal_distance_clip_m), 1.0, out=rows[:, 6])
         rows[0, 7] = 1.0  # slot 0 is the robot
-        if goal_node:
-            rows[-1, 8] = 1.0  # the goal, when present, is the last valid slot
         feats = np.zeros((k_max, len(self.NODE_FEATURES)), dtype=np.float32)
-        feats[slots] = rows
         node_mask = np.zeros(k_max, dtype=np.int8)
-        node_mask[slots] = 1
+        n_front = 1 + n_cand  # robot and candidates fill the first slots
+        feats[:n_front] = rows[:n_front]
+        node_mask[:n_front] = 1
+        if goal_node:
+            rows[n - 1, 8] = 1.0
+            feats[k_max - 1] = rows[n - 1]
+            node_mask[k_max - 1] = 1
         action_mask = node_mask.copy()
-        action_mask[0] = 0
-        if not action_mask.any():
-            action_mask[0] = 1  # boxed in: staying and scanning again is the only move
+        # the robot is a valid action only when boxed in (no other node): staying and scanning again is the only move
+        action_mask[0] = 1 if n == 1 else 0
         timings["features"] = time.perf_counter() - t
 
         self._node_xy = node_xy
@@ -505,21 +522,8 @@ class NavEnv(gym.Env):
         }
 
     def _utilities(self, points: np.ndarray) -> np.ndarray:
-        """u_i: frontier cells within sensor range of each node with a clear line of sight."""
-        h, w = self._belief.shape
-        reach = self._range_cells + self._local_cells + 1.0
-        r = self._robot
-        c0, c1 = max(int(r[0] - reach), 0), min(int(r[0] + reach) + 1, w)
-        r0, r1 = max(int(r[1] - reach), 0), min(int(r[1] + reach) + 1, h)
-        crop = np.ascontiguousarray(self._frontier[r0:r1, c0:c1])
-        flat = np.flatnonzero(crop)  # much faster than 2-D np.nonzero
-        if flat.size == 0:
-            return np.zeros(len(points))
-        rows, cols = np.divmod(flat, crop.shape[1])
-        targets = np.empty((flat.size, 2))
-        targets[:, 0] = cols + (c0 + 0.5)
-        targets[:, 1] = rows + (r0 + 0.5)
-        return np.asarray(core.count_visible(self._belief, points, targets, self._range_cells), dtype=np.float64)
+        """u_i: frontier cells within sensor range of each node with a clear line of sight (int32 (n,))."""
+        return core.count_visible_mask(self._belief, points, self._frontier, self._range_cells)
 
     def _info(self, timings: dict[str, float]) -> dict[str, Any]:
         info = {
