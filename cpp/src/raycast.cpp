@@ -9,6 +9,10 @@
 #include <mutex>
 #include <string>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 namespace macronav {
 
 namespace {
@@ -433,6 +437,29 @@ struct TargetTiles {
   }
 };
 
+// v[i] = v[0] + ... + v[i], in place. The serial dependency of a running sum is what building a summed-area table
+// costs; with SSE2 four elements are summed in two shifted adds and the carry passes once per four.
+inline void inclusive_prefix_sum(std::int32_t* v, std::size_t n) {
+  std::size_t i = 0;
+  std::int32_t run = 0;
+#if defined(__SSE2__)
+  __m128i carry = _mm_setzero_si128();
+  for (; i + 4 <= n; i += 4) {
+    __m128i x = _mm_loadu_si128(reinterpret_cast<const __m128i*>(v + i));
+    x = _mm_add_epi32(x, _mm_slli_si128(x, 4));
+    x = _mm_add_epi32(x, _mm_slli_si128(x, 8));
+    x = _mm_add_epi32(x, carry);
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(v + i), x);
+    carry = _mm_shuffle_epi32(x, _MM_SHUFFLE(3, 3, 3, 3));
+  }
+  if (i > 0) run = v[i - 1];
+#endif
+  for (; i < n; ++i) {
+    run += v[i];
+    v[i] = run;
+  }
+}
+
 // Summed-area table of blocked (non-free) cells over a window, for O(1) "this rectangle is all free" checks.
 class BlockedSums {
  public:
@@ -444,8 +471,8 @@ class BlockedSums {
     const int h = r1 - r0 + 2;
     enabled_ = w_ * static_cast<std::size_t>(h) <= kMaxCells;
     if (!enabled_) return;
-    sums_.resize(static_cast<std::size_t>(w_) * h);
-    std::fill(sums_.begin(), sums_.begin() + static_cast<std::ptrdiff_t>(w_), 0);
+    sums_.reset(new std::int32_t[static_cast<std::size_t>(w_) * h]);  // every entry is written below
+    std::fill(sums_.get(), sums_.get() + w_, 0);
     const std::size_t n = w_ - 1;
     for (int r = r0; r <= r1; ++r) {
       const auto* row = reinterpret_cast<const std::uint8_t*>(grid.data + grid.index(r, c0));
@@ -453,10 +480,10 @@ class BlockedSums {
       std::int32_t* here = &sums_[static_cast<std::size_t>(r - r0 + 1) * w_];
       here[0] = 0;
       ++here;
-      // Blocked flags first (vectorisable: free is 0 <= v < 25, i.e. v < 25 as unsigned), then the serial row
-      // prefix, then the column sum (vectorisable). Three simple passes beat one fused loop here.
+      // Blocked flags first (vectorisable: free is 0 <= v < 25, i.e. v < 25 as unsigned), then the row prefix,
+      // then the column sum (vectorisable). Three simple passes beat one fused loop here.
       for (std::size_t c = 0; c < n; ++c) here[c] = row[c] >= kFreeThreshold;
-      for (std::size_t c = 1; c < n; ++c) here[c] += here[c - 1];
+      inclusive_prefix_sum(here, n);
       for (std::size_t c = 0; c < n; ++c) here[c] += above[c];
     }
   }
@@ -471,7 +498,7 @@ class BlockedSums {
   int c0_, r0_;
   std::size_t w_;
   bool enabled_ = false;
-  std::vector<std::int32_t> sums_;
+  std::unique_ptr<std::int32_t[]> sums_;
 };
 
 // Whether the supercover segment from the centre of the free cell `(col, row)` to the point with lattice

@@ -249,12 +249,15 @@ class NavEnv(gym.Env):
         self._traj[0] = self._robot
         self._n_traj = 1
         self._visited = np.zeros(setup.truth.shape, dtype=bool)
+        self._cell_centres = np.arange(max(setup.truth.shape)) + 0.5  # float64 cell-centre coordinates
+        self._last_cell = np.array([setup.truth.shape[1] - 1, setup.truth.shape[0] - 1], dtype=np.intp)  # col, row
         self._mark_visited(self._robot[None, :])
         self._path_length_m = 0.0
         self._steps = 0
         self._success = False
         self._done = False
         self._last_reward = 0.0
+        self._robot_goal_m: float | None = None  # ground-truth distance of the robot to the goal, once computed
 
         t = time.perf_counter()
         core.simulate_scan(setup.truth, self._belief, self._robot, self._range_cells, cfg.n_beams)
@@ -272,7 +275,7 @@ class NavEnv(gym.Env):
             index = int(action)
         except (TypeError, ValueError):
             raise ValueError(f"action must be an integer node index, got {action!r}") from None
-        if np.ndim(action) != 0 or index != action:
+        if type(action) is not int and (np.ndim(action) != 0 or index != action):  # plain ints pass at once
             raise ValueError(f"action must be an integer node index, got {action!r}")
         if not 0 <= index < self.config.max_nodes or not self._action_mask[index]:
             raise ValueError(
@@ -297,13 +300,14 @@ class NavEnv(gym.Env):
             self._update_frontiers(poses)
         timings["frontiers"] = time.perf_counter() - t
 
-        d_before = self._truth_distance_m(self._robot)
+        d_before = self._robot_goal_m if self._robot_goal_m is not None else self._truth_distance_m(self._robot)
         self._robot = target
         self._extend_trajectory(path[1:])
         self._mark_visited(path)
         self._path_length_m += length_cells * self._res
         self._steps += 1
         d_after = self._truth_distance_m(self._robot)
+        self._robot_goal_m = d_after  # the next step's d_before (the robot stays here until then)
         self._success = bool(np.hypot(*(self._robot - self._setup.goal)) <= self._success_cells + 1e-9)
         reward = (
             cfg.reward_goal * float(self._success)
@@ -389,19 +393,25 @@ class NavEnv(gym.Env):
             r1 = min(int(math.ceil(max(a[1], b[1]) + radius)) + 1, h)
             if c0 >= c1 or r0 >= r1:
                 continue
-            px = np.arange(c0, c1) + 0.5 - a[0]  # (w,), broadcast against the (h, 1) rows
-            py = (np.arange(r0, r1) + 0.5 - a[1])[:, None]
+            centres = self._cell_centres
+            px = centres[c0:c1] - a[0]  # (w,) cell-centre offsets, broadcast against the (h, 1) rows
+            py = centres[r0:r1, None] - a[1]
             ab = b - a
-            t = (px * ab[0] + py * ab[1]) / max(float(ab @ ab), 1e-12)
+            ab_x, ab_y = float(ab[0]), float(ab[1])
+            t = px * ab_x + py * ab_y  # (h, w)
+            t /= max(float(ab @ ab), 1e-12)
             np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)  # clip to the segment
-            dx, dy = px - t * ab[0], py - t * ab[1]
-            self._visited[r0:r1, c0:c1] |= dx * dx + dy * dy <= radius * radius
+            dx = px - t * ab_x
+            dy = py - t * ab_y
+            dx *= dx
+            dy *= dy
+            dx += dy
+            self._visited[r0:r1, c0:c1] |= dx <= radius * radius
 
     def _visited_flags(self, points: np.ndarray) -> np.ndarray:
         """bool (n,): nodes whose cell centre lies within visited_radius_m of the driven path."""
-        h, w = self._visited.shape
         cells = np.floor(points).astype(np.intp)  # (n, 2) col, row
-        np.minimum(np.maximum(cells, 0, out=cells), (w - 1, h - 1), out=cells)
+        np.minimum(np.maximum(cells, 0, out=cells), self._last_cell, out=cells)
         return self._visited[cells[:, 1], cells[:, 0]]
 
     def _scan_poses(self, path: np.ndarray) -> list[np.ndarray]:
@@ -412,10 +422,11 @@ class NavEnv(gym.Env):
         spacing = self.config.scan_spacing_m / self._res
         poses = []
         for a, b in zip(path[:-1], path[1:]):
-            length = float(np.hypot(*(b - a)))
+            d = b - a
+            length = float(np.hypot(d[0], d[1]))
             n = max(int(math.ceil(length / spacing - 1e-9)), 1)
             for i in range(1, n + 1):
-                poses.append(a + (b - a) * (i / n))
+                poses.append(a + d * (i / n))
         return poses
 
     def _update_frontiers(self, poses: list[np.ndarray]) -> None:
@@ -485,7 +496,8 @@ class NavEnv(gym.Env):
         rows = np.zeros((n, len(self.NODE_FEATURES)))  # float64, cast once into the float32 observation
         to_goal = goal - points
         dist = np.hypot(to_goal[:, 0], to_goal[:, 1])
-        np.divide(to_goal, dist[:, None], out=rows[:, 0:2], where=dist[:, None] > 1e-9)
+        dist_col = dist[:, None]
+        np.divide(to_goal, dist_col, out=rows[:, 0:2], where=dist_col > 1e-9)
         np.minimum(utility / cfg.utility_norm, 1.0, out=rows[:, 2])
         rows[:, 3] = self._visited_flags(points)
         rel = (points - robot) / (self._window_cells / 2.0)
