@@ -9,6 +9,7 @@ one core costs per step (it leaves out the time the process waited for a core).
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from collections import defaultdict
 
@@ -58,6 +59,8 @@ def main(argv: list[str] | None = None) -> int:
     total = float(np.sum(step_times))
     n = len(step_times)
     print(f"maps: procedural {width}x{height}, {n} steps over {episode + 1} episodes, random valid actions, no network")
+    if hasattr(os, "getloadavg"):  # other processes on the machine inflate even the CPU time (shared cores, caches)
+        print("load average (1, 5, 15 min): " + ", ".join(f"{v:.2f}" for v in os.getloadavg()))
     cpu = float(np.sum(step_cpu))
     print(f"env step, wall clock: {n / total:.0f} steps/s (mean {1e3 * total / n:.3f} ms, median "
           f"{1e3 * np.median(step_times):.3f} ms)")

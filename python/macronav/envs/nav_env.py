@@ -231,6 +231,7 @@ class NavEnv(gym.Env):
         self._local_cells = cfg.local_radius_m / res
         self._success_cells = cfg.success_radius_m / res
         self._window_cells = max(int(round(cfg.context_window_m / res)), 1)
+        self._clearance = self.clearance_cells  # per episode: the resolution may change between maps
         if setup.goal_field is None:
             setup.goal_field = core.geodesic_field(setup.truth, setup.goal, False, self.clearance_cells)
         self._goal_field = setup.goal_field
@@ -250,7 +251,6 @@ class NavEnv(gym.Env):
         self._n_traj = 1
         self._visited = np.zeros(setup.truth.shape, dtype=bool)
         self._cell_centres = np.arange(max(setup.truth.shape)) + 0.5  # float64 cell-centre coordinates
-        self._last_cell = np.array([setup.truth.shape[1] - 1, setup.truth.shape[0] - 1], dtype=np.intp)  # col, row
         self._mark_visited(self._robot[None, :])
         self._path_length_m = 0.0
         self._steps = 0
@@ -361,7 +361,7 @@ class NavEnv(gym.Env):
         r1 = min(int(math.ceil(max(start[1], target[1]) + margin)), h)
         window = np.ascontiguousarray(self._belief[r0:r1, c0:c1])
         offset = np.array([c0, r0], dtype=np.float64)
-        for clearance in (self.clearance_cells, 0.0):
+        for clearance in (self._clearance, 0.0):
             field = core.geodesic_field(window, target - offset, False, clearance)
             if math.isfinite(cell_value(field, start - offset)):
                 path = core.shortest_path(field, start - offset) + offset
@@ -409,10 +409,9 @@ class NavEnv(gym.Env):
             self._visited[r0:r1, c0:c1] |= dx <= radius * radius
 
     def _visited_flags(self, points: np.ndarray) -> np.ndarray:
-        """bool (n,): nodes whose cell centre lies within visited_radius_m of the driven path."""
-        cells = np.floor(points).astype(np.intp)  # (n, 2) col, row
-        np.minimum(np.maximum(cells, 0, out=cells), self._last_cell, out=cells)
-        return self._visited[cells[:, 1], cells[:, 0]]
+        """bool (n,): nodes whose cell centre lies within visited_radius_m of the driven path. Nodes (robot, goal,
+        candidate cell centres) lie inside the map, so truncation is the floor and the cell index is in range."""
+        return self._visited[points[:, 1].astype(np.intp), points[:, 0].astype(np.intp)]
 
     def _scan_poses(self, path: np.ndarray) -> list[np.ndarray]:
         """Scan poses along ``path`` (start excluded, it was scanned): every vertex, plus interpolated poses at most
@@ -452,7 +451,7 @@ class NavEnv(gym.Env):
 
         t = time.perf_counter()
         seed = int(self.np_random.integers(0, 2**31 - 1))
-        cand = core.sample_waypoints(self._belief, robot, self._local_cells, k, self.clearance_cells, seed)
+        cand = core.sample_waypoints(self._belief, robot, self._local_cells, k, self._clearance, seed)
         cand = np.asarray(cand, dtype=np.float64).reshape(-1, 2)
         goal_gap = float(np.hypot(*(goal - robot)))
         goal_node = goal_gap <= self._local_cells and (
@@ -481,7 +480,7 @@ class NavEnv(gym.Env):
             if len(edges):
                 i, j = (slots[edges[:, 0]], slots[edges[:, 1]]) if goal_node else (edges[:, 0], edges[:, 1])
                 adjacency[i, j] = 1
-                adjacency[j, i] = 1
+                adjacency |= adjacency.T.copy()  # symmetric: one scatter and a transpose beat two scatters
         timings["graph"] = time.perf_counter() - t
 
         t = time.perf_counter()
@@ -497,7 +496,10 @@ class NavEnv(gym.Env):
         to_goal = goal - points
         dist = np.hypot(to_goal[:, 0], to_goal[:, 1])
         dist_col = dist[:, None]
-        np.divide(to_goal, dist_col, out=rows[:, 0:2], where=dist_col > 1e-9)
+        if dist.min() > 1e-9:  # the usual case; `where` is slow, and only a node at the goal needs it (0 there)
+            np.divide(to_goal, dist_col, out=rows[:, 0:2])
+        else:
+            np.divide(to_goal, dist_col, out=rows[:, 0:2], where=dist_col > 1e-9)
         np.minimum(utility / cfg.utility_norm, 1.0, out=rows[:, 2])
         rows[:, 3] = self._visited_flags(points)
         rel = (points - robot) / (self._window_cells / 2.0)
