@@ -35,7 +35,8 @@ UNKNOWN = -1
 def _polyline_length(path: np.ndarray) -> float:
     """Length of the (m, 2) polyline ``path`` in its units (0 for one vertex)."""
     if len(path) == 2:  # the common straight drive, without the array machinery (same float operations)
-        dx, dy = float(path[1, 0] - path[0, 0]), float(path[1, 1] - path[0, 1])
+        (x0, y0), (x1, y1) = path.tolist()
+        dx, dy = x1 - x0, y1 - y0
         return math.sqrt(dx * dx + dy * dy)
     if len(path) < 2:
         return 0.0
@@ -387,17 +388,18 @@ class NavEnv(gym.Env):
         h, w = self._visited.shape
         segments = zip(path[:-1], path[1:]) if len(path) > 1 else [(path[0], path[0])]
         for a, b in segments:
-            c0 = max(int(math.floor(min(a[0], b[0]) - radius)), 0)
-            c1 = min(int(math.ceil(max(a[0], b[0]) + radius)) + 1, w)
-            r0 = max(int(math.floor(min(a[1], b[1]) - radius)), 0)
-            r1 = min(int(math.ceil(max(a[1], b[1]) + radius)) + 1, h)
+            (ax, ay), (bx, by) = a.tolist(), b.tolist()  # Python floats: cheaper scalar arithmetic, same values
+            c0 = max(int(math.floor(min(ax, bx) - radius)), 0)
+            c1 = min(int(math.ceil(max(ax, bx) + radius)) + 1, w)
+            r0 = max(int(math.floor(min(ay, by) - radius)), 0)
+            r1 = min(int(math.ceil(max(ay, by) + radius)) + 1, h)
             if c0 >= c1 or r0 >= r1:
                 continue
             centres = self._cell_centres
-            px = centres[c0:c1] - a[0]  # (w,) cell-centre offsets, broadcast against the (h, 1) rows
-            py = centres[r0:r1, None] - a[1]
+            px = centres[c0:c1] - ax  # (w,) cell-centre offsets, broadcast against the (h, 1) rows
+            py = centres[r0:r1, None] - ay
             ab = b - a
-            ab_x, ab_y = float(ab[0]), float(ab[1])
+            ab_x, ab_y = bx - ax, by - ay
             t = px * ab_x + py * ab_y  # (h, w)
             t /= max(float(ab @ ab), 1e-12)
             np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)  # clip to the segment
