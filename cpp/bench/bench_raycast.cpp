@@ -73,59 +73,61 @@ void BM_LineOfSight(benchmark::State& state) {
 BENCHMARK(BM_LineOfSight);
 
 // The node utility of the environment: 22 nodes near the robot against the frontier cells of an explored belief.
+struct UtilityScene {
+  macronav::OccupancyGrid belief;
+  macronav::Frontiers frontiers;
+  std::vector<Point> nodes;
+
+  UtilityScene() {
+    const auto truth = macronav::bench::make_test_map();
+    belief = macronav::OccupancyGrid(truth.rows(), truth.cols(), macronav::kUnknown);
+    for (const auto& p : free_points(truth, 6, 5)) macronav::simulate_scan(truth.view(), belief.view(), p, 100.0, 720);
+    frontiers = macronav::frontiers(belief.view());
+    const Point robot = free_points(belief, 1, 6)[0];
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<double> off(-15.0, 15.0);
+    nodes = {robot};
+    while (nodes.size() < 22) {
+      const Point p = robot + Point(off(rng), off(rng));
+      if (belief.view().contains(p) && macronav::is_free(belief(static_cast<int>(p.y()), static_cast<int>(p.x()))))
+        nodes.push_back(p);
+    }
+  }
+  void set_counters(benchmark::State& state) const {
+    state.counters["rays/s"] = benchmark::Counter(static_cast<double>(nodes.size() * frontiers.num_cells()),
+                                                  benchmark::Counter::kIsIterationInvariantRate);
+    state.counters["targets"] = static_cast<double>(frontiers.num_cells());
+  }
+};
+
 void BM_CountVisible(benchmark::State& state) {
-  const auto truth = macronav::bench::make_test_map();
-  macronav::OccupancyGrid belief(truth.rows(), truth.cols(), macronav::kUnknown);
-  for (const auto& p : free_points(truth, 6, 5)) macronav::simulate_scan(truth.view(), belief.view(), p, 100.0, 720);
-  const auto f = macronav::frontiers(belief.view());
+  const UtilityScene scene;
+  const auto& f = scene.frontiers;
   std::vector<Point> targets(f.num_cells());
   for (std::size_t i = 0; i < targets.size(); ++i) targets[i] = Point(f.cells[2 * i] + 0.5, f.cells[2 * i + 1] + 0.5);
-  const Point robot = free_points(belief, 1, 6)[0];
-  std::mt19937 rng(7);
-  std::uniform_real_distribution<double> off(-15.0, 15.0);
-  std::vector<Point> nodes{robot};
-  while (nodes.size() < 22) {
-    const Point p = robot + Point(off(rng), off(rng));
-    if (belief.view().contains(p) && macronav::is_free(belief(static_cast<int>(p.y()), static_cast<int>(p.x()))))
-      nodes.push_back(p);
-  }
-  std::vector<std::int32_t> out(nodes.size());
+  std::vector<std::int32_t> out(scene.nodes.size());
   for (auto _ : state) {
-    macronav::count_visible(belief.view(), nodes.data(), nodes.size(), targets.data(), targets.size(), 100.0,
-                            out.data());
+    macronav::count_visible(scene.belief.view(), scene.nodes.data(), scene.nodes.size(), targets.data(),
+                            targets.size(), 100.0, out.data());
     benchmark::DoNotOptimize(out.data());
   }
-  state.counters["rays/s"] = benchmark::Counter(static_cast<double>(nodes.size() * targets.size()),
-                                                benchmark::Counter::kIsIterationInvariantRate);
-  state.counters["targets"] = static_cast<double>(targets.size());
+  scene.set_counters(state);
 }
 BENCHMARK(BM_CountVisible);
 
 // The same utility from the frontier mask (count_visible_mask, what the environment calls): no target list.
 void BM_CountVisibleMask(benchmark::State& state) {
-  const auto truth = macronav::bench::make_test_map();
-  macronav::OccupancyGrid belief(truth.rows(), truth.cols(), macronav::kUnknown);
-  for (const auto& p : free_points(truth, 6, 5)) macronav::simulate_scan(truth.view(), belief.view(), p, 100.0, 720);
-  const auto f = macronav::frontiers(belief.view());
-  macronav::Grid<std::uint8_t> mask(belief.rows(), belief.cols(), 0);
+  const UtilityScene scene;
+  const auto& f = scene.frontiers;
+  macronav::Grid<std::uint8_t> mask(scene.belief.rows(), scene.belief.cols(), 0);
   for (std::size_t i = 0; i < f.num_cells(); ++i) mask(f.cells[2 * i + 1], f.cells[2 * i]) = 1;
-  const Point robot = free_points(belief, 1, 6)[0];
-  std::mt19937 rng(7);
-  std::uniform_real_distribution<double> off(-15.0, 15.0);
-  std::vector<Point> nodes{robot};
-  while (nodes.size() < 22) {
-    const Point p = robot + Point(off(rng), off(rng));
-    if (belief.view().contains(p) && macronav::is_free(belief(static_cast<int>(p.y()), static_cast<int>(p.x()))))
-      nodes.push_back(p);
-  }
-  std::vector<std::int32_t> out(nodes.size());
+  std::vector<std::int32_t> out(scene.nodes.size());
   for (auto _ : state) {
-    macronav::count_visible_mask(belief.view(), nodes.data(), nodes.size(), mask.view(), 100.0, out.data());
+    macronav::count_visible_mask(scene.belief.view(), scene.nodes.data(), scene.nodes.size(), mask.view(), 100.0,
+                                 out.data());
     benchmark::DoNotOptimize(out.data());
   }
-  state.counters["rays/s"] = benchmark::Counter(static_cast<double>(nodes.size() * f.num_cells()),
-                                                benchmark::Counter::kIsIterationInvariantRate);
-  state.counters["targets"] = static_cast<double>(f.num_cells());
+  scene.set_counters(state);
 }
 BENCHMARK(BM_CountVisibleMask);
 
