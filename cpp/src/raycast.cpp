@@ -426,8 +426,9 @@ struct TargetTiles {
       if (start[t + 1] > 0) {
         const int tx = static_cast<int>(t % static_cast<std::size_t>(tiles_x));
         const int ty = static_cast<int>(t / static_cast<std::size_t>(tiles_x));
-        tiles.push_back({start[t], start[t] + start[t + 1], tx * kTile + 0.5, std::min(tx * kTile + kTile, grid.cols) - 0.5,
-                         ty * kTile + 0.5, std::min(ty * kTile + kTile, grid.rows) - 0.5});
+        tiles.push_back({start[t], start[t] + start[t + 1], tx * kTile + 0.5,
+                         std::min(tx * kTile + kTile, grid.cols) - 0.5, ty * kTile + 0.5,
+                         std::min(ty * kTile + kTile, grid.rows) - 0.5});
       }
       start[t + 1] += start[t];
     }
@@ -522,7 +523,7 @@ inline bool clear_from_cell_centre(const std::int8_t* data, std::ptrdiff_t cols,
     if (err != 0) {
       // The next x boundary comes first when err < 0. Masks instead of a branch: the x/y pattern of a segment
       // is hard to predict.
-      const std::int64_t x_first = err >> 63;  // all ones or zero
+      const std::int64_t x_first = -static_cast<std::int64_t>(err < 0);  // all ones or zero
       cell += (step_col & x_first) | (step_row & ~x_first);
       err += (step_x & x_first) | (-step_y & ~x_first);
       nx += static_cast<int>(x_first);
