@@ -89,6 +89,21 @@ def test_demo_runs_and_writes_png_and_gif(tmp_path, capsys):
     assert "SR " in printed and "SPL " in printed
     assert len(list((tmp_path / "trajectories").glob("*.png"))) == 2
     assert list(tmp_path.glob("*.gif"))
+    chosen = printed.splitlines()[0]
+    if "optimistic" in chosen:  # no shipped checkpoint here: nothing to compare against
+        assert "reference on the same maps" not in printed
+    else:
+        assert "reference on the same maps, optimistic: SR " in printed
+
+
+def test_demo_reference_can_be_skipped(tmp_path, capsys):
+    parser = argparse.ArgumentParser()
+    demo.add_arguments(parser)
+    args = parser.parse_args(["--episodes", "1", "--workers", "1", "--map-size", "160x120", "--out", str(tmp_path),
+                              "--policy", "greedy", "--compare", "none"])
+    assert demo.run(args) == 0
+    printed = capsys.readouterr().out
+    assert printed.startswith("policy: greedy") and "reference on the same maps" not in printed
 
 
 def test_combined_report_table(tmp_path):

@@ -2,13 +2,15 @@
 
 Runs the best available policy (the shipped checkpoint ``checkpoints/small-ssl.pt`` when it exists and loads,
 otherwise the ``optimistic`` planner) on seeded procedural maps, which need no data files; prints SR and SPL and
-writes trajectory PNGs and a GIF into ``--out`` (default ``out/demo``).
+writes trajectory PNGs and a GIF into ``--out`` (default ``out/demo``). The classical ``optimistic`` planner runs on
+the same maps as a reference line (``--compare none`` skips it), so the learned policy's figure is never read alone.
 """
 
 from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from macronav.envs.config import NavConfig
@@ -28,6 +30,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "name, or checkpoint:PATH")
     parser.add_argument("--map-size", default="640x480", help="procedural map size WxH in cells (0.2 m each)")
     parser.add_argument("--seed", type=int, default=0, help="first demo episode (map seed 900000 + seed + i)")
+    parser.add_argument("--compare", default="optimistic",
+                        help="policy run on the same maps as a reference (no images); 'none' to skip")
 
 
 def find_checkpoint() -> Path | None:
@@ -84,4 +88,10 @@ def run(args: argparse.Namespace) -> int:
     print(f"SR {100 * summary['all']['sr']:.1f}%  SPL {100 * summary['all']['spl']:.1f}%  "
           f"({len(results)} episodes, {time.perf_counter() - start:.1f} s)")
     print(f"wrote {args.out}/trajectories/*.png, {args.out}/episode_{indices[0]:04d}.gif, summary.json, episodes.csv")
+    if args.compare not in ("none", "", policy):
+        start = time.perf_counter()
+        reference = summarize(evaluate(replace(options, policy=args.compare, out_dir=None, png_indices=set(),
+                                               gif_index=None, title=f"reference: {args.compare}")))
+        print(f"reference on the same maps, {args.compare}: SR {100 * reference['all']['sr']:.1f}%  "
+              f"SPL {100 * reference['all']['spl']:.1f}%  ({time.perf_counter() - start:.1f} s)")
     return 0
