@@ -166,3 +166,26 @@ def test_eval_cli_on_an_episode_list(tmp_path, capsys):
     write_episodes(tmp_path / "bad.json", bad, "test", cfg, "procedural")
     args = parser.parse_args(["--policy", "oracle", "--episodes", str(tmp_path / "bad.json"), "--no-progress"])
     assert cli.run(args) == 2
+
+
+def test_paired_difference_matches_hand_computed_means():
+    from macronav.evaluation.metrics import EpisodeResult
+    from macronav.evaluation.report import paired_difference
+
+    def result(i, success, path):
+        return EpisodeResult(episode_id=f"e{i}", level="easy", success=success, path_length=path, optimal_length=10.0,
+                             steps=5)
+
+    a = [result(0, True, 10.0), result(1, True, 20.0), result(2, False, 30.0), result(3, True, 10.0)]
+    b = [result(1, False, 20.0), result(2, False, 30.0), result(3, True, 12.5), result(9, True, 10.0)]
+    d = paired_difference(a, b, samples=2000)
+    assert d["n"] == 3  # e1, e2, e3 are common; e0 and e9 are not
+    # SR: (1-0 + 0-0 + 1-1) / 3; SPL: (0.5-0 + 0-0 + 1-0.8) / 3
+    assert d["sr"]["diff"] == pytest.approx(100 / 3)
+    assert d["spl"]["diff"] == pytest.approx(100 * 0.7 / 3)
+    for key in ("sr", "spl"):
+        assert d[key]["lo"] <= d[key]["diff"] <= d[key]["hi"]
+    same = paired_difference(a, a, samples=100)
+    assert same["sr"] == {"diff": 0.0, "lo": 0.0, "hi": 0.0}
+    with pytest.raises(ValueError, match="no episode id"):
+        paired_difference(a, [result(7, True, 10.0)])

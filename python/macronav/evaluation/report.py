@@ -5,6 +5,11 @@
 
 The table is recomputed from each folder's ``episodes.csv``. ``--levels-from LIST`` takes each episode's level from
 an episode list, matched by episode id (episodes it does not list keep their own level).
+
+    python -m macronav.evaluation.report out/eval/A out/eval/B --paired
+
+``--paired`` adds, for each folder after the first, the SR and SPL difference to the first folder on the episodes
+both ran, with a 95 % paired-bootstrap interval (episodes resampled together, so map difficulty cancels).
 """
 
 from __future__ import annotations
@@ -56,11 +61,50 @@ def combined_table(folders: list[Path], labels: list[str] | None = None, levels:
     return "\n".join(lines)
 
 
+def paired_difference(
+    a: list[EpisodeResult], b: list[EpisodeResult], samples: int = 10_000, seed: int = 0
+) -> dict[str, dict[str, float]]:
+    """SR and SPL of ``a`` minus ``b`` over the episode ids both contain, in %, with a 95 % paired-bootstrap interval.
+
+    Returns ``{"sr": {"diff", "lo", "hi"}, "spl": {...}, "n": n}``. Raises ``ValueError`` without common episodes.
+    """
+    import numpy as np  # noqa: PLC0415
+
+    by_id = {r.episode_id: r for r in b}
+    pairs = [(r, by_id[r.episode_id]) for r in a if r.episode_id in by_id]
+    if not pairs:
+        raise ValueError("the two result sets share no episode id")
+    rng = np.random.default_rng(seed)
+    picks = rng.integers(0, len(pairs), size=(samples, len(pairs)))
+    out: dict[str, dict[str, float]] = {}
+    for key, value in (("sr", lambda r: float(r.success)), ("spl", lambda r: r.spl)):
+        delta = np.array([value(x) - value(y) for x, y in pairs]) * 100.0
+        boot = delta[picks].mean(axis=1)
+        out[key] = {"diff": float(delta.mean()), "lo": float(np.percentile(boot, 2.5)),
+                    "hi": float(np.percentile(boot, 97.5))}
+    out["n"] = len(pairs)
+    return out
+
+
+def paired_lines(folders: list[Path], labels: list[str], levels: dict[str, str] | None = None) -> str:
+    """Markdown lines: each folder after the first against the first (see :func:`paired_difference`)."""
+    base = read_results(folders[0], levels)
+    lines = ["", f"Paired differences to {labels[0]} (95 % bootstrap interval, percentage points):", ""]
+    for folder, label in zip(folders[1:], labels[1:]):
+        d = paired_difference(read_results(folder, levels), base)
+        lines.append(f"- {label} - {labels[0]} (n = {d['n']}): SR {d['sr']['diff']:+.1f} "
+                     f"[{d['sr']['lo']:+.1f}, {d['sr']['hi']:+.1f}], SPL {d['spl']['diff']:+.1f} "
+                     f"[{d['spl']['lo']:+.1f}, {d['spl']['hi']:+.1f}]")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m macronav.evaluation.report", description=__doc__)
     parser.add_argument("folders", nargs="+", type=Path, help="macronav eval --out folders")
     parser.add_argument("--labels", nargs="*", default=None, help="row labels (default: folder names)")
     parser.add_argument("--levels-from", type=Path, default=None, help="episode list whose levels (by id) to use")
+    parser.add_argument("--paired", action="store_true",
+                        help="also print SR / SPL differences to the first folder with paired-bootstrap intervals")
     args = parser.parse_args(argv)
     if args.labels and len(args.labels) != len(args.folders):
         parser.error("--labels needs one label per folder")
@@ -70,6 +114,8 @@ def main(argv: list[str] | None = None) -> int:
 
         levels = {ep.id: ep.level for ep in load_episodes(args.levels_from)}
     print(combined_table(args.folders, args.labels, levels))
+    if args.paired and len(args.folders) > 1:
+        print(paired_lines(args.folders, args.labels or [f.name for f in args.folders], levels))
     return 0
 
 
