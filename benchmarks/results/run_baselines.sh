@@ -3,7 +3,7 @@
 #   benchmarks/results/run_baselines.sh [WORKERS] [LIMIT]
 # LIMIT > 0 evaluates only the first LIMIT episodes of each list (dungeon_test.json starts with the 200 marked
 # start/goal pairs; the first 150 of procedural_test.json are 50 per level). Per-run outputs (summary.json,
-# episodes.csv, trajectory PNGs, a GIF) go to out/eval/<policy>-<list>/.
+# episodes.csv, trajectory PNGs, a GIF) go to out/eval/<policy>-<list>-full/ (or -first<LIMIT>/).
 set -euo pipefail
 workers=${1:-2}
 limit=${2:-0}
@@ -15,9 +15,9 @@ for list in dungeon_test procedural_test; do
   [ "$limit" -gt 0 ] && extra=(--limit "$limit")
   dirs=()
   for policy in "${policies[@]}"; do
-    out=out/eval/$policy-$list
+    out=out/eval/$policy-$list-$([ "$limit" -gt 0 ] && echo "first$limit" || echo full)
     macronav eval --policy "$policy" --episodes "$episodes" --workers "$workers" --out "$out" --no-progress "${extra[@]}"
     dirs+=("$out")
   done
-  python -m macronav.evaluation.report "${dirs[@]}" --labels "${policies[@]}" > "benchmarks/results/baselines_$list.md"
+  python -m macronav.evaluation.report "${dirs[@]}" --labels "${policies[@]}" > "benchmarks/results/baselines_$list$([ "$limit" -gt 0 ] && echo "_first$limit").md"
 done
