@@ -91,7 +91,8 @@ def run(args: argparse.Namespace) -> int:
     if args.compare not in ("none", "", policy):
         start = time.perf_counter()
         reference = summarize(evaluate(replace(options, policy=args.compare, out_dir=None, png_indices=set(),
-                                               gif_index=None, title=f"reference: {args.compare}")))
+                                               gif_index=None, progress=False,
+                                               title=f"reference: {args.compare}")))
         print(f"reference on the same maps, {args.compare}: SR {100 * reference['all']['sr']:.1f}%  "
               f"SPL {100 * reference['all']['spl']:.1f}%  ({time.perf_counter() - start:.1f} s)")
     return 0
