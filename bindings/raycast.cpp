@@ -107,9 +107,6 @@ py::array_t<std::int32_t> count_visible_mask_py(const py::object& grid_obj, cons
   } else {
     throw py::type_error("mask: expected dtype bool or uint8, got " + dtype_name(mask_array));
   }
-  if (mask.rows != grid.rows || mask.cols != grid.cols)
-    throw py::value_error("mask: shape (" + std::to_string(mask.rows) + ", " + std::to_string(mask.cols) +
-                          ") must match grid (" + std::to_string(grid.rows) + ", " + std::to_string(grid.cols) + ")");
   const double max_range = real_arg(max_range_obj, "max_range");
   require_non_negative(max_range, "max_range");
   py::array_t<std::int32_t> out(static_cast<py::ssize_t>(points.size()));

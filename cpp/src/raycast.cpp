@@ -113,33 +113,6 @@ SupercoverSegment::SupercoverSegment(const Point& a, const Point& b) {
   step_y_ = kLatticeOne * adx_;
 }
 
-SupercoverSegment::State SupercoverSegment::state_after(int k) const {
-  const bool x_major = nx_ >= ny_;
-  const std::int64_t ad_u = x_major ? adx_ : ady_, ad_v = x_major ? ady_ : adx_;
-  const std::int64_t d_u0 = x_major ? dx0_ : dy0_, d_v0 = x_major ? dy0_ : dx0_;
-  const int n_v = x_major ? ny_ : nx_;
-  int kv = 0;
-  if (k > 0 && n_v > 0) {
-    // Minor crossings j done by the k-th major crossing (ties are corner steps, so they count):
-    // (d_v0 + (j-1) Q) / ad_v <= (d_u0 + (k-1) Q) / ad_u.
-    using Wide = __int128;
-    const Wide major_time = static_cast<Wide>(d_u0 + static_cast<std::int64_t>(k - 1) * kLatticeOne) * ad_v;
-    const Wide first_minor = static_cast<Wide>(d_v0) * ad_u;
-    if (major_time >= first_minor) {
-      // floor(num / den) + 1 without a 128-bit division: a floating estimate corrected exactly.
-      const Wide num = major_time - first_minor, den = static_cast<Wide>(kLatticeOne) * ad_u;
-      auto j = static_cast<std::int64_t>(static_cast<double>(num) / static_cast<double>(den));
-      while (j > 0 && static_cast<Wide>(j) * den > num) --j;
-      while (static_cast<Wide>(j + 1) * den <= num) ++j;
-      kv = static_cast<int>(std::min<std::int64_t>(j + 1, n_v));
-    }
-  }
-  const int kx = x_major ? k : kv, ky = x_major ? kv : k;
-  const __int128 err = static_cast<__int128>(dx0_ + static_cast<std::int64_t>(kx) * kLatticeOne) * ady_ -
-                       static_cast<__int128>(dy0_ + static_cast<std::int64_t>(ky) * kLatticeOne) * adx_;
-  return {c0_ + sx_ * kx, r0_ + sy_ * ky, nx_ - kx, ny_ - ky, static_cast<std::int64_t>(err)};
-}
-
 double SupercoverSegment::entry_param(int col, int row) const noexcept {
   double tx = 0.0, ty = 0.0;
   if (col != c0_ && adx_ > 0) {

@@ -372,37 +372,3 @@ TEST(CountVisible, MatchesPairwiseLineOfSight) {
   }
 }
 
-TEST(Supercover, ChunkedWalkAndJumpStatesMatchThePlainWalk) {
-  std::mt19937 rng(21);
-  OccupancyGrid g(40, 50, kFree);
-  std::bernoulli_distribution wall(0.01);
-  for (auto& v : g.storage()) v = wall(rng) ? kOccupied : kFree;
-  auto free_cell = [&](int c, int r) { return g.view().contains(r, c) && is_free(g(r, c)); };
-  auto box_free = [&](int ca, int ra, int cb, int rb) {
-    for (int r = ra; r <= rb; ++r)
-      for (int c = ca; c <= cb; ++c)
-        if (!free_cell(c, r)) return false;
-    return true;
-  };
-  std::uniform_real_distribution<double> ux(0.0, 50.0), uy(0.0, 40.0);
-  for (int trial = 0; trial < 4000; ++trial) {
-    Point a(ux(rng), uy(rng)), b(ux(rng), uy(rng));
-    if (trial % 3 == 0) {  // cell centres: exact corner crossings
-      a = Point(std::floor(a.x()) + 0.5, std::floor(a.y()) + 0.5);
-      b = Point(std::floor(b.x()) + 0.5, std::floor(b.y()) + 0.5);
-    }
-    const SupercoverSegment seg(a, b);
-    const bool plain = seg.walk(free_cell);
-    for (int chunk : {1, 3, 8}) EXPECT_EQ(seg.walk_chunked(chunk, box_free, free_cell), plain) << trial;
-    // never skipping: every cell walked from the jump states
-    EXPECT_EQ(seg.walk_chunked(5, [](int, int, int, int) { return false; }, free_cell), plain);
-    // each jump state is a cell of the walk, in order
-    const auto cells = supercover_cells(a, b);
-    std::size_t pos = 0;
-    for (int k = 0; k <= seg.dominant_steps(); ++k) {
-      const auto s = seg.state_after(k);
-      while (pos < cells.size() && (cells[pos].x() != s.col || cells[pos].y() != s.row)) ++pos;
-      ASSERT_LT(pos, cells.size()) << "state " << k << " not on the walk, trial " << trial;
-    }
-  }
-}

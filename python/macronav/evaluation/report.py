@@ -113,9 +113,10 @@ def main(argv: list[str] | None = None) -> int:
         from macronav.maps.episodes import load_episodes  # noqa: PLC0415
 
         levels = {ep.id: ep.level for ep in load_episodes(args.levels_from)}
-    print(combined_table(args.folders, args.labels, levels))
+    labels = args.labels or [f.name for f in args.folders]
+    print(combined_table(args.folders, labels, levels))
     if args.paired and len(args.folders) > 1:
-        print(paired_lines(args.folders, args.labels or [f.name for f in args.folders], levels))
+        print(paired_lines(args.folders, labels, levels))
     return 0
 
 
