@@ -73,14 +73,41 @@ inline OccupancyView writable_occupancy_arg(const py::handle& obj, const char* n
   return writable_grid_arg<std::int8_t>(obj, name);
 }
 
+/// Converts `obj` to float64 like numpy would, but only from real numbers: complex values (whose imaginary part
+/// a cast would drop), strings (which a cast would parse), booleans, objects and None are a TypeError naming
+/// `name`. Returns an empty array when `obj` is not array-like at all (the caller words that error).
+inline py::array_t<double, py::array::c_style | py::array::forcecast> real_float64_arg(const py::handle& obj,
+                                                                                     const char* name) {
+  py::array raw;
+  try {
+    raw = py::module_::import("numpy").attr("asarray")(obj);
+  } catch (const py::error_already_set&) {
+    return {};
+  }
+  const char kind = raw.dtype().kind();
+  if (kind != 'i' && kind != 'u' && kind != 'f')
+    throw py::type_error(std::string(name) + ": expected real numbers, got dtype " + dtype_name(raw) +
+                         (kind == 'c' ? " (complex values are not cast)" : ""));
+  try {
+    return py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(raw);
+  } catch (const py::error_already_set&) {
+    return {};
+  }
+}
+
+/// A true/false flag: Python bool or numpy.bool_ only (pybind11's bool would take None, and int casts hide typos).
+inline bool flag_arg(const py::handle& obj, const char* name) {
+  if (PyBool_Check(obj.ptr())) return obj.ptr() == Py_True;
+  const py::object np_bool = py::module_::import("numpy").attr("bool_");
+  if (py::isinstance(obj, np_bool)) return obj.attr("__bool__")().cast<bool>();
+  throw py::type_error(std::string(name) + ": expected True or False, got " +
+                       (obj.is_none() ? std::string("None")
+                                      : py::str(py::type::of(obj).attr("__name__")).cast<std::string>()));
+}
+
 /// A point `(x, y)`: any sequence or array of two real numbers, both finite.
 inline Point point_arg(const py::handle& obj, const char* name) {
-  py::array_t<double, py::array::c_style | py::array::forcecast> a;
-  try {
-    a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(obj);
-  } catch (const py::error_already_set&) {
-    a = {};
-  }
+  py::array_t<double, py::array::c_style | py::array::forcecast> a = real_float64_arg(obj, name);
   if (!a || a.ndim() != 1 || a.shape(0) != 2) {
     PyErr_Clear();
     throw py::type_error(std::string(name) + ": expected a point (x, y) of two numbers");
@@ -106,12 +133,7 @@ Point point_in_grid_arg(const py::handle& obj, const GridView<T>& g, const char*
 /// A float64 C-contiguous `(n, cols)` array converted from any real array (a copy only when the input is not
 /// already one); TypeError / ValueError name `name`.
 inline py::array_t<double> float64_rows_arg(const py::handle& obj, const char* name, int cols) {
-  py::array_t<double, py::array::c_style | py::array::forcecast> a;
-  try {
-    a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(obj);
-  } catch (const py::error_already_set&) {
-    a = {};
-  }
+  py::array_t<double, py::array::c_style | py::array::forcecast> a = real_float64_arg(obj, name);
   if (!a) {
     PyErr_Clear();
     throw py::type_error(std::string(name) + ": expected an (n, " + std::to_string(cols) + ") array of numbers");

@@ -7,8 +7,10 @@ namespace macronav::bind {
 void bind_distance(py::module_& m) {
   m.def(
       "distance_to_obstacle",
-      [](const py::object& grid_obj, bool unknown_is_obstacle, bool border_is_obstacle) {
+      [](const py::object& grid_obj, const py::object& unknown_obj, const py::object& border_obj) {
         ConstOccupancyView grid = occupancy_arg(grid_obj, "grid");
+        const bool unknown_is_obstacle = flag_arg(unknown_obj, "unknown_is_obstacle");
+        const bool border_is_obstacle = flag_arg(border_obj, "border_is_obstacle");
         py::array_t<float> out({static_cast<py::ssize_t>(grid.rows), static_cast<py::ssize_t>(grid.cols)});
         FloatView view{out.mutable_data(), grid.rows, grid.cols};
         DistanceOptions opts;

@@ -6,12 +6,12 @@ namespace macronav::bind {
 void bind_geodesic(py::module_& m) {
   m.def(
       "geodesic_field",
-      [](const py::object& grid_obj, const py::object& goal_obj, bool unknown_is_free,
+      [](const py::object& grid_obj, const py::object& goal_obj, const py::object& unknown_obj,
          const py::object& clearance_obj) {
         ConstOccupancyView grid = occupancy_arg(grid_obj, "grid");
         const Point goal = point_in_grid_arg(goal_obj, grid, "goal");
         GeodesicOptions opts;
-        opts.unknown_is_free = unknown_is_free;
+        opts.unknown_is_free = flag_arg(unknown_obj, "unknown_is_free");
         opts.clearance = real_arg(clearance_obj, "clearance");
         require_non_negative(opts.clearance, "clearance");
         py::array_t<float> out({static_cast<py::ssize_t>(grid.rows), static_cast<py::ssize_t>(grid.cols)});

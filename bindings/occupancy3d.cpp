@@ -18,12 +18,7 @@ void translating_file_errors(const std::function<void()>& f);
 namespace {
 
 Eigen::Vector3d vec3_arg(const py::handle& obj, const char* name) {
-  py::array_t<double, py::array::c_style | py::array::forcecast> a;
-  try {
-    a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(obj);
-  } catch (const py::error_already_set&) {
-    a = {};
-  }
+  py::array_t<double, py::array::c_style | py::array::forcecast> a = real_float64_arg(obj, name);
   if (!a || a.ndim() != 1 || a.shape(0) != 3) {
     PyErr_Clear();
     throw py::type_error(std::string(name) + ": expected a point (x, y, z) of three numbers");
@@ -133,13 +128,14 @@ void bind_occupancy3d(py::module_& m) {
   m.def(
       "simulate_lidar_3d",
       [](py::object grid_obj, double resolution, py::object origin_obj, py::object sensor_obj, int n_azimuth,
-         std::vector<double> elevations_deg, double max_range, double wall_height, bool floor, double range_noise,
+         std::vector<double> elevations_deg, double max_range, double wall_height, const py::object& floor_obj, double range_noise,
          double dropout, std::uint64_t seed) {
         ConstOccupancyView g = occupancy_arg(grid_obj, "grid");
         require_positive(resolution, "resolution");
         const Point origin = point_arg(origin_obj, "origin");
         const Eigen::Vector3d sensor = vec3_arg(sensor_obj, "sensor");
         GridFrame f{g.rows, g.cols, resolution, origin.x(), origin.y()};
+        const bool floor = flag_arg(floor_obj, "floor");
         Lidar3DOptions o{n_azimuth, elevations_deg, max_range, wall_height, floor, range_noise, dropout, seed};
         std::vector<Eigen::Vector3d> pts;
         {

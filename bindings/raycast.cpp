@@ -9,6 +9,9 @@ namespace macronav::bind {
 
 namespace {
 
+// The most beams one scan may have, the same for simulate_scan and cast_rays (more would only exhaust memory).
+constexpr long long kMaxBeams = 1 << 24;
+
 int simulate_scan_py(const py::object& truth_obj, const py::object& belief_obj, const py::object& origin_obj,
                      const py::object& max_range_obj, const py::object& n_beams_obj) {
   const ConstOccupancyView truth = occupancy_arg(truth_obj, "truth");
@@ -20,7 +23,7 @@ int simulate_scan_py(const py::object& truth_obj, const py::object& belief_obj, 
   const Point origin = point_in_grid_arg(origin_obj, truth, "origin");
   const double max_range = real_arg(max_range_obj, "max_range");
   require_non_negative(max_range, "max_range");
-  const int n_beams = int_in_range_arg(n_beams_obj, "n_beams", 1, std::numeric_limits<int>::max());
+  const int n_beams = int_in_range_arg(n_beams_obj, "n_beams", 1, kMaxBeams);
   py::gil_scoped_release release;
   return simulate_scan(truth, belief, origin, max_range, n_beams);
 }
@@ -33,7 +36,7 @@ py::tuple cast_rays_py(const py::object& truth_obj, const py::object& origin_obj
   const double max_range = real_arg(max_range_obj, "max_range");
   require_non_negative(max_range, "max_range");
   RayCastOptions options;
-  options.n_beams = int_in_range_arg(n_beams_obj, "n_beams", 1, 1 << 24);
+  options.n_beams = int_in_range_arg(n_beams_obj, "n_beams", 1, kMaxBeams);
   options.range_noise = real_arg(noise_obj, "range_noise");
   require_non_negative(options.range_noise, "range_noise");
   options.dropout = real_arg(dropout_obj, "dropout");
@@ -137,7 +140,7 @@ Args:
     belief: int8 (H, W) writeable belief, updated in place.
     origin: (x, y) in cell units, inside the map; the beams start at the centre of its cell.
     max_range: beam length in cells (>= 0).
-    n_beams: number of beams (> 0).
+    n_beams: number of beams (1 .. 2**24).
 
 Returns:
     int: number of belief cells whose value changed.)doc");

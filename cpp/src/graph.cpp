@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <string>
 #include <utility>
@@ -47,21 +48,30 @@ std::vector<std::int32_t> knn_neighbours(const Point* points, std::size_t n, int
   if (k <= 0) throw InvalidArgument("k: expected a positive number of neighbours, got " + std::to_string(k));
   if (n > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max()))
     throw InvalidArgument("points: too many points");
-  for (std::size_t i = 0; i < n; ++i) require_finite(points[i], "points");
+  for (std::size_t i = 0; i < n; ++i) {
+    require_finite(points[i], "points");
+    if (std::abs(points[i].x()) > kKnnMaxCoordinate || std::abs(points[i].y()) > kKnnMaxCoordinate) {
+      char text[96];
+      std::snprintf(text, sizeof text, " (%.6g, %.6g) has a coordinate beyond +-%.0e cells", points[i].x(),
+                    points[i].y(), kKnnMaxCoordinate);
+      throw InvalidArgument("points: point " + std::to_string(i) + text);
+    }
+  }
   const std::size_t kk = n == 0 ? 0 : std::min<std::size_t>(static_cast<std::size_t>(k), n - 1);
   std::vector<std::int32_t> out(n * kk);
   if (kk == 0) return out;
   if (method == KnnMethod::kAuto)
     method = n <= kKnnBruteForceMaxPoints ? KnnMethod::kBruteForce : KnnMethod::kKdTree;
   std::vector<Candidate> cands;
+  const auto brute_row = [&](std::size_t i) {
+    cands.clear();
+    for (std::size_t j = 0; j < n; ++j)
+      if (j != i) cands.emplace_back(squared_distance(points[i], points[j]), static_cast<std::int32_t>(j));
+    take_nearest(cands, kk, &out[i * kk]);
+  };
   if (method == KnnMethod::kBruteForce) {
     cands.reserve(n - 1);
-    for (std::size_t i = 0; i < n; ++i) {
-      cands.clear();
-      for (std::size_t j = 0; j < n; ++j)
-        if (j != i) cands.emplace_back(squared_distance(points[i], points[j]), static_cast<std::int32_t>(j));
-      take_nearest(cands, kk, &out[i * kk]);
-    }
+    for (std::size_t i = 0; i < n; ++i) brute_row(i);
     return out;
   }
   const PointCloud cloud{points, n};
@@ -74,6 +84,10 @@ std::vector<std::int32_t> knn_neighbours(const Point* points, std::size_t n, int
   for (std::size_t i = 0; i < n; ++i) {
     const double query[2] = {points[i].x(), points[i].y()};
     const std::size_t found = tree.knnSearch(query, kk + 1, idx.data(), dist.data());
+    if (found == 0) {  // cannot happen for bounded finite points; never dereference an empty range
+      brute_row(i);
+      continue;
+    }
     // Every point at most as far as the (kk+1)-th nearest (self included) is a candidate; the radius pass
     // collects all of them, so ties at that distance are broken by index exactly as in the brute force.
     const double worst = *std::max_element(dist.begin(), dist.begin() + static_cast<std::ptrdiff_t>(found));
@@ -83,6 +97,10 @@ std::vector<std::int32_t> knn_neighbours(const Point* points, std::size_t n, int
     cands.clear();
     for (const auto& mt : matches)
       if (mt.first != i) cands.emplace_back(squared_distance(points[i], points[mt.first]), static_cast<std::int32_t>(mt.first));
+    if (cands.size() < kk) {  // the radius pass missed candidates (it cannot for bounded points): be exact anyway
+      brute_row(i);
+      continue;
+    }
     take_nearest(cands, kk, &out[i * kk]);
   }
   return out;

@@ -82,6 +82,28 @@ void validate(const FieldParams& p) {
   check_range("disc_fraction", p.disc_fraction, 0.0, 1.0);
 }
 
+void place_field_obstacles(OccupancyView out, MapRng& rng, const FieldParams& p, int count) {
+  const int W = out.cols, H = out.rows;
+  for (int i = 0; i < count; ++i) {
+    const bool disc = rng.uniform() < p.disc_fraction;
+    const int sx = rng.uniform_int(p.obstacle_min, p.obstacle_max);
+    const int sy = disc ? sx : rng.uniform_int(p.obstacle_min, p.obstacle_max);
+    const int cx = rng.uniform_int(p.border, W - p.border - 1), cy = rng.uniform_int(p.border, H - p.border - 1);
+    const int x0 = cx - sx / 2, y0 = cy - sy / 2;
+    if (!disc) {
+      fill_rect(out, x0, y0, x0 + sx, y0 + sy, kOccupied);
+      continue;
+    }
+    // Disc of diameter sx centred on cell (cy, cx): integer test on doubled coordinates.
+    const std::int64_t d2 = static_cast<std::int64_t>(sx) * sx;
+    for (int r = std::max(0, y0 - 1); r < std::min(H, y0 + sx + 1); ++r)
+      for (int c = std::max(0, x0 - 1); c < std::min(W, x0 + sx + 1); ++c) {
+        const std::int64_t dx = 2 * (c - cx), dy = 2 * (r - cy);
+        if (dx * dx + dy * dy <= d2) out(r, c) = kOccupied;
+      }
+  }
+}
+
 }  // namespace
 
 std::size_t keep_largest_free_region(OccupancyView g) {
@@ -258,6 +280,7 @@ void generate_dungeon(OccupancyView out, std::uint64_t seed, const DungeonParams
   }
 
   // Clutter: obstacle blocks inside rooms; pockets they cut off are filled below.
+  const std::vector<std::int8_t> before_clutter(out.data, out.data + out.size());
   const int cs = p.clutter_size;
   for (const Rect& room : rooms) {
     const double whole = std::floor(p.clutter);
@@ -268,7 +291,10 @@ void generate_dungeon(OccupancyView out, std::uint64_t seed, const DungeonParams
       fill_rect(out, x, y, x + cs, y + cs, kOccupied);
     }
   }
-  keep_largest_free_region(out);
+  if (keep_largest_free_region(out) == 0) {  // clutter filled every room: the layout without it
+    std::copy(before_clutter.begin(), before_clutter.end(), out.data);
+    keep_largest_free_region(out);
+  }
 }
 
 void generate_field(OccupancyView out, std::uint64_t seed, const FieldParams& p) {
@@ -278,32 +304,23 @@ void generate_field(OccupancyView out, std::uint64_t seed, const FieldParams& p)
   if (2 * p.border + 2 > std::min(W, H))
     throw InvalidArgument("generate_map: a " + std::to_string(W) + " x " + std::to_string(H) +
                           " map is too small for border=" + std::to_string(p.border));
-  std::fill(out.data, out.data + out.size(), kFree);
-  fill_rect(out, 0, 0, W, p.border, kOccupied);
-  fill_rect(out, 0, H - p.border, W, H, kOccupied);
-  fill_rect(out, 0, 0, p.border, H, kOccupied);
-  fill_rect(out, W - p.border, 0, W, H, kOccupied);
+  const auto walled_field = [&] {
+    std::fill(out.data, out.data + out.size(), kFree);
+    fill_rect(out, 0, 0, W, p.border, kOccupied);
+    fill_rect(out, 0, H - p.border, W, H, kOccupied);
+    fill_rect(out, 0, 0, p.border, H, kOccupied);
+    fill_rect(out, W - p.border, 0, W, H, kOccupied);
+  };
+  walled_field();
   MapRng rng(seed);
   const int count = p.obstacles > 0 ? p.obstacles : area_scaled(W, H, 60.0, 1);
-  for (int i = 0; i < count; ++i) {
-    const bool disc = rng.uniform() < p.disc_fraction;
-    const int sx = rng.uniform_int(p.obstacle_min, p.obstacle_max);
-    const int sy = disc ? sx : rng.uniform_int(p.obstacle_min, p.obstacle_max);
-    const int cx = rng.uniform_int(p.border, W - p.border - 1), cy = rng.uniform_int(p.border, H - p.border - 1);
-    const int x0 = cx - sx / 2, y0 = cy - sy / 2;
-    if (!disc) {
-      fill_rect(out, x0, y0, x0 + sx, y0 + sy, kOccupied);
-      continue;
-    }
-    // Disc of diameter sx centred on cell (cy, cx): integer test on doubled coordinates.
-    const std::int64_t d2 = static_cast<std::int64_t>(sx) * sx;
-    for (int r = std::max(0, y0 - 1); r < std::min(H, y0 + sx + 1); ++r)
-      for (int c = std::max(0, x0 - 1); c < std::min(W, x0 + sx + 1); ++c) {
-        const std::int64_t dx = 2 * (c - cx), dy = 2 * (r - cy);
-        if (dx * dx + dy * dy <= d2) out(r, c) = kOccupied;
-      }
+  // Obstacles that leave no free cell (small maps) are drawn again, half as many each time, from the same
+  // stream: maps that had free space are unchanged, and with no obstacles the free interior remains (>= 2 x 2).
+  for (int n = count;; n /= 2) {
+    place_field_obstacles(out, rng, p, n);
+    if (keep_largest_free_region(out) > 0 || n == 0) break;
+    walled_field();
   }
-  keep_largest_free_region(out);
 }
 
 namespace {

@@ -59,3 +59,19 @@ TEST(KnnGraph, EdgesAreSymmetrisedSortedAndLineOfSight) {
   OccupancyGrid unknown(20, 20, kUnknown);
   EXPECT_TRUE(knn_graph(pts.data(), pts.size(), 2, unknown.view()).empty());
 }
+
+TEST(Knn, RejectsHugeCoordinatesForEveryMethod) {
+  // Around 1e154 the squared distances overflowed to inf, the k-d tree found nothing and the search crashed.
+  OccupancyGrid g(8, 8, kFree);
+  for (const double big : {1e154, -1e200, 1e13}) {
+    std::vector<Point> pts{{1.0, 1.0}, {big, 2.0}, {3.0, 3.0}};
+    for (const KnnMethod m : {KnnMethod::kAuto, KnnMethod::kBruteForce, KnnMethod::kKdTree}) {
+      EXPECT_THROW(knn_neighbours(pts.data(), pts.size(), 2, m), InvalidArgument);
+      EXPECT_THROW(knn_graph(pts.data(), pts.size(), 2, g.view(), m), InvalidArgument);
+    }
+  }
+  // The largest accepted coordinates still give the same answer through both methods.
+  std::vector<Point> far{{kKnnMaxCoordinate, kKnnMaxCoordinate}, {-kKnnMaxCoordinate, 0.0}, {0.0, 0.0}, {1.0, 0.0}};
+  EXPECT_EQ(knn_neighbours(far.data(), far.size(), 2, KnnMethod::kKdTree),
+            knn_neighbours(far.data(), far.size(), 2, KnnMethod::kBruteForce));
+}

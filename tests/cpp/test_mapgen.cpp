@@ -78,6 +78,20 @@ TEST(Mapgen, OneConnectedRegionBorderOccupiedOnlyFreeOrOccupied) {
     }
 }
 
+TEST(Mapgen, SmallFieldMapsAreNeverAllWalls) {
+  // generate_map(40, 30, 1, "field") and 95 of 100 seeds at 20 x 20 used to come back all walls.
+  for (const auto& [w, h] : {std::pair{40, 30}, std::pair{20, 20}, std::pair{18, 18}})
+    for (std::uint64_t seed = 0; seed < 100; ++seed) {
+      auto g = generate_map(w, h, seed, "field", {});
+      EXPECT_EQ(count_free_regions(g), 1) << w << "x" << h << " seed " << seed;
+    }
+  // Dungeon rooms filled by clutter fall back to the layout without it.
+  for (std::uint64_t seed = 0; seed < 20; ++seed) {
+    auto g = generate_map(120, 120, seed, "dungeon", {{"clutter", 400.0}, {"clutter_size", 8}});
+    EXPECT_EQ(count_free_regions(g), 1) << "dungeon seed " << seed;
+  }
+}
+
 TEST(Mapgen, KeepLargestFreeRegion) {
   OccupancyGrid g(5, 7, kOccupied);
   g(1, 1) = g(1, 2) = kFree;                      // size 2

@@ -20,9 +20,14 @@ enum class KnnMethod {
 /// Point count up to which KnnMethod::kAuto uses brute force.
 constexpr std::size_t kKnnBruteForceMaxPoints = 256;
 
+/// Largest accepted |coordinate| of a kNN point (cell units). Far beyond any map, and small enough that squared
+/// distances never overflow a double (coordinates near 1e154 made them infinite and the k-d tree search empty).
+constexpr double kKnnMaxCoordinate = 1e12;
+
 /// The `min(k, n-1)` nearest other points of each point, `n * min(k, n-1)` indices, row `i` sorted nearest first.
 /// Distances are Euclidean; ties are broken by the smaller index, so results are the same for every method and
-/// duplicate points are each other's neighbours. @throws InvalidArgument for k <= 0 or non-finite points.
+/// duplicate points are each other's neighbours. @throws InvalidArgument for k <= 0, non-finite points or a
+/// coordinate beyond kKnnMaxCoordinate.
 std::vector<std::int32_t> knn_neighbours(const Point* points, std::size_t n, int k,
                                          KnnMethod method = KnnMethod::kAuto);
 
