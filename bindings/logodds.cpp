@@ -51,9 +51,11 @@ void bind_logodds(py::module_& m) {
       py::arg("l_max") = defaults.l_max, py::arg("hits") = py::none(),
       R"doc(Inserts a planar scan into a float32 (H, W) log-odds grid, in place; returns the number of cells updated.
 
-origin (x, y) and endpoints (n, 2) are in cell units; max_range in cells. Cells a beam crosses get l_miss, the
-endpoint cell l_hit, each cell at most once per scan (a hit beats a miss); results are clamped to [l_min, l_max].
-A NaN endpoint (dropped beam) is skipped; a beam longer than max_range, or with hits[i] False, scores no hit.
+origin (x, y) and endpoints (n, 2) are in cell units; max_range in cells. The cells a beam covers (the
+line-of-sight rule of line_of_sight) get l_miss, the endpoint cell l_hit, each cell at most once per scan (a hit
+beats a miss); results are clamped to [l_min, l_max]. A NaN endpoint (dropped beam) is skipped; a beam longer than
+max_range, or with hits[i] False, scores no hit; an endpoint far outside the map (any size) is moved back to just
+outside it and scores no hit.
 Defaults are OctoMap's (hit 0.7, miss 0.4, clamps 0.12 / 0.97 as log-odds).)doc");
   m.def(
       "logodds_to_grid",

@@ -87,7 +87,8 @@ void bind_occupancy3d(py::module_& m) {
           },
           py::arg("points"), py::arg("origin"), py::arg("max_range") = -1.0,
           "Ray-inserts points (N, 3) seen from origin (3,), metres (OctoMap insertPointCloud, log-odds hit/miss). "
-          "Rays beyond max_range are cut and give no hit; max_range <= 0 means unlimited; non-finite points skipped.")
+          "Rays beyond max_range, or beyond the octree's extent (+-32767 voxels), are cut there and give no hit; "
+          "max_range <= 0 means unlimited; non-finite points skipped.")
       .def(
           "probability",
           [](const OccupancyMap3D& self, py::object p) { return self.probability(vec3_arg(p, "point")); },

@@ -131,22 +131,22 @@ void BM_CountVisibleMask(benchmark::State& state) {
 }
 BENCHMARK(BM_CountVisibleMask);
 
-// Bresenham over the same scan geometry (no map access): the traversal floor the scan is compared with.
-void BM_BresenhamTraversal(benchmark::State& state) {
+// The supercover traversal over the same scan geometry (no map access): the floor the scan is compared with.
+void BM_SupercoverTraversal(benchmark::State& state) {
   for (auto _ : state) {
     long cells = 0;
     for (int i = 0; i < 720; ++i) {
       const double a = 2.0 * M_PI * i / 720.0;
-      macronav::raytrace_line(320, 240, 320 + static_cast<int>(100 * std::cos(a)), 240 + static_cast<int>(100 * std::sin(a)),
-                              [&](int x, int y) {
-                                cells += x + y;
-                                return true;
-                              });
+      const macronav::Point o(320.5, 240.5);
+      macronav::supercover_line(o, o + 100.0 * macronav::Point(std::cos(a), std::sin(a)), [&](int x, int y) {
+        cells += x + y;
+        return true;
+      });
     }
     benchmark::DoNotOptimize(cells);
   }
   state.counters["rays/s"] = benchmark::Counter(720.0, benchmark::Counter::kIsIterationInvariantRate);
 }
-BENCHMARK(BM_BresenhamTraversal);
+BENCHMARK(BM_SupercoverTraversal);
 
 }  // namespace

@@ -2,12 +2,16 @@
 
 #include <algorithm>
 #include <cmath>
-#include <limits>
 #include <vector>
+
+#include "macronav/raycast.hpp"
 
 namespace macronav {
 
 namespace {
+
+// Cells outside the map that a clipped beam still reaches (see insert_scan).
+constexpr double kClipMargin = 2.0;
 
 void check_params(const LogOddsParams& p, double max_range) {
   auto finite = [](double v) { return std::isfinite(v); };
@@ -37,50 +41,52 @@ std::size_t insert_scan(FloatView logodds, const Point& origin, const Point* end
     if (state[idx] == kUntouched) touched.push_back(idx);
     state[idx] = std::max(state[idx], s);
   };
-  int r0, c0;
-  cell_of(origin, r0, c0);
-  constexpr double inf = std::numeric_limits<double>::infinity();
+  const double cols = logodds.cols, rows = logodds.rows;
   for (std::size_t i = 0; i < n; ++i) {
     Point end = endpoints[i];
     if (!std::isfinite(end.x()) || !std::isfinite(end.y())) continue;  // dropped beam
-    Point d = end - origin;
-    const double len = d.norm();
     bool hit = hits == nullptr || hits[i] != 0;
-    if (len > max_range) {
-      d *= max_range / len;
+    Point d = end - origin;  // finite: the origin lies in the map
+    const double scale = std::max(std::fabs(d.x()), std::fabs(d.y()));
+    const Point dir = scale > 0 ? Point(d / scale).normalized() : Point(0, 0);  // no overflow for huge endpoints
+    if (std::hypot(d.x() / 2, d.y() / 2) > max_range / 2) {  // halves: no overflow near DBL_MAX either
+      d = dir * max_range;
       end = origin + d;
       hit = false;
     }
-    // An endpoint on a cell edge belongs to the cell the beam enters there (ranges "to the first occupied cell").
-    int er, ec;
-    cell_of(d.norm() > 0 ? Point(end + d.normalized() * 1e-7) : end, er, ec);
-    // Amanatides-Woo traversal from the origin cell to the end cell.
-    int r = r0, c = c0;
-    const int step_c = d.x() > 0 ? 1 : (d.x() < 0 ? -1 : 0), step_r = d.y() > 0 ? 1 : (d.y() < 0 ? -1 : 0);
-    double t_max_c = step_c > 0 ? (c + 1 - origin.x()) / d.x() : (step_c < 0 ? (origin.x() - c) / -d.x() : inf);
-    double t_max_r = step_r > 0 ? (r + 1 - origin.y()) / d.y() : (step_r < 0 ? (origin.y() - r) / -d.y() : inf);
-    const double dt_c = step_c ? 1.0 / std::fabs(d.x()) : inf, dt_r = step_r ? 1.0 / std::fabs(d.y()) : inf;
-    const int max_steps = std::abs(er - r0) + std::abs(ec - c0) + 2;
-    bool reached = false;
-    for (int k = 0; k <= max_steps; ++k) {
-      if (!logodds.contains(r, c)) break;  // clipped at the border
-      if (r == er && c == ec) {
-        reached = true;
-        break;
-      }
-      mark(logodds.index(r, c), kMiss);
-      if (t_max_c < t_max_r) {
-        if (t_max_c > 1.0 + 1e-9) break;
-        c += step_c;
-        t_max_c += dt_c;
-      } else {
-        if (t_max_r > 1.0 + 1e-9) break;
-        r += step_r;
-        t_max_r += dt_r;
-      }
+    // An endpoint far outside the map is moved back along the beam to kClipMargin cells outside it: the cells in
+    // the map are those of the original beam (up to rounding) and the end cell, outside, scores nothing.
+    if (end.x() < -kClipMargin || end.y() < -kClipMargin || end.x() > cols + kClipMargin ||
+        end.y() > rows + kClipMargin) {
+      double t = 1.0;
+      if (d.x() != 0) t = std::min(t, ((d.x() > 0 ? cols + kClipMargin : -kClipMargin) - origin.x()) / d.x());
+      if (d.y() != 0) t = std::min(t, ((d.y() > 0 ? rows + kClipMargin : -kClipMargin) - origin.y()) / d.y());
+      end = origin + t * d;
+      hit = false;
     }
-    // The end cell scores even when rounding made the walk stop next to it.
-    if ((reached || hit) && logodds.contains(er, ec)) mark(logodds.index(er, ec), hit ? kHit : kMiss);
+    std::ptrdiff_t last = -1;
+    auto miss = [&](std::ptrdiff_t idx) {
+      mark(static_cast<std::size_t>(idx), kMiss);
+      last = idx;
+      return true;
+    };
+    const int cols_i = logodds.cols, rows_i = logodds.rows;
+    if (SupercoverSegment(origin, end).walk_map(cols_i, rows_i, miss) != SupercoverSegment::WalkEnd::kReachedEnd)
+      continue;  // left the map: no end cell
+    // An endpoint just short of a cell edge it moves towards belongs to the cell beyond (ranges "to the first
+    // occupied cell", as cast_rays reports them, land on either side of the edge): the traversal goes on to the
+    // cell entered within kScanEdgeTolerance, with the same corner rule.
+    const Point beyond = end + dir * kScanEdgeTolerance;
+    if (std::floor(beyond.x()) != std::floor(end.x()) || std::floor(beyond.y()) != std::floor(end.y())) {
+      bool first = true;
+      const auto tail = SupercoverSegment(end, beyond).walk_map(cols_i, rows_i, [&](std::ptrdiff_t idx) {
+        if (!first) miss(idx);
+        first = false;
+        return true;
+      });
+      if (tail != SupercoverSegment::WalkEnd::kReachedEnd) continue;
+    }
+    if (hit) mark(static_cast<std::size_t>(last), kHit);
   }
   const float lo = static_cast<float>(params.l_min), hi = static_cast<float>(params.l_max);
   const float l_hit = static_cast<float>(params.l_hit), l_miss = static_cast<float>(params.l_miss);

@@ -11,8 +11,10 @@
 #include <limits>
 #include <sstream>
 
+#include "file_bytes.hpp"
 #include "macronav/image_io.hpp"
 #include "macronav/mapgen.hpp"
+#include "macronav/raycast.hpp"
 
 namespace macronav {
 
@@ -81,17 +83,49 @@ void OccupancyMap3D::insert_point_cloud(const double* xyz, std::size_t n, const 
                                         double max_range) {
   require_finite3(origin, "origin");
   if (std::isnan(max_range)) throw InvalidArgument("max_range: must not be NaN");
-  octomap::Pointcloud cloud;
-  cloud.reserve(n);
+  // The tree holds keys 0 .. 2^16 - 1 around 0: coordinates within +-32767 voxels (one voxel of margin).
+  const double bound = tree_->getResolution() * 32767.0;
+  if (origin.cwiseAbs().maxCoeff() >= bound)
+    throw InvalidArgument("origin: lies outside the octree's extent of +-" + std::to_string(bound) + " m");
+  const bool limited = max_range > 0 && std::isfinite(max_range);
+  auto to_octomap = [](const Eigen::Vector3d& p) {
+    return octomap::point3d(static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z()));
+  };
+  const octomap::point3d o = to_octomap(origin);
+  // OctoMap's insertPointCloud (free voxels along each ray by computeRayKeys, the endpoint voxel a hit, hits win
+  // within one cloud), with the ray cut in double precision first: at max_range (no hit), and at the tree's
+  // extent (no hit), so a far point shortens its ray instead of being dropped.
+  octomap::KeySet free_keys, hit_keys;
+  octomap::KeyRay ray;
   for (std::size_t i = 0; i < n; ++i) {
-    const double x = xyz[3 * i], y = xyz[3 * i + 1], z = xyz[3 * i + 2];
-    if (std::isfinite(x) && std::isfinite(y) && std::isfinite(z))
-      cloud.push_back(static_cast<float>(x), static_cast<float>(y), static_cast<float>(z));
+    Eigen::Vector3d p(xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]);
+    if (!p.allFinite()) continue;
+    Eigen::Vector3d d = p - origin;
+    const double scale = d.cwiseAbs().maxCoeff();
+    bool hit = true;
+    if (scale > 0) {
+      const Eigen::Vector3d dir = (d / scale).normalized();  // no overflow for huge points
+      if ((d / 2).norm() > (limited ? max_range / 2 : std::numeric_limits<double>::infinity())) {
+        d = dir * max_range;
+        hit = false;
+      }
+      double t = 1.0;  // keep the end inside the tree
+      for (int k = 0; k < 3; ++k)
+        if (d[k] != 0) t = std::min(t, ((d[k] > 0 ? bound : -bound) - origin[k]) / d[k]);
+      if (t < 1.0) {
+        d *= t;
+        hit = false;
+      }
+      p = origin + d;
+    }
+    const octomap::point3d end = to_octomap(p);
+    if (tree_->computeRayKeys(o, end, ray)) free_keys.insert(ray.begin(), ray.end());
+    octomap::OcTreeKey key;
+    if (hit && tree_->coordToKeyChecked(end, key)) hit_keys.insert(key);
   }
-  const double range = (max_range > 0 && std::isfinite(max_range)) ? max_range : -1.0;
-  tree_->insertPointCloud(cloud, octomap::point3d(static_cast<float>(origin.x()), static_cast<float>(origin.y()),
-                                                  static_cast<float>(origin.z())),
-                          range, /*lazy_eval=*/false, /*discretize=*/false);
+  for (const octomap::OcTreeKey& key : free_keys)
+    if (hit_keys.count(key) == 0) tree_->updateNode(key, false, /*lazy_eval=*/false);
+  for (const octomap::OcTreeKey& key : hit_keys) tree_->updateNode(key, true, /*lazy_eval=*/false);
 }
 
 void OccupancyMap3D::set_voxel(const Eigen::Vector3d& p, bool occupied) {
@@ -152,12 +186,7 @@ void OccupancyMap3D::save(const std::string& path) const {
 }
 
 OccupancyMap3D OccupancyMap3D::load(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    if (errno == ENOENT) throw FileNotFound(path + ": no such file");
-    throw FileError(path + ": cannot open (" + std::strerror(errno) + ")");
-  }
-  std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::vector<std::uint8_t> bytes = detail::read_regular_file(path, kMaxOctreeFileBytes);
   // Header: "# Octomap OcTree binary file", comments, "id OcTree", "size N", "res R", "data", then the nodes.
   std::size_t pos = 0;
   auto next_line = [&](std::string& line) {
@@ -236,28 +265,41 @@ std::vector<Eigen::Vector3d> simulate_lidar_3d(ConstOccupancyView grid, const Gr
   MapRng rng(o.seed);
   std::vector<Eigen::Vector3d> points;
   points.reserve(static_cast<std::size_t>(o.n_azimuth) * o.elevations_deg.size());
-  constexpr double inf = std::numeric_limits<double>::infinity();
+  // The horizontal walk of an azimuth is the supercover traversal of raycast.hpp (the line-of-sight rule) from the
+  // sensor to its reach; every elevation reads the same cells, each with the horizontal distance s (cells) at
+  // which the beam enters it, up to the reach or the map border.
+  const double reach = std::min(o.max_range / res, std::hypot(double(grid.cols), double(grid.rows)) + 2.0);
+  struct Crossing {
+    std::int8_t value;
+    double s_in;
+  };
+  std::vector<Crossing> cells;
   for (int a = 0; a < o.n_azimuth; ++a) {
     const double az = 2.0 * M_PI * a / o.n_azimuth;
     const double dx = std::cos(az), dy = std::sin(az);
+    cells.clear();
+    double s_end = reach;
+    const SupercoverSegment seg(p, p + reach * Point(dx, dy));
+    seg.walk([&](int c, int r) {
+      const double s = seg.entry_param(c, r) * reach;
+      if (!grid.contains(r, c)) {
+        s_end = s;
+        return false;
+      }
+      cells.push_back({grid(r, c), s});
+      return true;
+    });
     for (double el_deg : o.elevations_deg) {
       const double el = el_deg * M_PI / 180.0, tan_el = std::tan(el);
       const double noise = o.range_noise > 0 ? o.range_noise * rng.normal() : 0.0;
       const bool dropped = o.dropout > 0 && rng.uniform() < o.dropout;
       const double s_max = o.max_range * std::cos(el) / res;  // horizontal reach, cells
       auto z_at = [&](double s) { return sensor.z() + s * res * tan_el; };
-      // Horizontal Amanatides-Woo walk; s = horizontal distance in cells.
-      int r, c;
-      cell_of(p, r, c);
-      const int sc = dx > 1e-12 ? 1 : (dx < -1e-12 ? -1 : 0), sr = dy > 1e-12 ? 1 : (dy < -1e-12 ? -1 : 0);
-      double t_c = sc > 0 ? (c + 1 - p.x()) / dx : (sc < 0 ? (p.x() - c) / -dx : inf);
-      double t_r = sr > 0 ? (r + 1 - p.y()) / dy : (sr < 0 ? (p.y() - r) / -dy : inf);
-      const double dt_c = sc ? 1.0 / std::fabs(dx) : inf, dt_r = sr ? 1.0 / std::fabs(dy) : inf;
-      double s_in = 0.0, s_hit = -1.0;
-      while (grid.contains(r, c) && s_in <= s_max) {
-        const double s_out = std::min(t_c, t_r);
+      double s_hit = -1.0;
+      for (std::size_t k = 0; k < cells.size() && cells[k].s_in <= s_max; ++k) {
+        const double s_in = cells[k].s_in, s_out = k + 1 < cells.size() ? cells[k + 1].s_in : s_end;
         const double z_in = z_at(s_in);
-        if (is_occupied(grid(r, c))) {
+        if (is_occupied(cells[k].value)) {
           if (z_in <= h) {
             s_hit = s_in;  // side face
           } else if (tan_el < 0) {
@@ -273,14 +315,6 @@ std::vector<Eigen::Vector3d> simulate_lidar_3d(ConstOccupancyView grid, const Gr
           break;
         }
         if (s_hit >= 0) break;
-        s_in = s_out;
-        if (t_c < t_r) {
-          c += sc;
-          t_c += dt_c;
-        } else {
-          r += sr;
-          t_r += dt_r;
-        }
       }
       if (s_hit < 0 || s_hit > s_max || dropped) continue;
       const double range = s_hit * res / std::cos(el) + noise;

@@ -97,6 +97,30 @@ TEST(LogOdds, MaxRangeDropoutsAndHitsMask) {
   EXPECT_FLOAT_EQ(lo2(0, 3), static_cast<float>(p.l_miss));
 }
 
+// A huge endpoint (issue 12) is cut at max_range, or moved back to just outside the map, never dropped.
+TEST(LogOdds, HugeEndpointsAreClippedNotDropped) {
+  for (double far : {1e9, 1e200, 1.7e308, -1.7e308}) {
+    Grid<float> lo(1, 20, 0.0f);
+    const Point end(far, 0.5);
+    EXPECT_EQ(insert_scan(lo.view(), Point(10.5, 0.5), &end, 1, 1e308), far > 0 ? 10u : 11u) << far;
+    for (int c = 0; c < 20; ++c) {
+      const bool on = far > 0 ? c >= 10 : c <= 10;
+      EXPECT_FLOAT_EQ(lo(0, c), on ? static_cast<float>(LogOddsParams{}.l_miss) : 0.0f) << far << " " << c;
+    }
+    Grid<float> cut(1, 20, 0.0f);
+    EXPECT_EQ(insert_scan(cut.view(), Point(10.5, 0.5), &end, 1, 3.0), 4u) << far;  // 10.5 -> 13.5 or 7.5
+  }
+  Grid<float> lo(30, 30, 0.0f);
+  const Point diagonal(1e300, 1e300);
+  insert_scan(lo.view(), Point(0.5, 0.5), &diagonal, 1, 1e300);
+  for (int k = 0; k < 30; ++k) EXPECT_LT(lo(k, k), 0.0f) << k;
+  for (int k = 0; k + 1 < 30; ++k) {  // through every corner: the two side cells (corner rule), nothing else
+    EXPECT_LT(lo(k, k + 1), 0.0f) << k;
+    EXPECT_LT(lo(k + 1, k), 0.0f) << k;
+    if (k + 2 < 30) EXPECT_EQ(lo(k, k + 2), 0.0f) << k;
+  }
+}
+
 TEST(LogOdds, BadArguments) {
   Grid<float> lo(4, 4, 0.0f);
   Point e(1.0, 1.0);

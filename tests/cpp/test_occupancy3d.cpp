@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <sys/stat.h>
 
 #include "macronav/image_io.hpp"
 #include "macronav/occupancy3d.hpp"
@@ -134,4 +135,42 @@ TEST(Occupancy3D, SimulatedLidarHitsWallsAndFloor) {
   EXPECT_LT(a.size(), near.size());
   for (std::size_t i = 0; i < a.size(); ++i) EXPECT_EQ(a[i], b[i]);
   EXPECT_THROW(simulate_lidar_3d(g.view(), f, {0.2, 0.2, 1.0}, o), InvalidArgument);  // inside a wall
+}
+
+// Only regular files up to kMaxOctreeFileBytes are read: a directory, a FIFO (refused, not waited on), a device
+// and an oversized (sparse) file each give a FileError naming the file.
+TEST(Occupancy3D, LoadAcceptsRegularFilesUpToTheLimitOnly) {
+  const std::string dir = temp_path("dir.bt"), fifo = temp_path("fifo.bt"), big = temp_path("big.bt");
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directory(dir);
+  std::remove(fifo.c_str());
+  ASSERT_EQ(mkfifo(fifo.c_str(), 0600), 0);
+  std::ofstream(big, std::ios::binary) << "# Octomap OcTree binary file\n";
+  std::filesystem::resize_file(big, kMaxOctreeFileBytes + 1);  // sparse: nothing is written
+  for (const std::string& path : {dir, fifo, std::string("/dev/zero"), big}) {
+    try {
+      OccupancyMap3D::load(path);
+      ADD_FAILURE() << path << " was read";
+    } catch (const FileNotFound&) {
+      ADD_FAILURE() << path << ": not a missing file";
+    } catch (const FileError& e) {
+      EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+    }
+  }
+  std::filesystem::remove_all(dir);
+  std::remove(fifo.c_str());
+  std::remove(big.c_str());
+}
+
+// A far point shortens its ray to the octree's extent (no hit) instead of being dropped; huge points too.
+TEST(Occupancy3D, FarPointsAreCutNotDropped) {
+  OccupancyMap3D map(1.0);
+  const double far[6] = {1e300, 0.5, 0.5, -1e9, 0.5, 0.5};
+  map.insert_point_cloud(far, 2, {0.5, 0.5, 0.5}, -1.0);
+  for (double x : {1.5, 100.5, 32000.5, -1.5, -32000.5}) EXPECT_LT(map.probability({x, 0.5, 0.5}), 0.5) << x;
+  EXPECT_THROW(map.insert_point_cloud(far, 1, {1e6, 0.0, 0.0}, -1.0), InvalidArgument);
+  OccupancyMap3D cut(1.0);
+  cut.insert_point_cloud(far, 1, {0.5, 0.5, 0.5}, 10.0);  // max_range first
+  EXPECT_LT(cut.probability({9.5, 0.5, 0.5}), 0.5);
+  EXPECT_EQ(cut.probability({11.5, 0.5, 0.5}), -1.0);
 }

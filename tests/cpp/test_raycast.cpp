@@ -48,30 +48,6 @@ Point snap(const Point& p) { return {std::ldexp(std::floor(std::ldexp(p.x(), 16)
 
 }  // namespace
 
-TEST(Bresenham, IncludesBothEndsAndIsEightConnected) {
-  std::vector<std::pair<int, int>> cells;
-  EXPECT_TRUE(raytrace_line(0, 0, 5, 2, [&](int x, int y) {
-    cells.push_back({x, y});
-    return true;
-  }));
-  ASSERT_EQ(cells.size(), 6u);
-  EXPECT_EQ(cells.front(), std::make_pair(0, 0));
-  EXPECT_EQ(cells.back(), std::make_pair(5, 2));
-  for (std::size_t i = 1; i < cells.size(); ++i) {
-    EXPECT_EQ(cells[i].first - cells[i - 1].first, 1);
-    EXPECT_LE(std::abs(cells[i].second - cells[i - 1].second), 1);
-  }
-  int visited = 0;
-  EXPECT_FALSE(raytrace_line(3, 3, -4, -9, [&](int, int) { return ++visited < 4; }));
-  EXPECT_EQ(visited, 4);
-  cells.clear();
-  raytrace_line(2, 2, 2, 2, [&](int x, int y) {
-    cells.push_back({x, y});
-    return true;
-  });
-  EXPECT_EQ(cells.size(), 1u);
-}
-
 TEST(Supercover, AxisAlignedAndCorner) {
   EXPECT_EQ(cell_set({0.5, 0.5}, {3.5, 0.5}), (CellSet{{0, 0}, {1, 0}, {2, 0}, {3, 0}}));
   // Exactly through the corner (1, 1): all four cells around it.

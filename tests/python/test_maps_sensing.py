@@ -64,6 +64,22 @@ def test_insert_scan_argument_errors():
         insert_scan(ro, (1, 1), np.zeros((1, 2)), 5.0)
 
 
+def test_insert_scan_clips_huge_endpoints_instead_of_dropping_them():
+    for far in (1e9, 1e300, -1.7e308):
+        lo = np.zeros((1, 20), np.float32)
+        assert insert_scan(lo, (10.5, 0.5), np.array([[far, 0.5]]), 1e308) == (10 if far > 0 else 11)
+        assert (lo[0, 10:] < 0).all() if far > 0 else (lo[0, :11] < 0).all()
+
+
+def test_octomap_load_refuses_devices_fifos_and_directories(tmp_path):
+    import os
+
+    os.mkfifo(tmp_path / "fifo.bt")
+    for path in ("/dev/zero", tmp_path / "fifo.bt", tmp_path):
+        with pytest.raises(ValueError, match="not a regular file"):
+            OccupancyMap3D.load(path)
+
+
 def room_grid():
     g = np.zeros((60, 80), np.int8)
     g[:4] = g[-4:] = g[:, :4] = g[:, -4:] = 100

@@ -21,11 +21,21 @@ struct LogOddsParams {
   double l_max = 3.4760986898352733;    ///< upper clamp (logit 0.97), >= 0
 };
 
+/// An endpoint closer than this (cells) to a cell edge it is moving towards counts for the cell beyond the edge:
+/// 2^-12, a few times the lattice unit of raycast.hpp, which bounds how far a cast_rays range lands from its edge.
+constexpr double kScanEdgeTolerance = 1.0 / 4096.0;
+
 /// Inserts one planar scan. `endpoints` are `n` points in cell units; a non-finite endpoint is a dropped beam and
-/// is skipped. A beam longer than `max_range` (cells) is cut there and scores no hit; so does a beam whose
-/// `hits[i]` is 0 when `hits` is given. Beams are clipped at the map border. An endpoint on a cell edge counts for
-/// the cell the beam enters there (ranges "to the first occupied cell", as cast_rays reports). `origin` must lie
-/// inside the grid.
+/// is skipped. Beam `i` updates the cells of the supercover traversal of `origin -> endpoints[i]` (the
+/// line-of-sight rule of raycast.hpp, the same cells line_of_sight() checks): a miss for each, then a hit for the
+/// endpoint's cell unless `hits` is given and `hits[i]` is 0.
+/// - A beam longer than `max_range` (cells) is cut there and scores no hit.
+/// - The walk stops at the map border. An endpoint far outside the map (any size, up to the largest double) is
+///   first moved back along its beam to 2 cells outside the map, so no beam is dropped; it scores no hit.
+/// - An endpoint on a cell edge (within kScanEdgeTolerance before it) counts for the cell the beam enters there,
+///   so ranges "to the first occupied cell", as cast_rays reports them, hit that cell: the traversal goes on over
+///   that edge (or corner, with the corner rule) and the last cell scores the hit.
+/// `origin` must lie inside the grid.
 /// Returns the number of cells updated. Throws InvalidArgument for bad parameters.
 std::size_t insert_scan(FloatView logodds, const Point& origin, const Point* endpoints, std::size_t n,
                         double max_range, const LogOddsParams& params = {}, const std::uint8_t* hits = nullptr);

@@ -7,6 +7,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <cstddef>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -38,6 +39,9 @@ struct OctreeSensorModel {
   double occupancy_threshold = 0.5;  ///< a voxel is occupied when its probability exceeds this
 };
 
+/// Largest `.bt` file OccupancyMap3D::load() reads (256 MiB, about 128 million nodes).
+constexpr std::size_t kMaxOctreeFileBytes = std::size_t{256} << 20;
+
 /// An `octomap::OcTree` with point-cloud insertion, height-band projection and `.bt` files.
 class OccupancyMap3D {
  public:
@@ -53,8 +57,11 @@ class OccupancyMap3D {
   std::size_t num_leaves() const;
 
   /// Ray insertion of `n` points (`xyz` row-major, metres) seen from `origin`: every voxel a ray crosses gets a
-  /// miss update, each endpoint voxel a hit (OctoMap `insertPointCloud`, hits win within one cloud). Rays longer
-  /// than `max_range` are cut there and give no hit; `max_range <= 0` means unlimited. Non-finite points are skipped.
+  /// miss update, each endpoint voxel a hit (as OctoMap's `insertPointCloud`: the voxels of OctoMap's 3-D
+  /// Amanatides–Woo traversal `computeRayKeys`, hits win within one cloud). Rays longer than `max_range` are cut
+  /// there and give no hit; `max_range <= 0` means unlimited. A ray reaching past the octree's extent (+-32767
+  /// voxels around 0) is cut at the extent and gives no hit. Non-finite points are skipped. Throws InvalidArgument
+  /// when `origin` is not finite or lies outside the extent.
   void insert_point_cloud(const double* xyz, std::size_t n, const Eigen::Vector3d& origin, double max_range);
 
   /// Sets the finest voxel containing `p` to the clamped occupied or free value (hand-built scenes, tests).
@@ -70,7 +77,8 @@ class OccupancyMap3D {
 
   /// Writes the compact binary `.bt` file (FileError on failure).
   void save(const std::string& path) const;
-  /// Reads a `.bt` file; FileNotFound / FileError (naming the file) for a missing, corrupt or truncated one.
+  /// Reads a `.bt` file; FileNotFound / FileError (naming the file) for a missing, corrupt or truncated one, and
+  /// FileError for anything but a regular file (directory, FIFO, device) or one above kMaxOctreeFileBytes.
   static OccupancyMap3D load(const std::string& path);
 
   /// The wrapped tree, for C++ users who need the full OctoMap API.

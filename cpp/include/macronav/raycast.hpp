@@ -1,7 +1,9 @@
 /// @file raycast.hpp
-/// @brief Cell traversals (Bresenham, supercover), the simulated 2-D LiDAR, line of sight and visibility counts.
+/// @brief The one cell traversal (supercover), the simulated 2-D LiDAR, line of sight and visibility counts.
 ///
-/// **Line-of-sight rule** (used by every function here and by knn_graph):
+/// **Line-of-sight rule** (used by every function here, by knn_graph, by the log-odds insert_scan and by the
+/// horizontal walk of simulate_lidar_3d; OctoMap's own 3-D traversal, `computeRayKeys`, does the same job for
+/// OccupancyMap3D::insert_point_cloud):
 /// - A segment `a -> b` covers the cells produced by supercover_line(): an Amanatides–Woo traversal over the
 ///   half-open cells `[c, c+1) x [r, r+1)`, starting in the cell containing `a` and ending in the cell containing `b`.
 /// - Endpoints are first snapped down to a lattice of `1 / 2^kLatticeBits` cell (`floor`, which never changes the
@@ -13,6 +15,11 @@
 /// - A segment lying exactly on a grid line belongs to the cells on its `+x` / `+y` side (the floor convention).
 /// - `line_of_sight(grid, a, b)` holds when every covered cell is inside the map and free (`is_free`); unknown,
 ///   uncertain and occupied cells block. It is symmetric in `a` and `b`.
+///
+/// The traversal is the grid walk of J. Amanatides and A. Woo, "A Fast Voxel Traversal Algorithm for Ray
+/// Tracing", Eurographics 1987, done in exact integer arithmetic on the lattice, with the corner rule added (which
+/// makes it the "supercover" of the segment, cf. E. Andres, "Discrete linear objects in dimension n: the standard
+/// model", Graphical Models 65, 2003).
 #pragma once
 
 #include <cmath>
@@ -24,42 +31,6 @@
 #include "macronav/grid.hpp"
 
 namespace macronav {
-
-/// Integer Bresenham line over cells from `(x0, y0)` to `(x1, y1)`, both included, in the style of nav2's
-/// `raytraceLine`. Calls `visit(x, y)` for each cell in order; `visit` returns false to stop the trace.
-/// @return true when every cell of the line was visited (the functor never stopped it).
-/// Consecutive cells are 8-connected, so unlike supercover_line() it can pass diagonally between two cells that
-/// touch at a corner.
-template <class Visit>
-bool raytrace_line(int x0, int y0, int x1, int y1, Visit&& visit) {
-  const int dx = std::abs(x1 - x0), dy = std::abs(y1 - y0);
-  const int sx = x1 >= x0 ? 1 : -1, sy = y1 >= y0 ? 1 : -1;
-  int x = x0, y = y0;
-  if (dx >= dy) {
-    int err = dx / 2;  // error term of the minor axis, centred so the line is symmetric about its midpoint
-    for (int i = 0; i <= dx; ++i) {
-      if (!visit(x, y)) return false;
-      x += sx;
-      err -= dy;
-      if (err < 0) {
-        y += sy;
-        err += dx;
-      }
-    }
-  } else {
-    int err = dy / 2;
-    for (int i = 0; i <= dy; ++i) {
-      if (!visit(x, y)) return false;
-      y += sy;
-      err -= dx;
-      if (err < 0) {
-        x += sx;
-        err += dy;
-      }
-    }
-  }
-  return true;
-}
 
 /// Bits of the sub-cell lattice that segment endpoints are snapped to (see the file comment).
 constexpr int kLatticeBits = 16;
@@ -175,11 +146,6 @@ class SupercoverSegment {
   /// Segment parameter `t` in `[0, 1]` at which the traversal enters cell `(col, row)` (0 for the first cell).
   /// Only meaningful for cells the traversal visits, or the first cell it would visit past a stop.
   double entry_param(int col, int row) const noexcept;
-
-  int first_col() const noexcept { return c0_; }
-  int first_row() const noexcept { return r0_; }
-  int last_col() const noexcept { return c0_ + sx_ * nx_; }
-  int last_row() const noexcept { return r0_ + sy_ * ny_; }
 
  private:
   std::int64_t ax_, ay_, adx_, ady_;  // lattice start and absolute lattice extent
