@@ -1,7 +1,16 @@
 find_package(benchmark REQUIRED)
 
-file(GLOB MACRONAV_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench_*.cpp)
-add_executable(macronav_bench ${MACRONAV_BENCH_SOURCES})
+add_executable(macronav_bench
+  bench_fixtures.hpp
+  bench_context.cpp
+  bench_distance.cpp
+  bench_frontiers.cpp
+  bench_geodesic.cpp
+  bench_graph.cpp
+  bench_grid.cpp
+  bench_logodds.cpp
+  bench_mapgen.cpp
+  bench_occupancy3d.cpp
+  bench_raycast.cpp
+  bench_sampling.cpp)
 target_link_libraries(macronav_bench PRIVATE macronav::core benchmark::benchmark benchmark::benchmark_main)
-target_include_directories(macronav_bench SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
-target_link_libraries(macronav_bench PRIVATE ${OpenCV_LIBS} octomap octomath)

@@ -9,7 +9,10 @@ from macronav import cli
 
 
 def test_version_matches_extension():
-    assert macronav.__version__ == core.__version__ == "0.1.0"
+    # One source: project(VERSION) in CMakeLists.txt, read by CMake (version.hpp) and by the build backend.
+    from importlib.metadata import version
+
+    assert macronav.__version__ == core.__version__ == version("macronav")
 
 
 def test_occupancy_constants_follow_ros_convention():

@@ -1,5 +1,8 @@
 /// @file distance.hpp
 /// @brief Exact Euclidean distance from every cell to the nearest blocking cell (clearance maps).
+///
+/// Computed by OpenCV's `distanceTransform(DIST_L2, DIST_MASK_PRECISE)`, the exact separable algorithm of
+/// P. F. Felzenszwalb and D. P. Huttenlocher, "Distance Transforms of Sampled Functions", Theory of Computing 8, 2012.
 #pragma once
 
 #include "macronav/grid.hpp"

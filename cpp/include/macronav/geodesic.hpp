@@ -1,5 +1,9 @@
 /// @file geodesic.hpp
 /// @brief Geodesic distance fields (fast marching) and shortest paths down them.
+///
+/// The field solves the eikonal equation |grad T| = 1 with the fast marching method of J. A. Sethian, "A fast
+/// marching level set method for monotonically advancing fronts", PNAS 93(4), 1996, using the second-order upwind
+/// scheme of J. A. Sethian, "Level Set Methods and Fast Marching Methods", Cambridge University Press, 1999, §8.
 #pragma once
 
 #include <optional>
@@ -24,7 +28,7 @@ struct GeodesicOptions {
 constexpr double kGeodesicExactRadius = 5.0;
 
 /// Shortest collision-free path length (cells) from each cell centre to `goal`, written to `out` (same shape).
-/// Second-order fast marching (4-neighbour upwind stencil, binary heap) over traversable cells, seeded by
+/// Second-order fast marching (4-neighbour upwind stencil, 4-ary heap) over traversable cells, seeded by
 /// the exact distances of kGeodesicExactRadius; movement is 4-connected (no squeezing between diagonal
 /// obstacles). Blocked and unreachable cells hold +inf; everything is +inf when the goal cell is not
 /// traversable. On an open map the relative error to the Euclidean distance is well below 1% (see tests).
