@@ -271,7 +271,7 @@ def test_visited_flags_follow_the_driven_path():
     normal = np.array([-(target - start)[1], (target - start)[0]]) / np.hypot(*(target - start))
     probes = np.array([on_path, on_path + normal * (radius - 0.6), on_path + normal * (radius + 1.5), start - 4.0])
     probes = np.floor(probes) + 0.5  # the flags are decided at cell centres
-    flags = env._visited_flags(probes)
+    flags = env._visited.flags(probes)
     distances = []
     for p in probes:  # distance from each probe to the segment start -> target, by hand
         t = np.clip(np.dot(p - start, target - start) / np.dot(target - start, target - start), 0, 1)

@@ -44,6 +44,7 @@ def random_obs(b: int, t: int, k: int = K, f: int = F, seed: int = 0, context: i
         "action_mask": action_mask,
         "adjacency": adjacency,
         "robot_index": np.zeros((b, t), np.int64),
+        "goal": rng.uniform(-1, 1, (b, t, 6)).astype(np.float32),
     }
     if context is not None:
         obs["context"] = rng.uniform(-1, 1, (b, t, 1, context, context)).astype(np.float32)
@@ -116,20 +117,23 @@ def test_padding_nodes_do_not_change_valid_outputs():
     torch.testing.assert_close(la[valid], lb[valid])
 
 
-def test_adjacency_restricts_node_attention():
-    """With one layer and adjacency on, a node's embedding depends only on itself and its neighbours."""
+@pytest.mark.parametrize("arch", ["paper", "nodemap"])
+def test_adjacency_restricts_node_attention(arch):
+    """With one layer and adjacency on, a node's embedding depends only on itself and its neighbours (node-to-map
+    attention reads tokens that no node changes)."""
     torch.manual_seed(0)
-    actor = Actor(PolicyConfig(embed_dim=32, num_layers=1, num_heads=4), F, None).eval()
+    actor = Actor(PolicyConfig(embed_dim=32, num_layers=1, num_heads=4, arch=arch), F, None).eval()
     obs = random_obs(1, 1, seed=2)
     obs["node_mask"][:] = True
     obs["adjacency"][:] = False
     obs["adjacency"][0, 0, 2, 3] = obs["adjacency"][0, 0, 3, 2] = True
     t = obs_to_tensors(obs)
+    tokens = torch.randn(1, 5, 32) if arch == "nodemap" else None
     with torch.no_grad():
-        z = actor.trunk.encode_nodes(t["nodes"][:, 0], t["node_mask"][:, 0], t["adjacency"][:, 0])
+        z = actor.trunk.encode_nodes(t["nodes"][:, 0], t["node_mask"][:, 0], t["adjacency"][:, 0], tokens)
         changed = t["nodes"].clone()
         changed[0, 0, 5] += 3.0  # node 5 is connected to nobody
-        z2 = actor.trunk.encode_nodes(changed[:, 0], t["node_mask"][:, 0], t["adjacency"][:, 0])
+        z2 = actor.trunk.encode_nodes(changed[:, 0], t["node_mask"][:, 0], t["adjacency"][:, 0], tokens)
     others = [i for i in range(K) if i != 5]
     torch.testing.assert_close(z[0, others], z2[0, others])
     assert not torch.allclose(z[0, 5], z2[0, 5])
@@ -246,15 +250,16 @@ def _vit_models():
 @pytest.mark.skipif(_vit_models() is None, reason="macronav.models has no ViT encoder yet")
 def test_vit_scratch_and_ssl_branches(tmp_path):
     models = _vit_models()
-    scratch = build_context_branch("vit-scratch", preset="small", context_size=64)
+    S = models.build_encoder("small").input_size  # the preset's context side
+    scratch = build_context_branch("vit-scratch", preset="small", context_size=S)
     assert "random init" in scratch.label and scratch.recipe["kind"] == "vit-config"
     torch.manual_seed(1)
     pretrained = models.build_encoder("small")
     path = tmp_path / "encoder.pt"
     models.save_encoder(pretrained, path)
-    ssl = build_context_branch(f"ssl:{path}", preset="small", context_size=64)
+    ssl = build_context_branch(f"ssl:{path}", preset="small", context_size=S)
     assert "pre-trained" in ssl.label and not ssl.frozen
-    x = torch.rand(2, 1, 64, 64) * 2 - 1
+    x = torch.rand(2, 1, S, S) * 2 - 1
     pretrained.eval(), ssl.eval()
     with torch.no_grad():
         torch.testing.assert_close(ssl(x), pretrained(x))

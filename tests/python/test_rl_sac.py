@@ -17,18 +17,20 @@ from macronav.rl.sac import (
     alpha_loss,
     obs_to_tensors,
     polyak_update,
+    n_step_targets,
     target_entropy,
 )
 from test_rl_common import one_thread  # noqa: F401 (autouse fixture)
 
-K, F = 6, 5
+K, F = 6, 7
 
 
 def make_learner(context: bool = False, freeze: bool = False, **sac) -> SACLearner:
     torch.manual_seed(0)
     branch = build_context_branch("resnet18", preset="small", context_size=32, freeze=freeze) if context else None
     pc = policy_config("small", embed_dim=16, num_layers=1, num_heads=2)
-    return SACLearner(PolicyModel(pc, F, K, 32, branch), SACConfig(**sac))
+    # one-step, unscaled targets unless a test asks otherwise (the reference below is the one-step formula)
+    return SACLearner(PolicyModel(pc, F, K, 32, branch), SACConfig(**{"n_step": 1, "reward_scale": 1.0, **sac}))
 
 
 def make_batch(b: int = 3, w: int = 4, seed: int = 0, context: bool = False) -> dict:
@@ -43,6 +45,7 @@ def make_batch(b: int = 3, w: int = 4, seed: int = 0, context: bool = False) -> 
         "action_mask": action_mask,
         "adjacency": np.ones((b, w, K, K), bool),
         "robot_index": np.zeros((b, w), np.int64),
+        "goal": rng.uniform(-1, 1, (b, w, 6)).astype(np.float32),
     }
     if context:
         obs["context"] = rng.uniform(-1, 1, (b, w, 1, 32, 32)).astype(np.float32)
@@ -52,6 +55,7 @@ def make_batch(b: int = 3, w: int = 4, seed: int = 0, context: bool = False) -> 
         "action": action,
         "reward": rng.standard_normal((b, w - 1)).astype(np.float32),
         "terminated": np.zeros((b, w - 1), bool),
+        "valid": np.ones((b, w - 1), bool),
         "loss_mask": np.ones((b, w - 1), bool),
     }
 
@@ -231,3 +235,68 @@ def test_cached_tokens_give_the_same_losses_as_contexts():
     fine_tuned = make_learner(context=True, freeze=False)
     with pytest.raises(ValueError, match="frozen"):
         fine_tuned.losses(cached)
+
+
+# ---------------------------------------------------------------------------------------------- n-step targets
+
+
+def test_n_step_target_hand_computed():
+    reward = torch.tensor([[1.0, 2.0, 3.0, 4.0]])
+    value = torch.tensor([[10.0, 20.0, 30.0, 40.0, 50.0]])
+    valid = torch.ones(1, 4, dtype=torch.bool)
+    done = torch.zeros(1, 4, dtype=torch.bool)
+    got = n_step_targets(reward, done, valid, value, 0.5, 2)
+    # t: r_t + 0.5 r_{t+1} + 0.25 V_{t+2}; the last transition has only one step left in the window: r_3 + 0.5 V_4
+    expected = torch.tensor([[1 + 1 + 7.5, 2 + 1.5 + 10, 3 + 2 + 12.5, 4 + 25.0]])
+    torch.testing.assert_close(got, expected)
+    # n = 1 is the one-step SAC target
+    torch.testing.assert_close(n_step_targets(reward, done, valid, value, 0.5, 1), reward + 0.5 * value[:, 1:])
+
+
+def test_n_step_target_terminal_stops_and_time_out_bootstraps():
+    reward = torch.tensor([[1.0, 2.0, 3.0, 0.0], [1.0, 2.0, 3.0, 0.0]])
+    value = torch.tensor([[10.0, 20.0, 30.0, 40.0, 50.0]] * 2)
+    # row 0: success at transition 1 (entries 2.. are outside the episode); row 1: time-out after transition 1
+    # (its final observation, entry 2, is valid but no transition leaves it)
+    valid = torch.tensor([[True, True, False, False], [True, True, False, False]])
+    done = torch.tensor([[False, True, False, False], [False, False, False, False]])
+    got = n_step_targets(reward, done, valid, value, 0.5, 3)
+    assert got[0, 0].item() == pytest.approx(1 + 0.5 * 2)  # no bootstrap after the terminal
+    assert got[0, 1].item() == pytest.approx(2.0)
+    assert got[1, 0].item() == pytest.approx(1 + 0.5 * 2 + 0.25 * 30)  # bootstraps from the final observation
+    assert got[1, 1].item() == pytest.approx(2 + 0.5 * 30)
+
+
+def test_learner_uses_scaled_n_step_targets():
+    learner = make_learner(n_step=3, reward_scale=0.1, gamma=0.9)
+    batch = make_batch(w=6, seed=7)
+    batch["terminated"][0, 2] = True
+    batch["valid"][0, 3:] = False
+    batch["loss_mask"] &= batch["valid"]
+    obs = obs_to_tensors(batch["obs"])
+    with torch.no_grad():
+        logits, _ = learner.policy(obs)
+        tq = torch.minimum(learner.target1(obs, None)[0], learner.target2(obs, None)[0])
+    alpha = learner.alpha
+    b, w, _ = logits.shape
+    v = torch.zeros(b, w)
+    for i in range(b):
+        for t in range(w):
+            ok = obs["action_mask"][i, t]
+            p = torch.softmax(logits[i, t][ok], 0)
+            v[i, t] = (p * (tq[i, t][ok] - alpha * torch.log(p))).sum()
+    expected = torch.zeros(b, w - 1)
+    for i in range(b):
+        for t in range(w - 1):
+            total, disc, j = 0.0, 1.0, t
+            while j < w - 1 and j < t + 3 and batch["valid"][i, j]:
+                total += disc * 0.1 * float(batch["reward"][i, j])
+                disc *= 0.9
+                if batch["terminated"][i, j]:
+                    disc = 0.0
+                    break
+                j += 1
+            expected[i, t] = total + disc * v[i, min(j if disc == 0.0 else j, w - 1)]
+    m = torch.as_tensor(batch["loss_mask"]).float()
+    got = learner.losses(batch)["target_mean"]
+    torch.testing.assert_close(got, (expected * m).sum() / m.sum(), rtol=1e-4, atol=1e-4)

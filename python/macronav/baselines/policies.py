@@ -13,6 +13,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from macronav import core
+from macronav.envs.observation import OptimisticCostToGo, field_at
 
 
 @runtime_checkable
@@ -42,17 +43,6 @@ def _pick_min(obs: dict, cost: np.ndarray) -> int:
     if np.isinf(c).all():
         return int(valid[0])
     return int(valid[np.argmin(c)])
-
-
-def _field_at(field: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Field values at the cells containing ``points`` (NaN rows -> inf)."""
-    h, w = field.shape
-    out = np.full(len(points), np.inf)
-    ok = np.isfinite(points).all(axis=1)
-    cols = np.clip(np.floor(points[ok, 0]).astype(int), 0, w - 1)
-    rows = np.clip(np.floor(points[ok, 1]).astype(int), 0, h - 1)
-    out[ok] = field[rows, cols]
-    return out
 
 
 def _step_lengths(env) -> np.ndarray:
@@ -133,17 +123,6 @@ class _CostToGoPolicy:
         return int(near_best[np.argmin(h[near_best])])
 
 
-def coarsen_blocking(grid: np.ndarray, factor: int) -> np.ndarray:
-    """int8 (ceil(H/f), ceil(W/f)): OCCUPIED where any cell of the f x f block is occupied, else UNKNOWN
-    (traversable for ``unknown_is_free``). Blocks past the map edge count their missing cells as free."""
-    h, w = grid.shape
-    hp, wp = -(-h // factor) * factor, -(-w // factor) * factor
-    occupied = np.zeros((hp, wp), dtype=bool)
-    occupied[:h, :w] = grid >= 65
-    blocked = occupied.reshape(hp // factor, factor, wp // factor, factor).any(axis=(1, 3))
-    return np.where(blocked, np.int8(100), np.int8(-1)).astype(np.int8)
-
-
 class OptimisticPolicy(_CostToGoPolicy):
     """The classical planner: a geodesic field to the goal on the belief with unknown treated as free, and picks
     the candidate minimising path-to-node + optimistic cost-to-go (planning under the free-space assumption, as
@@ -163,50 +142,10 @@ class OptimisticPolicy(_CostToGoPolicy):
 
     def reset(self, env) -> None:
         super().reset(env)
-        self._occupied = -1
-        self._field = None
+        self._cost = OptimisticCostToGo(self.coarsen)
 
     def cost_to_go(self, env, points: np.ndarray) -> np.ndarray:
-        occupied = int(np.count_nonzero(env.belief >= 65))
-        if self._field is None or occupied != self._occupied:
-            self._field, self._field_factor = self._compute(env)
-            self._occupied = occupied
-        if self._field_factor == 1:
-            return _field_at(self._field, points)
-        return _coarse_lookup(self._field, self._field_factor, points)
-
-    def _compute(self, env) -> tuple[np.ndarray, int]:
-        f = self.coarsen
-        if f > 1:
-            coarse = core.geodesic_field(coarsen_blocking(env.belief, f), env.goal_xy / f, True, 0.0)
-            if np.isfinite(_coarse_lookup(coarse, f, env.robot_xy[None, :])[0]):
-                return coarse, f
-        full = core.geodesic_field(env.belief, env.goal_xy, True, env.clearance_cells)
-        if not np.isfinite(_field_at(full, env.robot_xy[None, :])[0]):
-            full = core.geodesic_field(env.belief, env.goal_xy, True, 0.0)  # the robot sits in a tight spot
-        return full, 1
-
-
-def _coarse_lookup(coarse: np.ndarray, factor: int, points: np.ndarray) -> np.ndarray:
-    """Cost-to-go (fine cells) of fine-grid points from a field on ``factor``-coarsened blocks: the best of the
-    3 x 3 surrounding blocks, ``factor * (field + distance to the block centre)``, so a point in a blocked block
-    (next to a wall) still gets a finite value through its free neighbours."""
-    out = np.full(len(points), np.inf)
-    ok = np.isfinite(points).all(axis=1)
-    if not ok.any():
-        return out
-    p = points[ok] / factor
-    base = np.floor(p).astype(int)
-    h, w = coarse.shape
-    best = np.full(len(p), np.inf)
-    for dr in (-1, 0, 1):
-        for dc in (-1, 0, 1):
-            r = np.clip(base[:, 1] + dr, 0, h - 1)
-            c = np.clip(base[:, 0] + dc, 0, w - 1)
-            hop = np.hypot(c + 0.5 - p[:, 0], r + 0.5 - p[:, 1])
-            best = np.minimum(best, coarse[r, c] + hop)
-    out[ok] = best * factor
-    return out
+        return self._cost(env.belief, env.goal_xy, env.robot_xy, env.clearance_cells, points)
 
 
 class OraclePolicy(_CostToGoPolicy):
@@ -216,7 +155,7 @@ class OraclePolicy(_CostToGoPolicy):
     loop_penalty = 0.0
 
     def cost_to_go(self, env, points: np.ndarray) -> np.ndarray:
-        return _field_at(env.goal_field, points)
+        return field_at(env.goal_field, points)
 
 
 class FrontierPolicy:
@@ -243,8 +182,8 @@ class FrontierPolicy:
         belief = env.belief
         step = _step_lengths(env)
         to_goal = core.geodesic_field(belief, env.goal_xy, False, 0.0)
-        if np.isfinite(_field_at(to_goal, env.robot_xy[None, :])[0]):
-            return _pick_min(obs, step + _field_at(to_goal, nodes))
+        if np.isfinite(field_at(to_goal, env.robot_xy[None, :])[0]):
+            return _pick_min(obs, step + field_at(to_goal, nodes))
         radius = self.exhausted_radius_m / env.resolution
         if self._target is not None and np.hypot(*(env.robot_xy - self._target)) <= radius:
             self._exhausted.append(self._target)
@@ -263,7 +202,7 @@ class FrontierPolicy:
         target = cells[np.argmin(np.where(np.isfinite(score), score, np.inf))]
         self._target = target
         to_target = core.geodesic_field(belief, target, False, 0.0)
-        return _pick_min(obs, step + _field_at(to_target, nodes))
+        return _pick_min(obs, step + field_at(to_target, nodes))
 
 
 POLICIES = {

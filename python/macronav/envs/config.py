@@ -8,10 +8,58 @@ policy was trained with (SPEC §8 [avoid]).
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
 MAP_SOURCES = ("procedural", "dungeon", "episodes")
+
+# Node features of each feature set, in observation order (``NavEnv.node_features``).
+PAPER_NODE_FEATURES: tuple[str, ...] = (
+    "goal_dir_x",  # n_i: x of the unit vector from the node toward the goal (0 at the goal)
+    "goal_dir_y",  # n_i: y of that unit vector
+    "utility",  # u_i: frontier cells within sensor range with line of sight, / utility_norm, clipped to [0, 1]
+    "visited",  # δ_i: 1 when the driven path passes within visited_radius_m of the node's cell centre
+    "context_x",  # position in the context-map frame: (x - robot_x) / (context_window_m / 2), in [-1, 1]
+    "context_y",  # (y - robot_y) / (context_window_m / 2), same frame as the context map's rows
+    "goal_distance",  # Euclidean node-goal distance / goal_distance_clip_m, clipped to [0, 1]
+    "is_robot",  # 1 for the robot node
+    "is_goal",  # 1 for the goal node
+)
+NODE_FEATURE_SETS: dict[str, tuple[str, ...]] = {
+    "paper": PAPER_NODE_FEATURES,
+    "extended": PAPER_NODE_FEATURES + (
+        "belief_cost_to_go",  # geodesic node-goal distance on the belief, unknown as free, / goal_distance_clip_m
+        "belief_progress",  # (robot's belief cost-to-go - node's) / (2 local_radius_m), clipped to [-1, 1]
+    ),
+}
+# NavConfig fields that change what a policy observes: they must match between training and evaluation.
+OBSERVATION_FIELDS: tuple[str, ...] = (
+    "resolution", "sensor_range_m", "n_beams", "robot_radius_m", "num_candidates", "local_radius_m", "knn_k",
+    "visited_radius_m", "context_size", "context_window_m", "node_features", "utility_norm", "goal_distance_clip_m",
+)
+# Fields of the goal token (observation ``goal``), all in [-1, 1].
+GOAL_FEATURES: tuple[str, ...] = (
+    "window_x",  # goal position in the context frame, clipped to the window border: (x - robot_x) / (window / 2)
+    "window_y",
+    "dir_x",  # unit vector robot -> goal (0 at the goal)
+    "dir_y",
+    "distance",  # Euclidean robot-goal distance / goal_distance_clip_m, clipped to [0, 1]
+    "in_window",  # 1 when the goal lies inside the context window
+)
+
+# Bounds of NavConfig fields (inclusive): far beyond any sensible run, they stop a typo from asking for terabytes.
+CONFIG_LIMITS: dict[str, tuple[float, float]] = {
+    "resolution": (1e-3, 100.0),
+    "map_width": (1, 1 << 14),
+    "map_height": (1, 1 << 14),
+    "n_beams": (1, 1 << 24),  # the core's limit for one scan
+    "num_candidates": (1, 4096),
+    "knn_k": (1, 4096),
+    "max_steps": (1, 1_000_000),
+    "context_size": (1, 4096),  # the core's kMaxContextSide
+}
+MAX_SENSOR_RANGE_CELLS = 1 << 16
 
 # Procedural training maps use seeds >= this, so they never overlap test / validation seeds (CONTRACTS.md).
 TRAINING_SEED_OFFSET = 1_000_000
@@ -96,10 +144,17 @@ class NavConfig:
     Observation
     -----------
     context_size:
-        Side ``S`` of the context map, pixels (64 for the small encoder preset; the paper uses 224).
+        Side ``S`` of the context map, pixels (128 for the small encoder preset; the paper uses 224).
     context_window_m:
-        Side of the square belief window, centred on the robot, that the context map shows (51.2 m = 256 cells at
-        0.2 m/px, so each pixel of a 64 px map averages 4 x 4 cells and the whole sensor disk is inside).
+        Side of the square belief window, centred on the robot, that the context map shows: 102.4 m = 512 cells at
+        0.2 m/px, so a 128 px map has 0.8 m pixels (4 x 4 cells). Hard episodes are >= 95 m long, so a window of
+        51.2 m showed neither the goal nor most of the explored map; 102.4 m shows the whole sensor disk from any
+        pose within 30 m of the robot, i.e. the last ten decisions' worth of exploration (docs/method.md).
+    node_features:
+        ``"paper"``: the paper's node feature ``(n_i, u_i, δ_i)`` plus the position in the context frame, the goal
+        distance and the robot / goal flags (``NODE_FEATURE_SETS["paper"]``); ``"extended"`` adds a classical prior,
+        the node's belief cost-to-go to the goal (geodesic on the belief with unknown as free) and its decrease
+        from the robot's own.
     utility_norm:
         Utilities (visible frontier cells) are divided by this and clipped to [0, 1] in the node features.
     goal_distance_clip_m:
@@ -143,12 +198,13 @@ class NavConfig:
     reward_step_weight: float = 1.0
     reward_progress_weight: float = 2.0
     # observation
-    context_size: int = 64
-    context_window_m: float = 51.2
+    context_size: int = 128
+    context_window_m: float = 102.4
+    node_features: str = "paper"
     utility_norm: float = 200.0
     goal_distance_clip_m: float = 100.0
     # diagnostics
-    record_timings: bool = True
+    record_timings: bool = False
 
     def __post_init__(self) -> None:
         if self.episodes is not None and self.map_source == "procedural":
@@ -157,6 +213,8 @@ class NavConfig:
             raise ValueError(f"map_source must be one of {MAP_SOURCES}, got {self.map_source!r}")
         if self.map_source == "episodes" and self.episodes is None:
             raise ValueError("map_source='episodes' needs episodes=<path of an episode list>")
+        if self.node_features not in NODE_FEATURE_SETS:
+            raise ValueError(f"node_features must be one of {sorted(NODE_FEATURE_SETS)}, got {self.node_features!r}")
         if self.dungeon_split not in ("train", "test"):
             raise ValueError(f"dungeon_split must be 'train' or 'test', got {self.dungeon_split!r}")
         positive = (
@@ -165,14 +223,21 @@ class NavConfig:
         )
         for name in positive:
             value = getattr(self, name)
-            if not (value > 0):  # also rejects NaN
-                raise ValueError(f"{name} must be > 0, got {value!r}")
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (0 < value < math.inf):
+                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")  # also rejects NaN
         for name in ("map_width", "map_height", "n_beams", "num_candidates", "knn_k", "max_steps", "context_size"):
             value = getattr(self, name)
-            if not isinstance(value, int) or value <= 0:
+            if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
                 raise ValueError(f"{name} must be a positive int, got {value!r}")
-        if self.min_goal_distance_m < 0:
-            raise ValueError(f"min_goal_distance_m must be >= 0, got {self.min_goal_distance_m!r}")
+        for name, (low, high) in CONFIG_LIMITS.items():  # beyond these a run only exhausts memory or time
+            value = getattr(self, name)
+            if not (low <= value <= high):
+                raise ValueError(f"{name} must lie in [{low:g}, {high:g}], got {value!r}")
+        if self.sensor_range_m / self.resolution > MAX_SENSOR_RANGE_CELLS:
+            raise ValueError(f"sensor_range_m / resolution must be at most {MAX_SENSOR_RANGE_CELLS} cells, got "
+                             f"{self.sensor_range_m!r} / {self.resolution!r}")
+        if isinstance(self.min_goal_distance_m, bool) or not (0 <= self.min_goal_distance_m < math.inf):
+            raise ValueError(f"min_goal_distance_m must be a finite number >= 0, got {self.min_goal_distance_m!r}")
         if self.max_goal_distance_m is not None and self.max_goal_distance_m < self.min_goal_distance_m:
             raise ValueError("max_goal_distance_m must be >= min_goal_distance_m")
 

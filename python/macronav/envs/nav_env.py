@@ -17,7 +17,8 @@ import numpy as np
 from gymnasium import spaces
 
 from macronav import core
-from macronav.envs.config import NavConfig
+from macronav.envs.config import GOAL_FEATURES, NODE_FEATURE_SETS, PAPER_NODE_FEATURES, NavConfig
+from macronav.envs.observation import NodeSet, ObservationBuilder, VisitedMask
 from macronav.envs.sources import (
     DungeonSource,
     EpisodeListSource,
@@ -77,7 +78,9 @@ class NavEnv(gym.Env):
     - ``context``: float32 (1, S, S) in [-1, 1], the belief in a ``context_window_m`` square centred on the robot,
       area-resampled to S x S (free +1, unknown 0, occupied -1; outside the map counts as unknown). Image rows run
       along +y, columns along +x.
-    - ``nodes``: float32 (K_max, F), features named by :attr:`NODE_FEATURES` (zeros in padding slots).
+    - ``goal``: float32 (6,), the goal token named by ``GOAL_FEATURES``: its position in the context frame (clipped
+      to the window border when outside), the unit direction, the clipped distance and an in-window flag.
+    - ``nodes``: float32 (K_max, F), features named by :attr:`node_features` (zeros in padding slots).
     - ``node_mask``: int8 (K_max,), 1 where a node exists (robot included).
     - ``action_mask``: int8 (K_max,), 1 where the node may be chosen (candidates, and the goal when visible).
     - ``adjacency``: int8 (K_max, K_max), symmetric, the line-of-sight kNN edges on the belief.
@@ -92,17 +95,7 @@ class NavEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
 
-    NODE_FEATURES: tuple[str, ...] = (
-        "goal_dir_x",  # n_i: x of the unit vector from the node toward the goal (0 at the goal)
-        "goal_dir_y",  # n_i: y of that unit vector
-        "utility",  # u_i: frontier cells within sensor range with line of sight, / utility_norm, clipped to [0, 1]
-        "visited",  # δ_i: 1 when the driven path passes within visited_radius_m of the node's cell centre
-        "context_x",  # position in the context-map frame: (x - robot_x) / (context_window_m / 2), in [-1, 1]
-        "context_y",  # (y - robot_y) / (context_window_m / 2), same frame as the context map's rows
-        "goal_distance",  # Euclidean node-goal distance / goal_distance_clip_m, clipped to [0, 1]
-        "is_robot",  # 1 for the robot node
-        "is_goal",  # 1 for the goal node
-    )
+    NODE_FEATURES: tuple[str, ...] = PAPER_NODE_FEATURES  # the default ("paper") feature set; see node_features
 
     def __init__(self, config: NavConfig | None = None, render_mode: str | None = None):
         self.config = config if config is not None else NavConfig()
@@ -111,11 +104,12 @@ class NavEnv(gym.Env):
         self.render_mode = render_mode
         cfg = self.config
         k_max = cfg.max_nodes
-        f = len(self.NODE_FEATURES)
+        f = len(self.node_features)
         s = cfg.context_size
         self.observation_space = spaces.Dict(
             {
                 "context": spaces.Box(-1.0, 1.0, shape=(1, s, s), dtype=np.float32),
+                "goal": spaces.Box(-1.0, 1.0, shape=(len(GOAL_FEATURES),), dtype=np.float32),
                 "nodes": spaces.Box(-1.0, 1.0, shape=(k_max, f), dtype=np.float32),
                 "node_mask": spaces.MultiBinary(k_max),
                 "action_mask": spaces.MultiBinary(k_max),
@@ -175,6 +169,16 @@ class NavEnv(gym.Env):
         return self._node_xy.copy()
 
     @property
+    def nodes(self) -> NodeSet:
+        """The current decision's nodes: positions, utilities, graph, action mask (read-only snapshot)."""
+        return self._nodes
+
+    @property
+    def node_features(self) -> tuple[str, ...]:
+        """Names of the ``nodes`` observation columns for this config's feature set."""
+        return NODE_FEATURE_SETS[self.config.node_features]
+
+    @property
     def trajectory(self) -> np.ndarray:
         """float64 (n, 2): the vertices of the driven path, start first."""
         return self._traj[: self._n_traj].copy()
@@ -231,7 +235,7 @@ class NavEnv(gym.Env):
         self._range_cells = cfg.sensor_range_m / res
         self._local_cells = cfg.local_radius_m / res
         self._success_cells = cfg.success_radius_m / res
-        self._window_cells = max(int(round(cfg.context_window_m / res)), 1)
+        self._builder = ObservationBuilder(cfg, res)
         self._clearance = self.clearance_cells  # per episode: the resolution may change between maps
         if setup.goal_field is None:
             setup.goal_field = core.geodesic_field(setup.truth, setup.goal, False, self.clearance_cells)
@@ -250,9 +254,8 @@ class NavEnv(gym.Env):
         self._traj = np.empty((64, 2))  # vertices of the driven path, first _n_traj rows
         self._traj[0] = self._robot
         self._n_traj = 1
-        self._visited = np.zeros(setup.truth.shape, dtype=bool)
-        self._cell_centres = np.arange(max(setup.truth.shape)) + 0.5  # float64 cell-centre coordinates
-        self._mark_visited(self._robot[None, :])
+        self._visited = VisitedMask(setup.truth.shape, cfg.visited_radius_m / res)
+        self._visited.mark(self._robot[None, :])
         self._path_length_m = 0.0
         self._steps = 0
         self._success = False
@@ -304,7 +307,7 @@ class NavEnv(gym.Env):
         d_before = self._robot_goal_m if self._robot_goal_m is not None else self._truth_distance_m(self._robot)
         self._robot = target
         self._extend_trajectory(path[1:])
-        self._mark_visited(path)
+        self._visited.mark(path)
         self._path_length_m += length_cells * self._res
         self._steps += 1
         d_after = self._truth_distance_m(self._robot)
@@ -381,40 +384,6 @@ class NavEnv(gym.Env):
         self._traj[self._n_traj : n] = vertices
         self._n_traj = n
 
-    def _mark_visited(self, path: np.ndarray) -> None:
-        """Marks the cells whose centre lies within visited_radius_m of the polyline ``path`` (one window per
-        segment), so that node visited flags are a lookup."""
-        radius = self.config.visited_radius_m / self._res
-        h, w = self._visited.shape
-        segments = zip(path[:-1], path[1:]) if len(path) > 1 else [(path[0], path[0])]
-        for a, b in segments:
-            (ax, ay), (bx, by) = a.tolist(), b.tolist()  # Python floats: cheaper scalar arithmetic, same values
-            c0 = max(int(math.floor(min(ax, bx) - radius)), 0)
-            c1 = min(int(math.ceil(max(ax, bx) + radius)) + 1, w)
-            r0 = max(int(math.floor(min(ay, by) - radius)), 0)
-            r1 = min(int(math.ceil(max(ay, by) + radius)) + 1, h)
-            if c0 >= c1 or r0 >= r1:
-                continue
-            centres = self._cell_centres
-            px = centres[c0:c1] - ax  # (w,) cell-centre offsets, broadcast against the (h, 1) rows
-            py = centres[r0:r1, None] - ay
-            ab = b - a
-            ab_x, ab_y = bx - ax, by - ay
-            t = px * ab_x + py * ab_y  # (h, w)
-            t /= max(float(ab @ ab), 1e-12)
-            np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)  # clip to the segment
-            dx = px - t * ab_x
-            dy = py - t * ab_y
-            dx *= dx
-            dy *= dy
-            dx += dy
-            self._visited[r0:r1, c0:c1] |= dx <= radius * radius
-
-    def _visited_flags(self, points: np.ndarray) -> np.ndarray:
-        """bool (n,): nodes whose cell centre lies within visited_radius_m of the driven path. Nodes (robot, goal,
-        candidate cell centres) lie inside the map, so truncation is the floor and the cell index is in range."""
-        return self._visited[points[:, 1].astype(np.intp), points[:, 0].astype(np.intp)]
-
     def _scan_poses(self, path: np.ndarray) -> list[np.ndarray]:
         """Scan poses along ``path`` (start excluded, it was scanned): every vertex, plus interpolated poses at most
         ``scan_spacing_m`` apart; the end pose always."""
@@ -445,101 +414,14 @@ class NavEnv(gym.Env):
         self._frontier[r0:r1, c0:c1] = local[r0 - a0 : r1 - a0, c0 - b0 : c1 - b0]
 
     def _observe(self, timings: dict[str, float]) -> dict[str, np.ndarray]:
-        cfg = self.config
-        k = cfg.num_candidates
-        k_max = cfg.max_nodes
-        robot = self._robot
-        goal = self._setup.goal
-
-        t = time.perf_counter()
         seed = int(self.np_random.integers(0, 2**31 - 1))
-        cand = core.sample_waypoints(self._belief, robot, self._local_cells, k, self._clearance, seed)
-        cand = np.asarray(cand, dtype=np.float64).reshape(-1, 2)
-        goal_gap = float(np.hypot(*(goal - robot)))
-        goal_node = goal_gap <= self._local_cells and (
-            goal_gap <= self._success_cells or core.line_of_sight(self._belief, robot, goal)
-        )
-        timings["sample"] = time.perf_counter() - t
-
-        # Valid slots: the robot, the candidates, then the goal in the last slot; `points` lists them in that order.
-        n_cand = len(cand)
-        n = 1 + n_cand + int(goal_node)
-        points = np.empty((n, 2))
-        points[0] = robot
-        points[1 : 1 + n_cand] = cand
-        node_xy = np.full((k_max, 2), np.nan)
-        node_xy[: 1 + n_cand] = points[: 1 + n_cand]
-        slots = np.arange(n)
-        if goal_node:
-            points[n - 1] = goal
-            node_xy[k_max - 1] = goal
-            slots[n - 1] = k_max - 1
-
-        t = time.perf_counter()
-        adjacency = np.zeros((k_max, k_max), dtype=np.int8)
-        if n > 1:
-            edges = np.asarray(core.knn_graph(points, cfg.knn_k, self._belief)).reshape(-1, 2)
-            if len(edges):
-                i, j = (slots[edges[:, 0]], slots[edges[:, 1]]) if goal_node else (edges[:, 0], edges[:, 1])
-                adjacency[i, j] = 1
-                adjacency |= adjacency.T.copy()  # symmetric: one scatter and a transpose beat two scatters
-        timings["graph"] = time.perf_counter() - t
-
-        t = time.perf_counter()
-        utility = self._utilities(points)
-        timings["utility"] = time.perf_counter() - t
-
-        t = time.perf_counter()
-        context = core.render_context(self._belief, robot, self._window_cells, cfg.context_size)
-        timings["context"] = time.perf_counter() - t
-
-        t = time.perf_counter()
-        rows = np.zeros((n, len(self.NODE_FEATURES)))  # float64, cast once into the float32 observation
-        to_goal = goal - points
-        dist = np.hypot(to_goal[:, 0], to_goal[:, 1])
-        dist_col = dist[:, None]
-        if dist.min() > 1e-9:  # the usual case; `where` is slow, and only a node at the goal needs it (0 there)
-            np.divide(to_goal, dist_col, out=rows[:, 0:2])
-        else:
-            np.divide(to_goal, dist_col, out=rows[:, 0:2], where=dist_col > 1e-9)
-        np.minimum(utility / cfg.utility_norm, 1.0, out=rows[:, 2])
-        rows[:, 3] = self._visited_flags(points)
-        rel = (points - robot) / (self._window_cells / 2.0)
-        np.minimum(np.maximum(rel, -1.0, out=rel), 1.0, out=rows[:, 4:6])  # clip to the context window
-        np.minimum(dist * (self._res / cfg.goal_distance_clip_m), 1.0, out=rows[:, 6])
-        rows[0, 7] = 1.0  # slot 0 is the robot
-        feats = np.zeros((k_max, len(self.NODE_FEATURES)), dtype=np.float32)
-        node_mask = np.zeros(k_max, dtype=np.int8)
-        n_front = 1 + n_cand  # robot and candidates fill the first slots
-        feats[:n_front] = rows[:n_front]
-        node_mask[:n_front] = 1
-        if goal_node:
-            rows[n - 1, 8] = 1.0
-            feats[k_max - 1] = rows[n - 1]
-            node_mask[k_max - 1] = 1
-        action_mask = node_mask.copy()
-        # the robot is a valid action only when boxed in (no other node): staying and scanning again is the only move
-        action_mask[0] = 1 if n == 1 else 0
-        timings["features"] = time.perf_counter() - t
-
-        self._node_xy = node_xy
-        self._node_utility = np.zeros(k_max)
-        self._node_utility[slots] = utility
-        self._adjacency = adjacency
-        self._action_mask = action_mask
-        self._last_obs_slots = slots
-        return {
-            "context": np.asarray(context, dtype=np.float32).reshape(1, cfg.context_size, cfg.context_size),
-            "nodes": feats,
-            "node_mask": node_mask,
-            "action_mask": action_mask.copy(),
-            "adjacency": adjacency.copy(),
-            "robot_index": np.int64(0),
-        }
-
-    def _utilities(self, points: np.ndarray) -> np.ndarray:
-        """u_i: frontier cells within sensor range of each node with a clear line of sight (int32 (n,))."""
-        return core.count_visible_mask(self._belief, points, self._frontier, self._range_cells)
+        obs, nodes = self._builder.build(self._belief, self._frontier, self._visited, self._robot, self._setup.goal,
+                                         seed, timings)
+        self._nodes = nodes
+        self._node_xy = nodes.node_xy
+        self._adjacency = nodes.adjacency
+        self._action_mask = nodes.action_mask
+        return obs
 
     def _info(self, timings: dict[str, float]) -> dict[str, Any]:
         info = {

@@ -9,6 +9,17 @@ Both networks share one trunk design:
 3. ``h1 = MHCA(h_t, z_C, z_C) + h_t`` (skipped when there is no context encoder);
 4. ``h2 = MHCA(h1, z_N, z_N) + h1``.
 
+Two architectures (``PolicyConfig.arch``):
+
+- ``"paper"``: exactly the above (the paper's design). One query vector reads the map; nodes never see it.
+- ``"nodemap"`` (default): the map tokens ``z_C`` and a *goal token* (the goal's position in the context frame,
+  clipped to the window border, with its direction and distance) form one token set, with Fourier position
+  encodings of their centres in the context frame; node embeddings get the same position encoding of their own
+  context-frame position (node features ``context_x, context_y``). Halfway through the node blocks every node
+  cross-attends to that token set (``z_N += MHCA(z_N, z_C ∪ goal)``), so each candidate reads the map around and
+  beyond it in one shared frame; step 3 reads the same token set. Without a context encoder the token set is the
+  goal token alone.
+
 The actor ends in a pointer attention ``softmax(q(h2)·k(z_i)/sqrt(d))`` over the valid candidates; the critic ends in
 an MLP on ``[h2, z_i]`` giving ``Q(s, i)`` for every node. Only the last layer differs, and the critic sees exactly
 the policy's observation (no privileged information, SPEC §7 [code] is not followed on purpose).
@@ -47,6 +58,13 @@ class PolicyConfig:
         are the only way the graph structure reaches the network, so they are used by default.
     use_lstm:
         Keep the trajectory LSTM (the paper's design). ``False`` feeds the LSTM input straight through (ablation).
+    arch:
+        ``"nodemap"`` (goal token, node-to-map cross-attention, shared position frame) or ``"paper"`` (the paper's
+        trunk); see the module docstring. Checkpoints written before this field existed are ``"paper"``.
+    node_map_layers:
+        Node-to-map cross-attention blocks (``"nodemap"`` only), inserted after the first half of the node blocks.
+    position_frequencies:
+        Octaves of the Fourier position encoding of context-frame positions (``"nodemap"`` only).
     """
 
     embed_dim: int = 128
@@ -55,9 +73,14 @@ class PolicyConfig:
     ffn_ratio: int = 2
     use_adjacency: bool = True
     use_lstm: bool = True
+    arch: str = "nodemap"
+    node_map_layers: int = 1
+    position_frequencies: int = 6
 
     def __post_init__(self) -> None:
-        for name in ("embed_dim", "num_layers", "num_heads", "ffn_ratio"):
+        if self.arch not in ARCHS:
+            raise ValueError(f"arch must be one of {ARCHS}, got {self.arch!r}")
+        for name in ("embed_dim", "num_layers", "num_heads", "ffn_ratio", "node_map_layers", "position_frequencies"):
             value = getattr(self, name)
             if not isinstance(value, int) or value <= 0:
                 raise ValueError(f"{name} must be a positive int, got {value!r}")
@@ -69,8 +92,12 @@ class PolicyConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "PolicyConfig":
+        data = dict(data)
+        data.setdefault("arch", "paper")  # checkpoints from before the field existed
         return cls(**data)
 
+
+ARCHS = ("nodemap", "paper")
 
 POLICY_PRESETS: dict[str, PolicyConfig] = {
     # The paper's sizes.
@@ -142,7 +169,8 @@ class MultiHeadAttention(nn.Module):
 
 
 class SelfAttentionBlock(nn.Module):
-    """Pre-norm transformer block: ``x + MHSA(LN(x))`` then ``x + FFN(LN(x))``."""
+    """Pre-norm transformer block: ``x + MHA(LN(x), keys)`` then ``x + FFN(LN(x))``; the keys are ``LN(x)`` itself
+    (self-attention) unless other, already normalised, ``keys`` are given (nodes reading map tokens)."""
 
     def __init__(self, dim: int, heads: int, ffn_ratio: int) -> None:
         super().__init__()
@@ -151,10 +179,10 @@ class SelfAttentionBlock(nn.Module):
         self.norm2 = nn.LayerNorm(dim)
         self.ffn = nn.Sequential(nn.Linear(dim, dim * ffn_ratio), nn.GELU(), nn.Linear(dim * ffn_ratio, dim))
 
-    def forward(self, x: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
-        """x: (B, K, d); bias: (B, 1, K, K) additive mask (:func:`attention_bias`)."""
+    def forward(self, x: torch.Tensor, bias: torch.Tensor | None, keys: torch.Tensor | None = None) -> torch.Tensor:
+        """x: (B, K, d); bias: (B, 1, K, L) additive mask (:func:`attention_bias`) or None; keys: (B, L, d)."""
         h = self.norm1(x)
-        x = x + self.attn(h, h, bias)
+        x = x + self.attn(h, h if keys is None else keys, bias)
         return x + self.ffn(self.norm2(x))
 
 
@@ -172,16 +200,52 @@ class CrossAttention(nn.Module):
         return query + self.attn(self.norm(query).unsqueeze(1), keys, bias).squeeze(1)
 
 
+# Columns of the node features holding the node's position in the context frame ([-1, 1], x then y): NavEnv's
+# ``context_x, context_y`` and the toy environment's ``rel_x, rel_y``.
+NODE_POSITION_COLUMNS = (4, 5)
+# Width of the ``goal`` observation (``macronav.envs.config.GOAL_FEATURES``); its first two entries are the goal's
+# position in the context frame.
+GOAL_TOKEN_FEATURES = 6
+
+
+class FourierPositions(nn.Module):
+    """Context-frame positions ``(..., 2)`` in [-1, 1] -> ``(..., d)``: sin / cos at ``octaves`` frequencies
+    ``2^k π`` per axis, then a linear layer. One instance per trunk encodes nodes, map tokens and the goal alike,
+    so all three share one positional frame."""
+
+    def __init__(self, dim: int, octaves: int) -> None:
+        super().__init__()
+        self.register_buffer("freqs", (2.0 ** torch.arange(octaves, dtype=torch.float32)) * math.pi, persistent=False)
+        self.proj = nn.Linear(4 * octaves, dim)
+
+    def forward(self, xy: torch.Tensor) -> torch.Tensor:
+        angles = xy.unsqueeze(-1) * self.freqs  # (..., 2, octaves)
+        return self.proj(torch.cat([angles.sin(), angles.cos()], dim=-1).flatten(-2))
+
+
+def token_grid_positions(num_tokens: int) -> torch.Tensor:
+    """Centres ``(N, 2)`` (x, y) in the context frame [-1, 1] of a row-major square token grid (rows along +y, as the
+    context map's rows); zeros when ``N`` is not a square (no known layout)."""
+    g = int(round(math.sqrt(num_tokens)))
+    if g * g != num_tokens:
+        return torch.zeros(num_tokens, 2)
+    centres = (torch.arange(g, dtype=torch.float32) + 0.5) / g * 2.0 - 1.0
+    rows, cols = torch.meshgrid(centres, centres, indexing="ij")
+    return torch.stack([cols.reshape(-1), rows.reshape(-1)], dim=1)
+
+
 class NavTrunk(nn.Module):
     """Shared trunk of actor and critic; see the module docstring.
 
-    node_features: ``F``; context_dim: token width ``C`` of the context encoder, or ``None`` without one.
+    node_features: ``F``; context_dim: token width ``C`` of the context encoder, or ``None`` without one. The
+    encoder's tokens are taken as a row-major square grid over the context window (:func:`token_grid_positions`).
     """
 
     def __init__(self, config: PolicyConfig, node_features: int, context_dim: int | None) -> None:
         super().__init__()
         d = config.embed_dim
         self.config = config
+        self.nodemap = config.arch == "nodemap"
         self.node_embed = nn.Linear(node_features, d)
         self.node_blocks = nn.ModuleList(
             SelfAttentionBlock(d, config.num_heads, config.ffn_ratio) for _ in range(config.num_layers)
@@ -192,11 +256,47 @@ class NavTrunk(nn.Module):
         self.context_proj = (
             nn.Sequential(nn.Linear(context_dim, d), nn.LayerNorm(d)) if context_dim is not None else None
         )
-        self.context_attn = CrossAttention(d, config.num_heads) if context_dim is not None else None
+        reads_tokens = context_dim is not None or self.nodemap
+        self.context_attn = CrossAttention(d, config.num_heads) if reads_tokens else None
         self.node_attn = CrossAttention(d, config.num_heads)
+        if self.nodemap:
+            self.positions = FourierPositions(d, config.position_frequencies)
+            self.goal_embed = nn.Linear(GOAL_TOKEN_FEATURES, d)
+            self.token_norm = nn.LayerNorm(d)
+            self.node_map_blocks = nn.ModuleList(
+                SelfAttentionBlock(d, config.num_heads, config.ffn_ratio) for _ in range(config.node_map_layers)
+            )
+            self.map_after = config.num_layers // 2  # node blocks before the node-to-map blocks
+            self._token_xy: dict[tuple[int, str], torch.Tensor] = {}
 
-    def encode_nodes(self, nodes: torch.Tensor, node_mask: torch.Tensor, adjacency: torch.Tensor) -> torch.Tensor:
-        """nodes (M, K, F) float, node_mask (M, K) bool, adjacency (M, K, K) bool -> z_N (M, K, d)."""
+    def token_positions(self, num_tokens: int, device: torch.device) -> torch.Tensor:
+        """Cached :func:`token_grid_positions` (N, 2) on ``device``."""
+        key = (num_tokens, str(device))
+        if key not in self._token_xy:
+            self._token_xy[key] = token_grid_positions(num_tokens).to(device)
+        return self._token_xy[key]
+
+    def token_set(self, obs: dict[str, torch.Tensor], context_tokens: torch.Tensor | None, m: int) -> torch.Tensor:
+        """``"nodemap"``: the (M, N + 1, d) map tokens and goal token, position-encoded and normalised.
+        ``"paper"``: the projected context tokens (M, N, d)."""
+        parts = []
+        if context_tokens is not None:
+            tokens = self.context_proj(context_tokens.reshape(m, *context_tokens.shape[2:]))
+            if self.nodemap:
+                tokens = tokens + self.positions(self.token_positions(tokens.shape[1], tokens.device))
+            parts.append(tokens)
+        if self.nodemap:
+            if "goal" not in obs:
+                raise ValueError("the nodemap policy needs the observation field 'goal'")
+            goal = obs["goal"].reshape(m, 1, -1)
+            parts.append(self.goal_embed(goal) + self.positions(goal[..., :2]))
+            return self.token_norm(torch.cat(parts, dim=1))
+        return parts[0]
+
+    def encode_nodes(self, nodes: torch.Tensor, node_mask: torch.Tensor, adjacency: torch.Tensor,
+                     tokens: torch.Tensor | None = None) -> torch.Tensor:
+        """nodes (M, K, F) float, node_mask (M, K) bool, adjacency (M, K, K) bool, tokens (M, L, d) for
+        ``"nodemap"`` -> z_N (M, K, d)."""
         k = nodes.shape[1]
         eye = torch.eye(k, dtype=torch.bool, device=nodes.device)
         allowed = node_mask.unsqueeze(1).expand(-1, k, -1)
@@ -205,7 +305,16 @@ class NavTrunk(nn.Module):
         allowed = allowed | eye  # every row attends at least to itself (no NaN rows for padding)
         bias = attention_bias(allowed)
         x = self.node_embed(nodes)
-        for block in self.node_blocks:
+        if not self.nodemap:
+            for block in self.node_blocks:
+                x = block(x, bias)
+            return self.node_norm(x)
+        x = x + self.positions(nodes[..., list(NODE_POSITION_COLUMNS)])
+        for block in self.node_blocks[: self.map_after]:
+            x = block(x, bias)
+        for block in self.node_map_blocks:
+            x = block(x, None, tokens)
+        for block in self.node_blocks[self.map_after :]:
             x = block(x, bias)
         return self.node_norm(x)
 
@@ -218,13 +327,18 @@ class NavTrunk(nn.Module):
         """Unroll over a sequence.
 
         obs: ``nodes`` (B, T, K, F), ``node_mask`` (B, T, K) bool, ``adjacency`` (B, T, K, K) bool,
-        ``robot_index`` (B, T) long. context_tokens: (B, T, N, C) or None. state: LSTM ``(h, c)`` each (1, B, d),
-        or None for zeros. Returns ``h2`` (B, T, d), ``z_N`` (B, T, K, d) and the final LSTM state.
+        ``robot_index`` (B, T) long, and for ``"nodemap"`` ``goal`` (B, T, 6). context_tokens: (B, T, N, C) or None.
+        state: LSTM ``(h, c)`` each (1, B, d), or None for zeros. Returns ``h2`` (B, T, d), ``z_N`` (B, T, K, d)
+        and the final LSTM state.
         """
         nodes = obs["nodes"]
         b, t, k, _ = nodes.shape
+        if self.context_proj is not None and context_tokens is None:
+            raise ValueError("this network was built with a context encoder: context_tokens are required")
+        tokens = self.token_set(obs, context_tokens, b * t) if self.context_attn is not None else None
         node_mask = obs["node_mask"].reshape(b * t, k)
-        z_n = self.encode_nodes(nodes.reshape(b * t, k, -1), node_mask, obs["adjacency"].reshape(b * t, k, k))
+        z_n = self.encode_nodes(nodes.reshape(b * t, k, -1), node_mask, obs["adjacency"].reshape(b * t, k, k),
+                                tokens)
         robot = obs["robot_index"].reshape(b * t)
         robot_emb = z_n[torch.arange(b * t, device=nodes.device), robot]
         weights = node_mask.unsqueeze(-1).to(z_n.dtype)
@@ -235,10 +349,7 @@ class NavTrunk(nn.Module):
         else:
             h, state = x, None
         h = h.reshape(b * t, -1)
-        if self.context_attn is not None:
-            if context_tokens is None:
-                raise ValueError("this network was built with a context encoder: context_tokens are required")
-            tokens = self.context_proj(context_tokens.reshape(b * t, *context_tokens.shape[2:]))
+        if tokens is not None:
             h = self.context_attn(h, tokens)
         # Rows without any node exist only as replay padding; let them attend everything rather than produce NaN.
         allowed = node_mask | ~node_mask.any(dim=1, keepdim=True)

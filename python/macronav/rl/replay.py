@@ -5,10 +5,11 @@ holds observation ``o_t`` and, for ``t < T``, the transition ``(a_t, r_t, termin
 entry holds the final observation (needed to bootstrap a time-out) and ``action = -1``. The oldest entries are
 overwritten first, so an entry whose episode id and step number still match is intact.
 
-A sample is a window of ``W = burn_in + seq_len + 1`` entries starting ``b <= burn_in`` steps before a uniformly
+A sample is a window of ``W = burn_in + seq_len + horizon`` entries starting ``b <= burn_in`` steps before a uniformly
 drawn transition (fewer when the episode starts, or its start was overwritten, closer than that). The LSTM is unrolled
 from zeros over the whole window; the first ``b`` steps only warm its state up (burn-in), the next ``seq_len``
-transitions carry the loss (``loss_mask``), and every transition's next observation is the following entry.
+transitions carry the loss (``loss_mask``), and every transition's next observation is the following entry. The last
+``horizon - 1`` transitions only feed the n-step targets of the loss transitions (``horizon = n``).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from macronav._atomic import atomic_write
 OBS_DTYPES: dict[str, Any] = {
     "context": np.float16,
     "context_tokens": np.float16,  # (N, C) tokens of a frozen encoder, stored instead of the context
+    "goal": np.float32,
     "nodes": np.float32,
     "node_mask": np.bool_,
     "action_mask": np.bool_,
@@ -104,21 +106,21 @@ class SequenceReplay:
         """Number of stored transitions that can be sampled."""
         return int(np.count_nonzero(self.action >= 0))
 
-    def sample(self, batch_size: int, seq_len: int, burn_in: int) -> dict[str, Any]:
+    def sample(self, batch_size: int, seq_len: int, burn_in: int, horizon: int = 1) -> dict[str, Any]:
         """A batch of windows.
 
-        Returns ``obs``: field -> (B, W, ...) with ``W = burn_in + seq_len + 1``; ``action``, ``reward``,
+        Returns ``obs``: field -> (B, W, ...) with ``W = burn_in + seq_len + horizon``; ``action``, ``reward``,
         ``terminated``, ``valid``, ``loss_mask``: (B, W-1) for the transition leaving each entry (``valid``: the
         transition and its next observation exist; ``loss_mask``: valid and inside the loss part); plus
         ``episode_id``, ``step`` (B, W) for checks (``-1`` episode id on entries outside the sampled episode).
         """
-        if seq_len < 1 or burn_in < 0:
-            raise ValueError(f"need seq_len >= 1 and burn_in >= 0, got {seq_len}, {burn_in}")
+        if seq_len < 1 or burn_in < 0 or horizon < 1:
+            raise ValueError(f"need seq_len >= 1, burn_in >= 0 and horizon >= 1, got {seq_len}, {burn_in}, {horizon}")
         candidates = np.flatnonzero(self.action >= 0)
         if len(candidates) == 0:
             raise ValueError("the replay buffer is empty")
         chosen = self.rng.choice(candidates, size=batch_size, replace=True)
-        width = burn_in + seq_len + 1
+        width = burn_in + seq_len + horizon
         cap = self.capacity
         episodes = self.episode_id[chosen]
         steps = self.step[chosen]

@@ -105,7 +105,8 @@ class RolloutWorker:
         if cache_tokens and not (self.model.branch is not None and self.model.branch.frozen):
             raise ValueError("cache_tokens needs a frozen context encoder")
         self.cache_tokens = cache_tokens
-        self.context_field = ("context_tokens" if cache_tokens else "context") if self.model.uses_context else None
+        fields = self.model.observation_fields
+        self.fields = tuple("context_tokens" if f == "context" and cache_tokens else f for f in fields)
         seq = np.random.SeedSequence(list(seed_key))
         self.rng = np.random.default_rng(seq)
         self.torch_gen = torch.Generator().manual_seed(int(seq.generate_state(1)[0]))
@@ -158,7 +159,7 @@ class RolloutWorker:
             if terminated or truncated:
                 episodes.append(
                     EpisodeRecord(
-                        observations=stack_observations(self._observations, self.context_field),
+                        observations=stack_observations(self._observations, self.fields),
                         actions=np.asarray(self._actions, np.int64),
                         rewards=np.asarray(self._rewards, np.float32),
                         terminated=bool(terminated),  # success wins over a simultaneous time-out

@@ -1,9 +1,13 @@
 """Discrete soft actor-critic over candidate nodes (SPEC §8; Christodoulou 2019), with recurrent networks.
 
-- Twin critics ``Q1, Q2`` with Polyak-averaged targets (``tau``), discount ``gamma``.
+- Twin critics ``Q1, Q2`` with target copies updated by Polyak averaging (``tau``) or a periodic hard copy
+  (``target_copy_every``), discount ``gamma``.
 - Soft value of a state: ``V(s) = Σ_a π(a|s) [min_j Q'_j(s, a) - α log π(a|s)]`` over the *valid* actions only.
-- Critic target ``y = r + γ (1 - terminated) V(s')``; ``terminated`` is true only on success, so a time-out
-  bootstraps from its final observation (SPEC §4, §8 [avoid]).
+- Critic target: the ``n``-step return ``y_t = Σ_{k<m} γ^k c·r_{t+k} + γ^m (1 - terminated) V(s_{t+m})`` with
+  ``m = min(n, steps to the end of the episode)`` and ``c = reward_scale``. ``terminated`` is true only on success,
+  so a time-out bootstraps from its final observation (docs/method.md). n-step returns carry the goal reward ``n``
+  decisions back per update instead of one, which is what lets values reach a goal 30-60 decisions away within a
+  budget of ~10^4 updates.
 - Actor loss ``Σ_a π(a|s) [α log π(a|s) - min_j Q_j(s, a)]``; temperature loss ``log α · (H(π(·|s)) - H̄(s))`` with
   the per-state target entropy ``H̄(s) = target_entropy_frac · log |valid actions of s|``.
 - Masks enter every softmax and expectation; invalid actions get probability exactly 0. No tensor handed in is
@@ -32,15 +36,28 @@ from macronav.models.registry import ContextBranch, branch_metadata, rebuild_con
 class SACConfig:
     """Hyper-parameters of the SAC update.
 
-    gamma: discount (0.99). tau: Polyak rate of the target networks (0.005). actor_lr, critic_lr, alpha_lr: Adam
-    learning rates (the paper uses 1e-5 for its 500k-step GPU run). encoder_lr: learning rate of the fine-tuned
-    context encoder (critic optimiser). init_alpha: initial temperature. target_entropy_frac: ``H̄`` as a fraction of
-    ``log |valid actions|``. grad_clip: max global gradient norm per optimiser. batch_size: windows per update.
-    seq_len, burn_in: transitions with loss / warm-up steps per window (see ``SequenceReplay``).
+    Attributes:
+        gamma: discount (0.99, the paper's).
+        n_step: length ``n`` of the bootstrapped return (1 = the one-step SAC target).
+        reward_scale: factor ``c`` applied to rewards in the critic target. Episode returns are ~100 in metres of
+            progress; 0.1 keeps Q values and TD errors O(1-10), so gradient clipping is the exception.
+        tau: Polyak rate of the target networks per update (used when ``target_copy_every`` is 0).
+        target_copy_every: copy the critics into their targets every this many updates instead (0 = Polyak).
+        actor_lr, critic_lr, alpha_lr: Adam learning rates (the paper uses 1e-5 for its 500k-step GPU run).
+        encoder_lr: learning rate of the fine-tuned context encoder (critic optimiser).
+        init_alpha: initial temperature.
+        target_entropy_frac: ``H̄`` as a fraction of ``log |valid actions|``.
+        grad_clip: max global gradient norm per optimiser.
+        batch_size: windows per update.
+        seq_len: transitions with a loss per window.
+        burn_in: warm-up steps of the LSTM per window (see ``SequenceReplay``).
     """
 
     gamma: float = 0.99
-    tau: float = 0.005
+    n_step: int = 5
+    reward_scale: float = 0.1
+    tau: float = 0.01
+    target_copy_every: int = 0
     actor_lr: float = 3e-4
     critic_lr: float = 3e-4
     alpha_lr: float = 3e-4
@@ -52,8 +69,61 @@ class SACConfig:
     seq_len: int = 8
     burn_in: int = 4
 
+    def __post_init__(self) -> None:
+        if not 0.0 < self.gamma <= 1.0:
+            raise ValueError(f"gamma must be in (0, 1], got {self.gamma!r}")
+        if not 0.0 < self.tau <= 1.0:
+            raise ValueError(f"tau must be in (0, 1], got {self.tau!r}")
+        if not self.reward_scale > 0:
+            raise ValueError(f"reward_scale must be > 0, got {self.reward_scale!r}")
+        for name in ("n_step", "batch_size", "seq_len"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
+        for name in ("burn_in", "target_copy_every"):
+            if int(getattr(self, name)) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "SACConfig":
+        """Inverse of :meth:`to_dict`; runs from before n-step returns keep their one-step, unscaled targets."""
+        data = dict(data)
+        data.setdefault("n_step", 1)
+        data.setdefault("reward_scale", 1.0)
+        return cls(**data)
+
+
+def n_step_targets(
+    reward: torch.Tensor, terminated: torch.Tensor, valid: torch.Tensor, value: torch.Tensor, gamma: float, n: int
+) -> torch.Tensor:
+    """n-step bootstrapped targets for every transition of a window.
+
+    reward, terminated, valid: (B, L) for the transitions leaving entries 0..L-1; value: (B, L + 1) the soft value
+    of every entry's observation. Transition ``t`` sums ``γ^k r_{t+k}`` over ``k < m``, where ``m <= n`` stops at
+    the first invalid transition (episode or window end) or after a terminal one, then adds ``γ^m V(s_{t+m})``
+    unless it hit a terminal. A time-out leaves its final observation valid, so it bootstraps. Entries with
+    ``valid[t]`` false get meaningless targets (callers mask them). Returns (B, L).
+    """
+    b, length = reward.shape
+    pad = lambda x, v: torch.cat([x, torch.full((b, n), v, dtype=x.dtype, device=x.device)], dim=1)  # noqa: E731
+    r, term, ok = pad(reward, 0.0), pad(terminated, False), pad(valid, False)
+    alive = ok[:, :length].clone()
+    total = torch.zeros_like(reward)
+    discount = torch.ones_like(reward)
+    steps = torch.zeros(b, length, dtype=torch.long, device=reward.device)
+    ended = torch.zeros(b, length, dtype=torch.bool, device=reward.device)
+    for k in range(n):
+        total = total + discount * r[:, k : k + length] * alive
+        discount = torch.where(alive, discount * gamma, discount)
+        steps = steps + alive.long()
+        hit = alive & term[:, k : k + length]
+        ended = ended | hit
+        alive = alive & ~hit & ok[:, k + 1 : k + 1 + length]
+    index = torch.arange(length, device=reward.device).unsqueeze(0) + steps
+    bootstrap = value.gather(1, index.clamp_max(value.shape[1] - 1))
+    return total + (~ended).to(reward.dtype) * discount * bootstrap
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -65,7 +135,7 @@ def obs_to_tensors(obs: dict[str, np.ndarray], device: torch.device | str = "cpu
     out = {}
     for key, value in obs.items():
         t = torch.as_tensor(np.asarray(value))
-        if key in ("context", "context_tokens", "nodes"):
+        if key in ("context", "context_tokens", "nodes", "goal"):
             t = t.float()
         elif key in ("node_mask", "action_mask", "adjacency"):
             t = t.bool()
@@ -78,11 +148,9 @@ def obs_to_tensors(obs: dict[str, np.ndarray], device: torch.device | str = "cpu
 GRAPH_FIELDS = ("nodes", "node_mask", "action_mask", "adjacency", "robot_index")
 
 
-def stack_observations(observations: list[dict[str, Any]], context_field: str | None) -> dict[str, np.ndarray]:
-    """A list of observation dicts -> field -> (T, ...) arrays: the graph fields plus ``context_field``
-    (``"context"``, ``"context_tokens"`` or None for no context)."""
-    keys = list(GRAPH_FIELDS) + ([context_field] if context_field else [])
-    return {k: np.stack([np.asarray(o[k]) for o in observations]) for k in keys}
+def stack_observations(observations: list[dict[str, Any]], fields: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """A list of observation dicts -> field -> (T, ...) arrays for each of ``fields``."""
+    return {k: np.stack([np.asarray(o[k]) for o in observations]) for k in fields}
 
 
 def branch_tokens(branch: ContextBranch | None, obs: dict[str, torch.Tensor]) -> torch.Tensor | None:
@@ -116,11 +184,28 @@ class PolicyModel(nn.Module):
         self.max_nodes = int(max_nodes)
         self.context_size = int(context_size)
         self.branch = branch
-        self.actor = Actor(policy_config, node_features, branch.out_dim if branch is not None else None)
+        self.actor = Actor(policy_config, node_features, self.context_dim)
 
     @property
     def uses_context(self) -> bool:
         return self.branch is not None
+
+    @property
+    def context_dim(self) -> int | None:
+        """Token width ``C`` of the context branch (None without one)."""
+        return self.branch.out_dim if self.branch is not None else None
+
+    @property
+    def observation_fields(self) -> tuple[str, ...]:
+        """The observation keys this policy reads (``context`` only with a context encoder, ``goal`` only for the
+        ``"nodemap"`` architecture)."""
+        fields = GRAPH_FIELDS + (("goal",) if self.policy_config.arch == "nodemap" else ())
+        return fields + (("context",) if self.uses_context else ())
+
+    def initial_state(self, batch_size: int = 1) -> LSTMState:
+        """Zero LSTM state ``(h, c)``, each (1, batch_size, d) (what ``state=None`` means)."""
+        d = self.policy_config.embed_dim
+        return torch.zeros(1, batch_size, d), torch.zeros(1, batch_size, d)
 
     def context_tokens(self, obs: dict[str, torch.Tensor]) -> torch.Tensor | None:
         """(B, T, 1, S, S) context -> (B, T, N, C) tokens, or None without a context branch. Precomputed
@@ -144,9 +229,10 @@ class PolicyModel(nn.Module):
         self, obs: dict[str, Any], state: LSTMState | None, *, greedy: bool, generator: torch.Generator | None = None
     ) -> tuple[int, LSTMState | None]:
         """One env observation (numpy, no batch axes) -> (node index, new state). Greedy = argmax, else sample."""
-        keep = set(GRAPH_FIELDS)
-        if self.uses_context:
-            keep.add("context_tokens" if "context_tokens" in obs else "context")
+        keep = set(self.observation_fields)
+        if self.uses_context and "context_tokens" in obs:
+            keep.discard("context")
+            keep.add("context_tokens")
         batch = obs_to_tensors({k: np.asarray(obs[k])[None, None] for k in keep})
         logits, state = self.forward(batch, state)
         probs, _ = masked_probs_and_log_probs(logits[0, 0], batch["action_mask"][0, 0])
@@ -206,10 +292,9 @@ class SACLearner:
         self.config = config
         self.device = torch.device(device)
         self.policy = policy.to(self.device)
-        context_dim = policy.branch.out_dim if policy.branch is not None else None
         pc, nf = policy.policy_config, policy.node_features
-        self.critic1 = Critic(pc, nf, context_dim).to(self.device)
-        self.critic2 = Critic(pc, nf, context_dim).to(self.device)
+        self.critic1 = Critic(pc, nf, policy.context_dim).to(self.device)
+        self.critic2 = Critic(pc, nf, policy.context_dim).to(self.device)
         self.target1 = copy.deepcopy(self.critic1).requires_grad_(False)
         self.target2 = copy.deepcopy(self.critic2).requires_grad_(False)
         branch = policy.branch
@@ -252,10 +337,9 @@ class SACLearner:
             target_tokens = branch_tokens(self.target_branch, obs)
             tq1, _ = self.target1(obs, target_tokens)
             tq2, _ = self.target2(obs, target_tokens)
-            next_probs, next_log_probs = probs.detach()[:, 1:], log_probs.detach()[:, 1:]
-            next_q = torch.minimum(tq1, tq2)[:, 1:]
-            next_v = (next_probs * (next_q - alpha * next_log_probs)).sum(-1)
-            target = reward + cfg.gamma * (1.0 - done) * next_v
+            soft_v = (probs.detach() * (torch.minimum(tq1, tq2) - alpha * log_probs.detach())).sum(-1)  # (B, W)
+            valid = torch.as_tensor(batch["valid"], device=self.device).bool()
+            target = n_step_targets(reward * cfg.reward_scale, done.bool(), valid, soft_v, cfg.gamma, cfg.n_step)
 
         norm = weight.sum().clamp_min(1.0)
         q1_a = q1[:, :-1].gather(-1, action.unsqueeze(-1)).squeeze(-1)
@@ -293,13 +377,19 @@ class SACLearner:
         self.critic_opt.step()
         self.actor_opt.step()
         self.alpha_opt.step()
-        polyak_update(self.target1, self.critic1, cfg.tau)
-        polyak_update(self.target2, self.critic2, cfg.tau)
-        if self.encoder_trained:
-            polyak_update(self.target_branch, self.policy.branch, cfg.tau)
         self.updates += 1
+        if cfg.target_copy_every > 0:
+            rate = 1.0 if self.updates % cfg.target_copy_every == 0 else 0.0
+        else:
+            rate = cfg.tau
+        if rate > 0:
+            polyak_update(self.target1, self.critic1, rate)
+            polyak_update(self.target2, self.critic2, rate)
+            if self.encoder_trained:
+                polyak_update(self.target_branch, self.policy.branch, rate)
         stats = {k: float(v.detach()) for k, v in out.items()}
-        stats.update(alpha=self.alpha, grad_norm_critic=float(grad_critic), grad_norm_actor=float(grad_actor))
+        stats.update(alpha=self.alpha, grad_norm_critic=float(grad_critic), grad_norm_actor=float(grad_actor),
+                     critic_clipped=float(float(grad_critic) > cfg.grad_clip))
         return stats
 
     # ------------------------------------------------------------------ persistence

@@ -69,6 +69,7 @@ class ToyNavEnv(gym.Env):
         self.observation_space = spaces.Dict(
             {
                 "context": spaces.Box(-1.0, 1.0, (1, s, s), np.float32),
+                "goal": spaces.Box(-1.0, 1.0, (6,), np.float32),
                 "nodes": spaces.Box(-np.inf, np.inf, (k_max, len(self.NODE_FEATURES)), np.float32),
                 "node_mask": spaces.MultiBinary(k_max),
                 "action_mask": spaces.MultiBinary(k_max),
@@ -173,8 +174,13 @@ class ToyNavEnv(gym.Env):
         nodes[:, 4:6] = (positions - self._robot) / c.local_radius
         nodes[:, 6] = np.clip(dist / c.world_size, 0, 1)
         nodes[node_mask == 0] = 0.0
+        gap = float(np.linalg.norm(self._goal - self._robot))
+        rel = (self._goal - self._robot) / (c.world_size / 2)
+        goal = np.array([*np.clip(rel, -1, 1), *((self._goal - self._robot) / max(gap, 1e-9)),
+                         min(gap / c.world_size, 1.0), 1.0], np.float32)
         return {
             "context": self._context(),
+            "goal": goal,
             "nodes": nodes,
             "node_mask": node_mask,
             "action_mask": action_mask,

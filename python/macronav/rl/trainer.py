@@ -89,7 +89,7 @@ class TrainConfig:
         data = dict(data)
         data["env"] = EnvSpec(**data["env"])
         data["val_env"] = EnvSpec(**data["val_env"]) if data.get("val_env") else None
-        data["sac"] = SACConfig(**data["sac"])
+        data["sac"] = SACConfig.from_dict(data["sac"])
         return cls(**data)
 
 
@@ -119,6 +119,7 @@ def probe_env(spec: EnvSpec) -> dict[str, Any]:
         "node_features": int(np.shape(obs["nodes"])[1]),
         "max_nodes": int(np.shape(obs["nodes"])[0]),
         "context_size": int(np.shape(obs["context"])[-1]),
+        "goal_features": int(np.shape(obs["goal"])[0]) if "goal" in obs else 0,
     }
 
 
@@ -266,6 +267,8 @@ class Trainer:
             "adjacency": (sizes["max_nodes"], sizes["max_nodes"]),
             "robot_index": (),
         }
+        if "goal" in policy.observation_fields:
+            obs_shapes["goal"] = (sizes["goal_features"],)
         if config.cache_tokens:
             if not (policy.branch is not None and policy.branch.frozen):
                 raise ValueError("cache_tokens needs a frozen context encoder (--freeze-encoder)")
@@ -374,7 +377,7 @@ class Trainer:
                     n_updates = max(0, int(owed) - self.learner.updates)
                     t0 = time.perf_counter()
                     for _ in range(n_updates):
-                        batch = self.replay.sample(sac.batch_size, sac.seq_len, sac.burn_in)
+                        batch = self.replay.sample(sac.batch_size, sac.seq_len, sac.burn_in, sac.n_step)
                         last_stats = self.learner.update(batch)
                     update_s = time.perf_counter() - t0
                 results: list[RoundResult] = backend.finish_round()
