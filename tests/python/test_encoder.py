@@ -19,8 +19,8 @@ def tiny(**kw) -> ContextEncoder:
 
 def test_small_preset_shapes_and_attributes():
     enc = build_encoder("small")
-    assert (enc.input_size, enc.patch_size, enc.num_tokens, enc.out_dim) == (64, 4, 256, 64)
-    out = enc(torch.zeros(2, 1, 64, 64))
+    assert (enc.input_size, enc.patch_size, enc.num_tokens, enc.out_dim) == (128, 8, 256, 64)
+    out = enc(torch.zeros(2, 1, 128, 128))
     assert out.shape == (2, 256, 64) and torch.isfinite(out).all()
 
 

@@ -2,7 +2,9 @@
 
 1. Training samples/s (forward, backward, AdamW step) per SSL task and for the uniform task mix, small and
    paper presets, on synthetic room maps (the compute does not depend on map content).
-2. Forward + backward time of our ``ContextEncoder`` against ``timm``'s ``VisionTransformer`` of the same size
+2. Steps/s of the whole pre-training loop (``Pretrainer.run``'s step: batch assembly from int8 shards, flips,
+   noise, masks, forward, backward, AdamW), small preset, uniform task mix, on synthetic int8 maps.
+3. Forward + backward time of our ``ContextEncoder`` against ``timm``'s ``VisionTransformer`` of the same size
    (input, patch, width, depth, heads, MLP ratio; no class token), timed alternately in the same run.
    Target: ours is not slower (ratio timm / ours >= 1).
 """
@@ -118,6 +120,34 @@ def import_timm_vit() -> tuple[type, str]:
         return module.VisionTransformer, f"torchvision stubbed ({type(err).__name__}: {str(err)[:60]})"
 
 
+def pipeline_rate(preset: str, batch: int, steps: int, threads: int) -> dict[str, float]:
+    """Steps/s and samples/s of ``Pretrainer``'s full training step (data, masks, model, optimiser), task mix."""
+    import tempfile  # noqa: PLC0415
+
+    from macronav.ssl.train import PretrainConfig, Pretrainer  # noqa: PLC0415
+
+    size = build_encoder(preset).input_size
+    maps = (synthetic_maps(256, size).numpy()[:, 0] * 127).astype(np.int8)
+    with tempfile.TemporaryDirectory() as tmp:
+        config = PretrainConfig(preset=preset, out=tmp, steps=steps + 3, batch_size=batch, threads=threads,
+                                device="cpu", figures=False)
+        trainer = Pretrainer(config, train_maps=maps, val_maps=maps[:32])
+        run_steps = getattr(trainer, "run_steps", None)
+        for _ in range(3):  # warm-up
+            trainer.train_step()
+        t0 = time.perf_counter()
+        if run_steps is not None:  # the prefetching loop, when the trainer has one
+            run_steps(steps)
+        else:
+            for _ in range(steps):
+                trainer.train_step()
+        dt = time.perf_counter() - t0
+        close = getattr(trainer, "close", None)
+        if close is not None:
+            close()
+    return {"steps_per_s": steps / dt, "samples_per_s": steps * batch / dt}
+
+
 def ours_vs_timm(preset: str, batch: int, repeats: int, device: torch.device) -> Row:
     """Forward + backward of the full token sequence, ours against timm's ViT of the same size, alternated."""
     VisionTransformer, note = import_timm_vit()
@@ -160,6 +190,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--threads", type=int, default=0, help="torch threads (0 = default)")
     parser.add_argument("--device", choices=("cpu", "cuda"), default="cpu")
     parser.add_argument("--presets", default="small,paper")
+    parser.add_argument("--pipeline-steps", type=int, default=30, help="timed steps of the full loop (0 = skip)")
     args = parser.parse_args(argv)
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -172,7 +203,14 @@ def main(argv: list[str] | None = None) -> int:
         batch = args.small_batch if preset == "small" else args.paper_batch
         rates = training_rates(preset, batch, args.repeats, device)
         print(f"| {preset} | {batch} | " + " | ".join(f"{rates[t]:.3g}" for t in TASKS) + f" | {rates['mix']:.3g} |", flush=True)
-        rows.append(ours_vs_timm(preset, batch, args.repeats, device))
+        try:
+            rows.append(ours_vs_timm(preset, batch, args.repeats, device))
+        except ImportError as err:  # timm is optional
+            print(f"(no timm comparison: {err})")
+    if args.pipeline_steps and "small" in args.presets.split(","):
+        r = pipeline_rate("small", args.small_batch, args.pipeline_steps, args.threads)
+        print(f"\nfull pre-training loop, small preset, batch {args.small_batch}, task mix: "
+              f"{r['steps_per_s']:.3f} steps/s ({r['samples_per_s']:.1f} samples/s)", flush=True)
     print()
     print(format_table(rows))
     return 0

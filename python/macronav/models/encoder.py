@@ -8,12 +8,16 @@ post-norm as in the paper's equations, pre-norm as an option) produce ``N`` toke
 Two presets, each a factory function:
 
 - :func:`paper_config`: 224 input, P = 8 (784 tokens), d = 512, L = 6, 4 heads, MLP ratio 2.
-- :func:`small_config`: 64 input (the env's default ``context_size``), P = 4 (a 16 x 16 patch grid, 256 tokens),
-  d = 64, L = 4, 4 heads, MLP ratio 2 (0.15 M parameters). Why: keeping a 16 x 16 patch grid keeps the SSL
-  masks meaningful (FOV radii 6.4 / 7.6 patches, SPM walks of ~77 steps; a patch is 3.2 m of the env's 51.2 m
-  window), while d = 64 and L = 4 cut the training compute per sample ~60x against the paper preset. Measured on
-  the shared 2-core machine (1 thread, under load), d = 64 trains 2.2x faster than d = 128 for the uniform task
-  mix (16 vs 7 samples/s), which is what lets an hour of joint pre-training see ~50k samples.
+- :func:`small_config`: 128 input (the env's default ``context_size``: a 102.4 m window at 0.8 m pixels), P = 8
+  (a 16 x 16 patch grid, 256 tokens, 6.4 m patches), d = 64, L = 4, 4 heads, MLP ratio 2 (0.16 M parameters).
+  Why: keeping a 16 x 16 patch grid keeps the SSL masks meaningful (FOV radii 6.4 / 7.6 patches, SPM walks of
+  ~77 steps) and the token count, hence the attention cost, of the earlier 64 px / P = 4 preset, while d = 64
+  and L = 4 cut the training compute per sample ~60x against the paper preset. Measured on the shared 2-core
+  machine (1 thread, under load), d = 64 trains 2.2x faster than d = 128 for the uniform task mix.
+  Checkpoints store their own config, so encoders trained on the previous 64 px context still load.
+
+The input is the 1-channel belief context alone: the goal is not drawn into it (the policy adds its own goal
+token, observation ``goal``), so neither the encoder nor the SSL tasks need a goal channel.
 
 The SSL tasks use the building blocks directly: :meth:`ContextEncoder.embed` (projection, no position),
 :attr:`ContextEncoder.pos_embedding`, and :meth:`ContextEncoder.encode` (blocks over any token subset, with an
@@ -51,8 +55,8 @@ class EncoderConfig:
         in_chans: input channels (1 for a context map).
     """
 
-    input_size: int = 64
-    patch_size: int = 4
+    input_size: int = 128
+    patch_size: int = 8
     dim: int = 64
     depth: int = 4
     heads: int = 4
@@ -105,8 +109,8 @@ def paper_config(**overrides) -> EncoderConfig:
 
 
 def small_config(**overrides) -> EncoderConfig:
-    """The CPU preset: 64 x 64 input, P = 4 (256 tokens), d = 64, L = 4, 4 heads, MLP ratio 2 (see module doc)."""
-    return replace(EncoderConfig(input_size=64, patch_size=4, dim=64, depth=4, heads=4, mlp_ratio=2.0), **overrides)
+    """The CPU preset: 128 x 128 input, P = 8 (256 tokens), d = 64, L = 4, 4 heads, MLP ratio 2 (see module doc)."""
+    return replace(EncoderConfig(input_size=128, patch_size=8, dim=64, depth=4, heads=4, mlp_ratio=2.0), **overrides)
 
 
 PRESETS = {"paper": paper_config, "small": small_config}

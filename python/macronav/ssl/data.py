@@ -1,12 +1,21 @@
 """Pre-training data: context maps of partial beliefs from simulated exploration, stored as int8 shards.
 
-Each sample is what the policy's encoder really sees (``NavEnv`` observation ``context``): the belief built by
-720-beam scans along a trajectory, rendered by ``core.render_context`` in a robot-centred window
-(``window_cells``, 256 cells = 51.2 m by default, as ``NavConfig.context_window_m``) at ``size`` pixels.
+Each sample is what the policy's encoder really sees: the 1-channel belief context (free +1, unknown 0,
+occupied -1), rendered by ``core.render_context`` in a robot-centred window (``window_cells``, 512 cells =
+102.4 m by default, as ``NavConfig.context_window_m``) at ``size`` pixels (128 = ``NavConfig.context_size``).
+The goal is not part of it (the policy adds a goal token of its own), so there is no goal channel.
 
-Per map: one ground-truth geodesic field to a random goal, several trajectories from random starts down that
-field (so legs follow real corridors), scans every ``scan_spacing_cells`` along each, and snapshots at random
-scan indices (early and late exploration stages alike). The belief restarts empty for each trajectory.
+Two simulators (``DataConfig.sim``):
+
+- ``"env"`` (default): the environment itself. One :class:`macronav.envs.NavEnv` episode per map (the
+  dungeon-nav map's marked start and goal, or a drawn pair on a procedural map), driven by a behaviour drawn
+  per episode from ``behaviours`` (the classical baselines: frontier, optimistic, random, greedy), with
+  ``epsilon`` random actions mixed in. The env scans at every vertex of the driven path and at most
+  ``NavConfig.scan_spacing_m`` apart, exactly as during RL, and each sample is the env's own ``context``
+  observation, snapshotted at a decision step with probability ``snapshot_p`` once the robot has moved at least
+  ``min_move_cells`` since the last snapshot (so consecutive snapshots are not near-copies).
+- ``"paths"`` (the previous data): trajectories down a ground-truth geodesic field from random starts, scans every
+  ``scan_spacing_cells``, snapshots at random scan indices.
 
 Shards: ``DIR/{split}-{k:05d}.npy``, int8 ``(n, S, S)`` holding ``round(127 * v)`` for ``v`` in [-1, 1];
 ``DIR/manifest.json`` lists shards, counts, sources and every generation setting.
@@ -43,20 +52,33 @@ class DataConfig:
     """How context maps are simulated.
 
     Attributes:
-        size: context map side ``S`` in pixels (encoder input size).
-        window_cells: side of the robot-centred belief window, cells (256 = 51.2 m at 0.2 m/cell).
+        size: context map side ``S`` in pixels (encoder input size; 128 = ``NavConfig.context_size``).
+        window_cells: side of the robot-centred belief window, cells (512 = 102.4 m at 0.2 m/cell).
+        sim: ``"env"`` (NavEnv episodes driven by baseline behaviours) or ``"paths"`` (ground-truth paths).
+        behaviours: ``"name:weight,..."`` mix of ``macronav.baselines`` policies, one drawn per episode (env).
+        epsilon: per-episode probabilities of a random action instead of the behaviour's, one drawn per episode.
+        snapshot_p: probability of keeping a decision step's context (env).
+        min_move_cells: distance the robot must have moved since the last snapshot (env; 7.5 = 1.5 m).
+        max_steps: decision steps per episode (env; ``NavConfig.max_steps``).
         sensor_range_cells: LiDAR range, cells (100 = 20 m).
         n_beams: LiDAR beams per scan.
-        scan_spacing_cells: distance between scans along a trajectory, cells (7.5 = 1.5 m).
+        scan_spacing_cells: distance between scans along a trajectory, cells (paths; 7.5 = 1.5 m; the env
+            scans at ``NavConfig.scan_spacing_m``).
         clearance_cells: robot clearance used for start/goal cells and paths (1 = 0.2 m).
-        trajectories_per_map: trajectories simulated on each map (one shared geodesic field).
-        snapshots_per_trajectory: context maps taken from each trajectory, at distinct random scan indices.
+        trajectories_per_map: trajectories simulated on each map (paths; one shared geodesic field).
+        snapshots_per_trajectory: context maps taken from each trajectory, at distinct random scan indices (paths).
         map_width, map_height: size of procedural maps, cells.
         map_style: ``core.generate_map`` style of procedural maps.
     """
 
-    size: int = 64
-    window_cells: int = 256
+    size: int = 128
+    window_cells: int = 512
+    sim: str = "env"
+    behaviours: str = "frontier:0.25,optimistic:0.3,random:0.3,greedy:0.15"
+    epsilon: tuple[float, ...] = (0.0, 0.1, 0.25)
+    snapshot_p: float = 0.5
+    min_move_cells: float = 7.5
+    max_steps: int = 128
     sensor_range_cells: float = 100.0
     n_beams: int = 720
     scan_spacing_cells: float = 7.5
@@ -77,9 +99,34 @@ class DataConfig:
                 raise ValueError(f"DataConfig.{name} must be positive, got {getattr(self, name)!r}")
         if not self.clearance_cells >= 0:
             raise ValueError(f"DataConfig.clearance_cells must be >= 0, got {self.clearance_cells!r}")
+        if self.sim not in ("env", "paths"):
+            raise ValueError(f"DataConfig.sim must be 'env' or 'paths', got {self.sim!r}")
+        object.__setattr__(self, "epsilon", tuple(float(e) for e in self.epsilon))
+        if not self.epsilon or any(not 0 <= e <= 1 for e in self.epsilon):
+            raise ValueError(f"DataConfig.epsilon must be probabilities, got {self.epsilon!r}")
+        if not 0 < self.snapshot_p <= 1 or self.min_move_cells < 0 or self.max_steps <= 0:
+            raise ValueError("DataConfig needs 0 < snapshot_p <= 1, min_move_cells >= 0 and max_steps > 0")
+        self.behaviour_mix()  # validates the names and weights
+
+    def behaviour_mix(self) -> tuple[list[str], np.ndarray]:
+        """``(names, probabilities)`` of :attr:`behaviours`."""
+        names, weights = [], []
+        for item in filter(None, (t.strip() for t in self.behaviours.split(","))):
+            name, _, w = item.partition(":")
+            if name not in ("frontier", "optimistic", "random", "greedy", "oracle"):
+                raise ValueError(f"DataConfig.behaviours: unknown behaviour {name!r}")
+            names.append(name)
+            weights.append(float(w) if w else 1.0)
+        weights = np.asarray(weights, dtype=np.float64)
+        if not names or (weights < 0).any() or weights.sum() <= 0:
+            raise ValueError(f"DataConfig.behaviours needs positive weights, got {self.behaviours!r}")
+        return names, weights / weights.sum()
 
     @property
     def samples_per_map(self) -> int:
+        """Expected samples per map, used to plan how many maps to simulate."""
+        if self.sim == "env":
+            return 30
         return self.trajectories_per_map * self.snapshots_per_trajectory
 
 
@@ -139,6 +186,7 @@ class MapJob:
     kind: str
     ref: str
     seed: int  # trajectory seed
+    variant: int = 0  # k-th use of the same dungeon map: 0 = its marked start and goal, > 0 = a drawn pair
 
     def load(self, config: DataConfig) -> np.ndarray:
         if self.kind == "dungeon":
@@ -167,10 +215,14 @@ def plan_jobs(sources: list[str], n_samples: int, split: str, config: DataConfig
             picks = rng.permutation(len(files))
             picks = np.concatenate([picks] * math.ceil(count / len(files)))[:count] if count else picks[:0]
             refs = [str(files[int(i)]) for i in picks]
-        jobs += [MapJob("procedural" if src == "procedural" else "dungeon", r, 0) for r in refs]
+        kind = "procedural" if src == "procedural" else "dungeon"
+        uses: dict[str, int] = {}
+        for r in refs:
+            jobs.append(MapJob(kind, r, 0, uses.get(r, 0) if kind == "dungeon" else 0))
+            uses[r] = uses.get(r, 0) + 1
     order = rng.permutation(len(jobs))
     seeds = rng.integers(0, 2**31 - 1, size=len(jobs))
-    return [MapJob(jobs[i].kind, jobs[i].ref, int(s)) for i, s in zip(order, seeds)]
+    return [MapJob(jobs[i].kind, jobs[i].ref, int(s), jobs[i].variant) for i, s in zip(order, seeds)]
 
 
 # ---------------------------------------------------------------- simulation
@@ -230,8 +282,111 @@ def simulate_map(truth: np.ndarray, config: DataConfig, seed: int) -> np.ndarray
     return np.stack(out) if out else np.zeros((0, config.size, config.size), dtype=np.int8)
 
 
+_ENVS: dict = {}
+
+
+def _nav_env(config: DataConfig):
+    """One NavEnv per process and data config: context window and size from ``config``, the rest NavConfig defaults."""
+    key = (config.size, config.window_cells, config.max_steps, config.sensor_range_cells, config.n_beams)
+    if key not in _ENVS:
+        from macronav.envs import NavConfig, NavEnv  # noqa: PLC0415
+
+        _ENVS[key] = NavEnv(NavConfig(
+            context_size=config.size, context_window_m=config.window_cells * 0.2, max_steps=config.max_steps,
+            sensor_range_m=config.sensor_range_cells * 0.2, n_beams=config.n_beams, procedural_seed_offset=0,
+            map_width=config.map_width, map_height=config.map_height, map_style=config.map_style,
+            record_timings=False))
+    return _ENVS[key]
+
+
+def start_episode(job: MapJob, config: DataConfig, seed: int):
+    """Reset the process's NavEnv on ``job``'s map: ``(env, obs)``. Dungeon maps use their marked start and goal;
+    procedural maps (seed ``job.ref``) a start-goal pair drawn by the env. A dungeon map simulated again
+    (``job.variant > 0``) gets a drawn start-goal pair too, so that repeated maps do not repeat episodes."""
+    env = _nav_env(config)
+    if job.kind == "dungeon":
+        from macronav.envs.sources import clearance_cells, draw_start_goal  # noqa: PLC0415
+        from macronav.maps import read_dungeon  # noqa: PLC0415
+
+        gridmap, start, goal = read_dungeon(Path(job.ref))
+        if job.variant:
+            grid = np.ascontiguousarray(gridmap.grid, dtype=np.int8)
+            res = float(gridmap.resolution)
+            start, goal, _ = draw_start_goal(grid, clearance_cells(env.config.robot_radius_m, res),
+                                             env.config.min_goal_distance_m / res, None,
+                                             np.random.default_rng([seed, job.variant]))
+        obs, _ = env.reset(seed=seed, options={
+            "grid": np.ascontiguousarray(gridmap.grid, dtype=np.int8), "start": start, "goal": goal,
+            "resolution": float(gridmap.resolution), "episode_id": f"dungeon-{Path(job.ref).stem}"})
+    else:
+        obs, _ = env.reset(seed=seed, options={"episode_seed": int(job.ref)})
+    return env, obs
+
+
+def behaviour_policy(name: str, seed: int):
+    """A :mod:`macronav.baselines` policy for data generation (random ones seeded by ``seed``)."""
+    from macronav.baselines import make_policy  # noqa: PLC0415
+
+    if name == "random":
+        return make_policy("random", seed=seed)
+    if name == "optimistic":
+        return make_policy("optimistic", coarsen=4)  # a coarser field: same behaviour class, 4x cheaper
+    return make_policy(name)
+
+
+def explore_episode(job: MapJob, config: DataConfig, seed: int, visit=None) -> dict:
+    """Run one NavEnv episode on ``job`` under a drawn behaviour. ``visit(env, obs, step)`` (if given) is called
+    at every decision step, the reset included. Returns ``{"behaviour", "epsilon", "steps", "success"}``."""
+    rng = np.random.default_rng(seed)
+    names, probs = config.behaviour_mix()
+    name = names[int(rng.choice(len(names), p=probs))]
+    epsilon = config.epsilon[int(rng.integers(len(config.epsilon)))]
+    env, obs = start_episode(job, config, int(rng.integers(2**31 - 1)))
+    policy = behaviour_policy(name, int(rng.integers(2**31 - 1)))
+    policy.reset(env)
+    step, done, success = 0, False, False
+    while True:
+        if visit is not None:
+            visit(env, obs, step)
+        if done:
+            break
+        valid = np.flatnonzero(obs["action_mask"])
+        if epsilon and rng.random() < epsilon:
+            action = int(valid[rng.integers(len(valid))])
+        else:
+            action = int(policy.act(obs, env))
+        obs, _, terminated, truncated, _ = env.step(action)
+        step += 1
+        done = terminated or truncated
+        success = success or terminated
+    return {"behaviour": name, "epsilon": epsilon, "steps": step, "success": success}
+
+
+def simulate_env_map(job: MapJob, config: DataConfig) -> np.ndarray:
+    """Context maps ``int8 (k, S, S)`` (``round(127 v)``): NavEnv ``context`` snapshots of one episode on ``job``."""
+    rng = np.random.default_rng([job.seed, 1])
+    out: list[np.ndarray] = []
+    last = [None]
+
+    def visit(env, obs, step):
+        pose = env.robot_xy
+        if last[0] is not None and np.hypot(*(pose - last[0])) < config.min_move_cells:
+            return
+        if rng.random() < config.snapshot_p:
+            out.append(np.rint(np.clip(obs["context"][0], -1.0, 1.0) * SCALE).astype(np.int8))
+            last[0] = pose
+
+    try:
+        explore_episode(job, config, job.seed, visit)
+    except RuntimeError:  # a procedural map without an admissible start-goal pair
+        pass
+    return np.stack(out) if out else np.zeros((0, config.size, config.size), dtype=np.int8)
+
+
 def _run_job(args: tuple[MapJob, DataConfig]) -> np.ndarray:
     job, config = args
+    if config.sim == "env":
+        return simulate_env_map(job, config)
     return simulate_map(job.load(config), config, job.seed)
 
 
@@ -351,19 +506,54 @@ def read_manifest(data_dir: str | Path) -> dict:
     return manifest
 
 
-def load_split(data_dir: str | Path, split: str) -> np.ndarray:
-    """All samples of ``split`` as int8 ``(n, S, S)`` (divide by :data:`SCALE` for [-1, 1])."""
+class ShardedMaps:
+    """Read-only int8 ``(n, S, S)`` samples spread over memory-mapped shards; ``maps[idx]`` gathers an index array
+    (or a slice) into one array, so a large data set stays in the page cache instead of the process's memory."""
+
+    def __init__(self, parts: list[np.ndarray]) -> None:
+        if not parts:
+            raise ValueError("ShardedMaps needs at least one shard")
+        self.parts = parts
+        self.starts = np.cumsum([0] + [len(p) for p in parts])
+        self.shape = (int(self.starts[-1]), *parts[0].shape[1:])
+        self.dtype = parts[0].dtype
+        self.ndim = len(self.shape)
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+    def __getitem__(self, idx) -> np.ndarray:
+        if isinstance(idx, slice):
+            idx = np.arange(*idx.indices(len(self)))
+        idx = np.asarray(idx, dtype=np.int64)
+        if idx.ndim == 0:
+            return self[idx[None]][0]
+        if idx.size and (idx.min() < 0 or idx.max() >= len(self)):
+            raise IndexError(f"index out of range for {len(self)} samples")
+        out = np.empty((len(idx), *self.shape[1:]), dtype=self.dtype)
+        shard = np.searchsorted(self.starts, idx, side="right") - 1
+        for k in np.unique(shard):
+            sel = np.flatnonzero(shard == k)
+            out[sel] = self.parts[int(k)][idx[sel] - self.starts[int(k)]]
+        return out
+
+
+def load_split(data_dir: str | Path, split: str, mmap: bool = False) -> "np.ndarray | ShardedMaps":
+    """All samples of ``split`` as int8 ``(n, S, S)`` (divide by :data:`SCALE` for [-1, 1]); ``mmap=True`` returns
+    a :class:`ShardedMaps` over memory-mapped shards instead of one array in memory."""
     manifest = read_manifest(data_dir)
     if split not in manifest["splits"]:
         raise ValueError(f"--data {data_dir}: manifest has no {split!r} split (has {sorted(manifest['splits'])})")
     parts = []
     for shard in manifest["splits"][split]["shards"]:
-        arr = np.load(Path(data_dir) / shard["file"], mmap_mode=None, allow_pickle=False)
+        arr = np.load(Path(data_dir) / shard["file"], mmap_mode="r" if mmap else None, allow_pickle=False)
         if arr.dtype != np.int8 or arr.ndim != 3 or len(arr) != shard["count"]:
             raise ValueError(f"{data_dir}/{shard['file']}: expected int8 (n={shard['count']}, S, S), got {arr.dtype} {arr.shape}")
         parts.append(arr)
     if not parts:
         raise ValueError(f"--data {data_dir}: split {split!r} is empty")
+    if mmap:
+        return ShardedMaps(parts)
     return np.concatenate(parts)
 
 

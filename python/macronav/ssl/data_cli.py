@@ -2,6 +2,8 @@
 
 Example: ``macronav ssl-data --maps ../shared/datasets/dungeon-nav procedural --n 20000 --out runs/ssl-data``
 writes ``train-*.npy`` (from training maps) and ``val-*.npy`` (from held-out maps) plus ``manifest.json``.
+By default each map is one NavEnv episode under a mix of baseline behaviours, snapshotting the env's own
+128 px / 102.4 m ``context`` observation (``--sim env``); ``--sim paths`` gives the previous ground-truth-path data.
 """
 
 from __future__ import annotations
@@ -19,8 +21,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--n", type=int, required=True, help="number of training samples")
     parser.add_argument("--n-val", type=int, default=None, help="validation samples from held-out maps (default n/20, >= 256)")
     parser.add_argument("--out", type=Path, required=True, help="output folder (shards + manifest.json)")
-    parser.add_argument("--size", type=int, default=64, help="context map side S (encoder input size)")
-    parser.add_argument("--window-cells", type=int, default=256, help="robot-centred window side, cells (NavConfig: 51.2 m / 0.2 m)")
+    parser.add_argument("--size", type=int, default=128, help="context map side S (encoder input size, NavConfig.context_size)")
+    parser.add_argument("--window-cells", type=int, default=512, help="robot-centred window side, cells (NavConfig: 102.4 m / 0.2 m)")
+    parser.add_argument("--sim", choices=("env", "paths"), default="env",
+                        help="env: NavEnv episodes under baseline behaviours (default); paths: ground-truth paths")
+    parser.add_argument("--behaviours", default=D.DataConfig.behaviours, help="env: name:weight,... of baselines")
+    parser.add_argument("--snapshot-p", type=float, default=D.DataConfig.snapshot_p, help="env: share of steps kept")
     parser.add_argument("--sensor-range-cells", type=float, default=100.0, help="LiDAR range in cells (20 m at 0.2 m/cell)")
     parser.add_argument("--trajectories-per-map", type=int, default=4)
     parser.add_argument("--snapshots-per-trajectory", type=int, default=4)
@@ -37,6 +43,9 @@ def run(args: argparse.Namespace) -> int:
     config = D.DataConfig(
         size=args.size,
         window_cells=args.window_cells,
+        sim=args.sim,
+        behaviours=args.behaviours,
+        snapshot_p=args.snapshot_p,
         sensor_range_cells=args.sensor_range_cells,
         trajectories_per_map=args.trajectories_per_map,
         snapshots_per_trajectory=args.snapshots_per_trajectory,

@@ -165,7 +165,7 @@ class Pretrainer:
         self.model = SSLModel(encoder, task_config_for(config.preset, **config.task_overrides)).to(self.device)
         self.optimizer = torch.optim.AdamW(_param_groups(self.model, config.weight_decay), lr=config.lr, betas=(0.9, 0.95))
         if train_maps is None:
-            train_maps = D.load_split(config.data, "train")
+            train_maps = D.load_split(config.data, "train", mmap=True)
         if val_maps is None:
             val_maps = D.load_split(config.data, "val") if config.data else train_maps[:0]
         s = encoder.input_size
