@@ -16,6 +16,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "ssl-data": ("macronav.ssl.data_cli", "write context-map shards for pre-training"),
     "pretrain": ("macronav.ssl.pretrain_cli", "pre-train the context encoder (SPM, FOV, MAE)"),
     "train": ("macronav.rl.cli", "train the policy with discrete SAC"),
+    "export": ("macronav.deploy.export", "export a trained policy to ONNX for the onboard planner"),
+    "ros": ("macronav.deploy.ros_node", "run the planner as a ROS 2 node (needs the [ros] extra)"),
 }
 
 
