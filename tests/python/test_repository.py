@@ -1,0 +1,53 @@
+"""The repository holds sources, documentation, small data and the shipped checkpoints, no generated artefacts."""
+
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+MAX_FILE = 5 * 2**20  # bytes, for every tracked file but the shipped checkpoints
+MAX_TOTAL = 10 * 2**20  # bytes, everything tracked, checkpoints included
+
+
+def tracked_files():
+    try:
+        out = subprocess.run(["git", "-C", str(ROOT), "ls-files", "-z"], capture_output=True, check=True, timeout=60)
+    except (OSError, subprocess.SubprocessError):
+        pytest.skip("not a git checkout")
+    return [ROOT / p for p in out.stdout.decode().split("\0") if p]
+
+
+def shipped_checkpoint(path: Path) -> bool:
+    return path.parent == ROOT / "checkpoints" and path.suffix == ".pt"
+
+
+def test_no_tracked_file_is_large_except_the_shipped_checkpoints():
+    files = [p for p in tracked_files() if p.is_file()]
+    large = [str(p.relative_to(ROOT)) for p in files if p.stat().st_size > MAX_FILE and not shipped_checkpoint(p)]
+    assert large == []
+    total = sum(p.stat().st_size for p in files)
+    assert total < MAX_TOTAL, f"{total / 2**20:.1f} MiB tracked"
+
+
+def test_no_generated_artefacts_are_tracked():
+    generated = []
+    for p in tracked_files():
+        rel = p.relative_to(ROOT)
+        if (
+            rel.parts[0] in ("runs", "out", "build")
+            or p.name.startswith("events.out.tfevents")
+            or (p.name.startswith("replay") and p.suffix == ".npz")
+            or p.name in ("last.pt", "episodes.csv")
+            or p.suffix == ".log"
+        ):
+            generated.append(str(rel))
+    assert generated == []
+
+
+def test_gitignore_covers_the_generated_artefacts():
+    names = ["runs/x/last.pt", "results/r/replay.npz", "results/r/tb/events.out.tfevents.1.host.2.0",
+             "results/r/eval/e/episodes.csv", "results/r/eval/e/trajectories/0000.png", "out/eval/x/summary.json",
+             "results/r.log"]
+    out = subprocess.run(["git", "-C", str(ROOT), "check-ignore", "--no-index", *names], capture_output=True, text=True)
+    assert sorted(out.stdout.split()) == sorted(names)
