@@ -1,14 +1,12 @@
 #include "macronav/image_io.hpp"
 
 #include <cctype>
-#include <cerrno>
 #include <cstring>
-#include <fstream>
-#include <iterator>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "file_bytes.hpp"
 #include "macronav/grid.hpp"
 
 namespace macronav {
@@ -16,6 +14,12 @@ namespace macronav {
 namespace {
 
 [[noreturn]] void fail(const std::string& path, const std::string& problem) { throw FileError(path + ": " + problem); }
+
+void check_pixels(const std::string& path, long long width, long long height) {
+  if (width > kMaxImagePixels || height > kMaxImagePixels || width * height > kMaxImagePixels)
+    fail(path, "image header declares " + std::to_string(width) + " x " + std::to_string(height) +
+                   " pixels, more than the limit of " + std::to_string(kMaxImagePixels));
+}
 
 // Parses the header of a binary PNM (P5 grey / P6 colour) file and checks that the pixel data is complete.
 void check_pnm(const std::string& path, const std::vector<std::uint8_t>& bytes) {
@@ -38,6 +42,7 @@ void check_pnm(const std::string& path, const std::vector<std::uint8_t>& bytes) 
   }
   if (fields[0] <= 0 || fields[1] <= 0 || fields[2] <= 0 || fields[2] > 65535)
     fail(path, "malformed PNM header (width, height and maxval must be positive)");
+  check_pixels(path, fields[0], fields[1]);
   ++pos;  // the single whitespace byte after maxval
   const long long need = fields[0] * fields[1] * (colour ? 3 : 1) * (fields[2] > 255 ? 2 : 1);
   const long long have = static_cast<long long>(bytes.size()) - static_cast<long long>(pos);
@@ -49,17 +54,21 @@ void check_pnm(const std::string& path, const std::vector<std::uint8_t>& bytes) 
 }  // namespace
 
 Image8 read_image(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    if (errno == ENOENT) throw FileNotFound(path + ": no such file");
-    fail(path, std::string("cannot open file (") + std::strerror(errno) + ")");
-  }
-  std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  // Regular files only (a directory, FIFO or device such as /dev/zero is refused, never waited on or read
+  // forever), and never more than kMaxImageFileBytes into memory.
+  std::vector<std::uint8_t> bytes = detail::read_regular_file(path, static_cast<std::size_t>(kMaxImageFileBytes));
   if (bytes.empty()) fail(path, "empty file");
   static const std::uint8_t kPngMagic[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
   if (bytes.size() >= 8 && std::memcmp(bytes.data(), kPngMagic, 8) == 0) {
     if (bytes.size() < 20 || std::memcmp(bytes.data() + bytes.size() - 8, "IEND", 4) != 0)
       fail(path, "truncated PNG file (no IEND chunk at the end)");
+    if (bytes.size() >= 24 && std::memcmp(bytes.data() + 12, "IHDR", 4) == 0) {
+      const auto be32 = [&](std::size_t at) {
+        return (static_cast<long long>(bytes[at]) << 24) | (static_cast<long long>(bytes[at + 1]) << 16) |
+               (static_cast<long long>(bytes[at + 2]) << 8) | static_cast<long long>(bytes[at + 3]);
+      };
+      check_pixels(path, be32(16), be32(20));
+    }
   } else if (bytes.size() >= 2 && bytes[0] == 'P' && (bytes[1] == '5' || bytes[1] == '6')) {
     check_pnm(path, bytes);
   }

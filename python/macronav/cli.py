@@ -1,10 +1,16 @@
 """The ``macronav`` command line. Each subcommand lives in its own module, imported only when used,
-so ``macronav maps ...`` never pays for importing PyTorch."""
+so ``macronav maps ...`` never pays for importing PyTorch.
+
+Exit codes: 0 success; 2 a usage or input error (bad argument, missing or invalid file, a policy that does not load,
+an evaluation worker that failed), printed as one line ``macronav: error: ...`` on stderr; 130 interrupted.
+Any other exit with a traceback is a bug. ``MACRONAV_TRACEBACK=1`` shows the traceback of input errors too.
+"""
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 # name -> (module, one-line help). Each module defines add_arguments(parser) and run(args) -> int.
@@ -21,8 +27,70 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
+# Smallest accepted value of each integer option, per command (negative counts are errors, never a silent no-op).
+INT_MINIMUMS: dict[str, dict[str, int]] = {
+    "maps": {"count": 1, "width": 1, "height": 1, "scale": 1, "scans": 1, "limit": 0, "episode": 0, "seed": 0},
+    "episodes": {"n": 1, "width": 1, "height": 1, "pairs_per_map": 1, "seed": 0},
+    "demo": {"episodes": 1, "workers": 1, "seed": 0},
+    "eval": {"workers": 1, "limit": 0, "pngs": 0, "gif": -1, "seed": 0},
+    "ssl-data": {"n": 1, "n_val": 0, "size": 1, "window_cells": 1, "trajectories_per_map": 1,
+                 "snapshots_per_trajectory": 1, "shard_size": 1, "workers": 1, "seed": 0},
+    "pretrain": {"steps": 1, "batch_size": 1, "warmup_steps": 0, "threads": 0, "val_every": 0, "ckpt_every": 0,
+                 "val_samples": 1, "seed": 0},
+    "train": {"steps": 1, "workers": 0, "steps_per_round": 1, "val_count": 0, "eval_every": 0, "checkpoint_every": 0,
+              "threads": 1, "batch_size": 1, "seq_len": 1, "burn_in": 0, "replay_capacity": 1, "learning_starts": 0,
+              "seed": 0},
+}
+
+# Exceptions that mean "bad input", not "bug": one line and exit 2. (MapFileError and JSON errors are ValueErrors;
+# a missing, unreadable or wrong-kind file is an OSError, as is the evaluation's EvaluationError, a failed or dead
+# worker process.)
+USER_ERRORS: tuple[type[BaseException], ...] = (ValueError, OSError, MemoryError)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error: ``macronav: error: macronav eval: ... (see macronav eval --help)``."""
+
+    def error(self, message: str):  # noqa: ANN201 - NoReturn
+        _fail(f"{self.prog}: {message} (see {self.prog} --help)")
+
+
+def _fail(message: str) -> None:
+    message = " ".join(str(message).split())  # one line, however the message was built
+    print(f"macronav: error: {message}", file=sys.stderr)
+    sys.exit(2)
+
+
+def _check_ints(command: str, args: argparse.Namespace) -> None:
+    for dest, low in INT_MINIMUMS.get(command, {}).items():
+        value = getattr(args, dest, None)
+        if isinstance(value, int) and not isinstance(value, bool) and value < low:
+            raise ValueError(f"--{dest.replace('_', '-')} must be >= {low}, got {value}")
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="macronav", description=__doc__)
+    """Runs one subcommand; an input error prints one line ``macronav: error: ...`` and exits 2."""
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        print("macronav: interrupted", file=sys.stderr)
+        return 130
+    except SystemExit as exc:
+        if isinstance(exc.code, str):  # raise SystemExit("message") in a subcommand: an input error
+            _fail(exc.code)
+        raise
+    except Exception as exc:
+        if not isinstance(exc, USER_ERRORS) or os.environ.get("MACRONAV_TRACEBACK"):
+            raise
+        text = str(exc) or type(exc).__name__
+        if isinstance(exc, OSError) and exc.filename is not None and str(exc.filename) not in text:
+            text = f"{exc.filename}: {exc.strerror or text}"
+        _fail(text)
+    return 2  # pragma: no cover - _fail exits
+
+
+def _main(argv: list[str] | None) -> int:
+    parser = _Parser(prog="macronav", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     for name, (_, text) in COMMANDS.items():
         sub.add_parser(name, help=text, add_help=False)
@@ -32,9 +100,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     # Imported only now, so one subcommand's heavy (or broken) imports never affect another.
     module = importlib.import_module(COMMANDS[argv[0]][0])
-    cmd_parser = argparse.ArgumentParser(prog=f"macronav {argv[0]}", description=COMMANDS[argv[0]][1])
+    cmd_parser = _Parser(prog=f"macronav {argv[0]}", description=COMMANDS[argv[0]][1])
     module.add_arguments(cmd_parser)
     args = cmd_parser.parse_args(argv[1:])
+    _check_ints(argv[0], args)
     return int(module.run(args) or 0)
 
 

@@ -56,3 +56,32 @@ TEST(ImageIo, ErrorsNameFileAndProblem) {
   EXPECT_THROW(write_image(temp_path("x.nosuchformat"), px.data(), 8, 8, 1), FileError);
   EXPECT_THROW(write_image(temp_path("x.png"), px.data(), 8, 8, 2), std::invalid_argument);
 }
+
+namespace {
+void expect_file_error(const std::string& path, const std::string& fragment) {
+  try {
+    read_image(path);
+    ADD_FAILURE() << path << ": expected a FileError";
+  } catch (const FileNotFound&) {
+    ADD_FAILURE() << path << ": FileNotFound, expected FileError";
+  } catch (const FileError& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find(path), std::string::npos) << msg;
+    EXPECT_NE(msg.find(fragment), std::string::npos) << msg;
+  }
+}
+}  // namespace
+
+TEST(ImageIo, RefusesNonRegularAndOversizedFiles) {
+  expect_file_error(std::filesystem::temp_directory_path().string(), "not a regular file");
+  expect_file_error("/dev/zero", "not a regular file");  // would otherwise be read forever
+  // A tiny PGM whose header declares 1e6 x 1e6 pixels is refused before any decoding.
+  const std::string big = temp_path("huge_header.pgm");
+  {
+    std::ofstream out(big, std::ios::binary);
+    out << "P5\n1000000 1000000\n255\n" << std::string(16, '\0');
+  }
+  expect_file_error(big, "more than the limit");
+  std::remove(big.c_str());
+  EXPECT_THROW(read_image(temp_path("missing_dir/none.png")), FileNotFound);
+}

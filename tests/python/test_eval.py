@@ -165,7 +165,8 @@ def test_eval_cli_on_an_episode_list(tmp_path, capsys):
     bad = [type(ep)(**{**ep.__dict__, "map": {**ep.map, "seed": 1_000_000}}) for ep in episodes[:1]]
     write_episodes(tmp_path / "bad.json", bad, "test", cfg, "procedural")
     args = parser.parse_args(["--policy", "oracle", "--episodes", str(tmp_path / "bad.json"), "--no-progress"])
-    assert cli.run(args) == 2
+    with pytest.raises(ValueError, match="training range"):  # macronav.cli prints it as one line, exit 2
+        cli.run(args)
 
 
 def test_paired_difference_matches_hand_computed_means():

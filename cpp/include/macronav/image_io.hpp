@@ -30,9 +30,15 @@ struct Image8 {
   std::vector<std::uint8_t> data;  ///< rows * cols * channels bytes
 };
 
+/// Largest image file read_image() accepts (bytes): larger files are refused before reading.
+constexpr long long kMaxImageFileBytes = 256LL << 20;
+/// Largest pixel count a PNG or PGM/PPM header may declare (16384 x 16384).
+constexpr long long kMaxImagePixels = 1LL << 28;
+
 /// Reads an 8-bit image (colour returned as RGB / RGBA, not OpenCV's BGR). Throws FileNotFound for a missing
-/// file and FileError for an empty, truncated (PNG without IEND, PGM/PPM with short pixel data), undecodable
-/// or non-8-bit file.
+/// file and FileError for a path that is not a regular file (directory, FIFO, device such as /dev/zero), a file
+/// over kMaxImageFileBytes, a header declaring over kMaxImagePixels pixels, and an empty, truncated (PNG without
+/// IEND, PGM/PPM with short pixel data), undecodable or non-8-bit file.
 Image8 read_image(const std::string& path);
 
 /// Writes `rows x cols x channels` bytes (channels 1, 3 = RGB or 4 = RGBA) to `path`; the extension picks the

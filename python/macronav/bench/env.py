@@ -28,7 +28,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--map-size", default="640x480", help="procedural map size WxH")
     args = parser.parse_args(argv)
     width, height = (int(v) for v in args.map_size.split("x"))
-    env = NavEnv(NavConfig(map_width=width, map_height=height))
+    env = NavEnv(NavConfig(map_width=width, map_height=height, record_timings=True))  # it reports them
     rng = np.random.default_rng(args.seed)
     stage = defaultdict(float)
     reset_times = []

@@ -35,17 +35,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
 
-def _episode_source(args: argparse.Namespace, overrides: dict) -> tuple[NavConfig, int, str] | None:
-    """(NavConfig, number of episodes, list name) for ``--episodes``; None after printing an error."""
+def _episode_source(args: argparse.Namespace, overrides: dict) -> tuple[NavConfig, int, str]:
+    """(NavConfig, number of episodes, list name) for ``--episodes``; ValueError for a bad one."""
     if args.episodes.startswith("procedural:"):
         # procedural:N[:OFFSET] -> N seeded procedural episodes, map seeds OFFSET + i (default 500_000)
         parts = args.episodes.split(":")
-        count = int(parts[1])
-        offset = int(parts[2]) if len(parts) > 2 else 500_000
+        try:
+            if len(parts) not in (2, 3):
+                raise ValueError
+            count = int(parts[1])
+            offset = int(parts[2]) if len(parts) > 2 else 500_000
+        except ValueError:
+            raise ValueError(f"--episodes: expected procedural:N or procedural:N:OFFSET with integers, got "
+                             f"{args.episodes!r}") from None
+        if count < 1:
+            raise ValueError(f"--episodes: the episode count must be at least 1, got {count}")
         if offset < 0 or offset + count > TRAINING_SEED_OFFSET:
-            print(f"error: procedural seeds {offset}..{offset + count - 1} reach the training range (>= "
-                  f"{TRAINING_SEED_OFFSET})")
-            return None
+            raise ValueError(f"--episodes: procedural seeds {offset}..{offset + count - 1} reach the training range "
+                             f"(>= {TRAINING_SEED_OFFSET})")
         overrides.update(map_source="procedural", procedural_seed_offset=offset)
         return NavConfig(**overrides), count, f"procedural_{count}_from_{offset}"
     if args.episodes.startswith("dungeon:"):
@@ -64,25 +71,41 @@ def _episode_source(args: argparse.Namespace, overrides: dict) -> tuple[NavConfi
     overlapping = [ep.id for ep in episodes if ep.map.get("kind") == "procedural"
                    and int(ep.map.get("seed", 0)) >= TRAINING_SEED_OFFSET]
     if overlapping:
-        print(f"error: {len(overlapping)} episodes (e.g. {overlapping[0]}) use procedural seeds >= "
-              f"{TRAINING_SEED_OFFSET}, the training range; evaluation maps must not overlap training maps")
-        return None
+        raise ValueError(f"{path}: {len(overlapping)} episodes (e.g. {overlapping[0]}) use procedural seeds >= "
+                         f"{TRAINING_SEED_OFFSET}, the training range; evaluation maps must not overlap training maps")
     return nav, len(episodes), path.stem
 
 
+def _read_config(path: Path | None) -> dict:
+    """``--config``: a JSON object of NavConfig fields; ValueError naming the file otherwise."""
+    if path is None:
+        return {}
+    if not path.is_file():
+        raise FileNotFoundError(f"--config: {path}: no such file" if not path.exists() else
+                                f"--config: {path}: not a regular file")
+    try:
+        overrides = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise ValueError(f"--config: {path}: not valid JSON ({exc})") from None
+    if not isinstance(overrides, dict):
+        raise ValueError(f"--config: {path}: expected a JSON object of NavConfig fields, got {type(overrides).__name__}")
+    from dataclasses import fields  # noqa: PLC0415
+
+    unknown = sorted(set(overrides) - {f.name for f in fields(NavConfig)})
+    if unknown:
+        raise ValueError(f"--config: {path}: unknown NavConfig fields {unknown}")
+    return overrides
+
+
 def run(args: argparse.Namespace) -> int:
-    overrides = json.loads(args.config.read_text()) if args.config else {}
+    overrides = _read_config(args.config)
     if args.dungeon_root:
         overrides["dungeon_root"] = args.dungeon_root
-    source = _episode_source(args, overrides)
-    if source is None:
-        return 2
-    nav, n, list_name = source
+    nav, n, list_name = _episode_source(args, overrides)
     if args.limit is not None:
         n = min(n, args.limit)
     if n == 0:
-        print("no episodes to evaluate")
-        return 1
+        raise ValueError("no episodes to evaluate (empty list or --limit 0)")
     indices = list(range(n))
     step = max(1, n // max(args.pngs, 1))
     pngs = set(indices[::step][: args.pngs]) if args.pngs > 0 else set()

@@ -1,14 +1,16 @@
 """``macronav demo``: the main job on built-in defaults.
 
-Runs the best available policy (the shipped checkpoint ``checkpoints/small-ssl.pt`` when it exists and loads,
-otherwise the ``optimistic`` planner) on seeded procedural maps, which need no data files; prints SR and SPL and
+Runs the installed package's own trained policy (``macronav/checkpoints/small-ssl.pt``, shipped inside the package;
+never a file from the current directory) or the policy named by ``--policy``, on seeded procedural maps, which need no data files; prints SR and SPL and
 writes trajectory PNGs and a GIF into ``--out`` (default ``out/demo``). The classical ``optimistic`` planner runs on
 the same maps as a reference line (``--compare none`` skips it), so the learned policy's figure is never read alone.
+When the package's checkpoint is missing or does not load, the demo says so loudly (stderr) and runs ``optimistic``.
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -19,15 +21,15 @@ from macronav.evaluation.runner import EvalOptions, evaluate
 
 # Demo maps use seeds 900_000 + i: below the training range (>= 1_000_000) and apart from the shipped test lists.
 DEMO_SEED_OFFSET = 900_000
-DEFAULT_CHECKPOINT = Path("checkpoints") / "small-ssl.pt"
+DEFAULT_CHECKPOINT = Path("checkpoints") / "small-ssl.pt"  # inside the installed package
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--episodes", type=int, default=12, help="number of procedural episodes")
     parser.add_argument("--workers", type=int, default=2, help="parallel processes")
     parser.add_argument("--out", type=Path, default=Path("out") / "demo", help="output folder")
-    parser.add_argument("--policy", default="auto", help="auto (checkpoint if it loads, else optimistic), a baseline "
-                        "name, or checkpoint:PATH")
+    parser.add_argument("--policy", default="auto", help="auto (the package's own macronav/checkpoints/small-ssl.pt; "
+                        "optimistic, with a warning, if it does not load), a baseline name, or checkpoint:PATH")
     parser.add_argument("--map-size", default="640x480", help="procedural map size WxH in cells (0.2 m each)")
     parser.add_argument("--seed", type=int, default=0, help="first demo episode (map seed 900000 + seed + i)")
     parser.add_argument("--compare", default="optimistic",
@@ -35,34 +37,49 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def find_checkpoint() -> Path | None:
-    """``checkpoints/small-ssl.pt`` next to the working directory or the source checkout, if present."""
-    here = Path(__file__).resolve()
-    for base in (Path.cwd(), *here.parents):
-        path = base / DEFAULT_CHECKPOINT
+    """The package's own checkpoint: ``<package>/checkpoints/small-ssl.pt`` (installed), else, when running from a
+    source checkout (``python/macronav`` beside ``pyproject.toml``), that checkout's ``checkpoints/small-ssl.pt``.
+    Never a file found through the current directory."""
+    package = Path(__file__).resolve().parents[1]
+    installed = package / DEFAULT_CHECKPOINT
+    if installed.is_file():
+        return installed
+    checkout = package.parents[1]
+    if package.parent.name == "python" and (checkout / "pyproject.toml").is_file():
+        path = checkout / DEFAULT_CHECKPOINT
         if path.is_file():
             return path
     return None
 
 
 def best_policy() -> tuple[str, str]:
-    """(policy spec, why) for the best policy that actually loads here."""
+    """(policy spec, why) for ``--policy auto``: the package's checkpoint, or ``optimistic`` with a warning on
+    stderr when it is missing or does not load."""
     ckpt = find_checkpoint()
     if ckpt is None:
-        return "optimistic", "no trained checkpoint found (checkpoints/small-ssl.pt)"
+        _warn(f"the package's trained checkpoint ({DEFAULT_CHECKPOINT}) is not installed")
+        return "optimistic", "FALLBACK: no trained checkpoint in the package"
     try:
         from macronav.rl.agent import load_policy  # noqa: PLC0415
 
         load_policy(str(ckpt))
-    except Exception as exc:  # a broken or incompatible checkpoint must not break the demo
-        return "optimistic", f"checkpoint {ckpt} did not load ({type(exc).__name__}: {exc})"
-    return f"checkpoint:{ckpt}", f"trained checkpoint {ckpt}"
+    except Exception as exc:  # a broken or incompatible checkpoint must not break the demo, but must be seen
+        _warn(f"the package's checkpoint {ckpt} did not load ({type(exc).__name__}: {exc})")
+        return "optimistic", f"FALLBACK: checkpoint {ckpt} did not load"
+    return f"checkpoint:{ckpt}", f"the package's trained checkpoint {ckpt}"
+
+
+def _warn(problem: str) -> None:
+    print(f"macronav demo: WARNING: {problem}; running the classical 'optimistic' planner instead. "
+          "Pass --policy checkpoint:PATH to choose a trained policy.", file=sys.stderr)
 
 
 def run(args: argparse.Namespace) -> int:
     try:
         width, height = (int(v) for v in args.map_size.lower().split("x"))
     except ValueError:
-        raise SystemExit(f"--map-size must look like 320x240, got {args.map_size!r}") from None
+        raise ValueError(f"--map-size must look like 320x240, got {args.map_size!r}") from None
+
     if args.policy == "auto":
         policy, why = best_policy()
     else:

@@ -6,10 +6,12 @@ outcome does not depend on the worker that runs it or on the other episodes.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import multiprocessing as mp
 import os
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -33,6 +35,7 @@ class EvalOptions:
     gif_index: the episode recorded frame by frame as a GIF (None: no GIF).
     base_seed: reset seed of episode i is base_seed + i (candidate sampling draws from it).
     progress: show a tqdm progress bar.
+    episode_timeout_s: a worker silent for this long on one episode is stopped and the run fails naming it.
     """
 
     policy: str
@@ -45,6 +48,7 @@ class EvalOptions:
     base_seed: int = 0
     progress: bool = True
     title: str = ""
+    episode_timeout_s: float = 1800.0
 
 
 def _resolve_config(policy, config: NavConfig) -> NavConfig:
@@ -87,13 +91,22 @@ def run_episode(env, policy, index: int, seed: int, record: bool = False) -> tup
 _WORKER: dict[str, Any] = {}
 
 
+class EvaluationError(ChildProcessError):
+    """An evaluation that cannot finish: an episode failed, or its worker died; the message names the episode.
+    (A ChildProcessError, so an OSError: the command line reports it as an input error, in one line.)"""
+
+
 def _init_worker(options: EvalOptions) -> None:
     from macronav.baselines import make_policy  # noqa: PLC0415
     from macronav.envs import NavEnv  # noqa: PLC0415
 
     policy = make_policy(options.policy)
+    env = NavEnv(_resolve_config(policy, options.nav_config))
+    check = getattr(policy, "check_env", None)
+    if check is not None:
+        check(env)
     _WORKER["policy"] = policy
-    _WORKER["env"] = NavEnv(_resolve_config(policy, options.nav_config))
+    _WORKER["env"] = env
     _WORKER["options"] = options
 
 
@@ -121,31 +134,130 @@ def evaluate(options: EvalOptions) -> list[EpisodeResult]:
     """Runs every episode of ``options``; returns results in episode order and writes the outputs."""
     from tqdm import tqdm  # noqa: PLC0415
 
-    if options.out_dir is not None:
-        (Path(options.out_dir) / "trajectories").mkdir(parents=True, exist_ok=True)
     indices = list(options.episode_indices)
     results: dict[int, EpisodeResult] = {}
+    # The policy and its environment are loaded and checked here first, so a mistyped --policy or a broken file
+    # is one error in this process, never a pool of workers failing (and being respawned) forever.
+    _init_worker(options)
+    if options.out_dir is not None:
+        (Path(options.out_dir) / "trajectories").mkdir(parents=True, exist_ok=True)
     bar = tqdm(total=len(indices), desc=f"eval {options.policy}", unit="ep", disable=not options.progress)
-    if options.workers <= 1:
-        _init_worker(options)
-        try:
+    try:
+        if options.workers <= 1 or len(indices) <= 1:
             for i in indices:
-                index, result = _work(i)
+                try:
+                    index, result = _work(i)
+                except Exception as exc:
+                    raise EvaluationError(f"episode {i}: {type(exc).__name__}: {exc}") from exc
                 results[index] = result
                 bar.update(1)
-        finally:
+        else:
             _WORKER.clear()
-    else:
-        ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
-        with ctx.Pool(options.workers, initializer=_init_worker, initargs=(options,)) as pool:
-            for index, result in pool.imap_unordered(_work, indices, chunksize=1):
+            for index, result in _run_workers(options, indices):
                 results[index] = result
                 bar.update(1)
-    bar.close()
+    finally:
+        _WORKER.clear()
+        bar.close()
     ordered = [results[i] for i in indices]
     if options.out_dir is not None:
         write_outputs(ordered, indices, Path(options.out_dir), options)
     return ordered
+
+
+def _worker_main(conn, options: EvalOptions) -> None:
+    """A worker process: set up once, then run the episode indices it is sent until it receives None."""
+    try:
+        _init_worker(options)
+        conn.send(("ready", None, None))
+        while True:
+            index = conn.recv()
+            if index is None:
+                return
+            try:
+                conn.send(("result",) + _work(index))
+            except Exception as exc:  # reported to the parent, which stops the run naming the episode
+                conn.send(("error", index, f"{type(exc).__name__}: {exc}"))
+                return
+    except (EOFError, BrokenPipeError, KeyboardInterrupt):
+        return
+    except Exception as exc:
+        with contextlib.suppress(OSError):
+            conn.send(("error", None, f"{type(exc).__name__}: {exc}"))
+
+
+def _run_workers(options: EvalOptions, indices: list[int]):
+    """Yields (index, result) from ``options.workers`` processes, one episode at a time each.
+
+    Raises EvaluationError naming the episode when a worker reports an error, dies (killed, crashed) or stays
+    silent for ``options.episode_timeout_s`` (start-up included); the other workers are then stopped. Every wait
+    has a bound.
+    """
+    from multiprocessing.connection import wait  # noqa: PLC0415
+
+    ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
+    pending = list(reversed(indices))
+    procs = []
+    active = {}  # connection -> [process, current episode or None (starting), deadline]
+    try:
+        for _ in range(min(options.workers, len(indices))):
+            parent, child = ctx.Pipe()
+            proc = ctx.Process(target=_worker_main, args=(child, options), daemon=True)
+            proc.start()
+            child.close()
+            procs.append((proc, parent))
+            active[parent] = [proc, None, time.monotonic() + options.episode_timeout_s]
+        done = 0
+        while done < len(indices):
+            if not active:
+                raise EvaluationError(f"{len(indices) - done} episodes left but no worker running")
+            wait(list(active) + [state[0].sentinel for state in active.values()], timeout=5.0)
+            now = time.monotonic()
+            for conn in list(active):
+                proc, current, deadline = active[conn]
+                if conn.poll():
+                    try:
+                        kind, index, payload = conn.recv()
+                    except (EOFError, OSError):  # the worker died before (or while) writing its answer
+                        proc.join(timeout=2.0)
+                        raise EvaluationError(_died(proc, current)) from None
+                    if kind == "error":
+                        raise EvaluationError(f"{_what(index)}: {payload}")
+                    if kind == "result":
+                        done += 1
+                        yield index, payload
+                    nxt = pending.pop() if pending else None
+                    conn.send(nxt)
+                    if nxt is None:
+                        del active[conn]  # told to stop; joined below
+                    else:
+                        active[conn] = [proc, nxt, now + options.episode_timeout_s]
+                elif not proc.is_alive():
+                    raise EvaluationError(_died(proc, current))
+                elif now > deadline:
+                    raise EvaluationError(f"{_what(current)}: no answer from its worker after "
+                                          f"{options.episode_timeout_s:.0f} s (worker stopped)")
+    finally:
+        for proc, conn in procs:
+            with contextlib.suppress(OSError, ValueError):
+                if proc.is_alive() and conn in active:
+                    conn.send(None)
+        for proc, conn in procs:
+            proc.join(timeout=2.0)
+            if proc.is_alive():
+                proc.kill()
+                proc.join(timeout=2.0)
+            conn.close()
+
+
+def _what(index: int | None) -> str:
+    return f"episode {index}" if index is not None else "worker start-up"
+
+
+def _died(proc, current: int | None) -> str:
+    code = proc.exitcode
+    how = f"killed by signal {-code}" if code is not None and code < 0 else f"exit code {code}"
+    return f"{_what(current)}: the worker process died ({how})"
 
 
 def write_outputs(results: list[EpisodeResult], indices: list[int], out_dir: Path, options: EvalOptions) -> None:

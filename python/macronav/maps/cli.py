@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -49,11 +48,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    try:
-        return {"generate": _generate, "show": _show, "stats": _stats, "lidar": _lidar}[args.action](args)
-    except (ValueError, FileNotFoundError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+    # bad input raises; macronav.cli prints it as one line "macronav: error: ..." and exits 2
+    return {"generate": _generate, "show": _show, "stats": _stats, "lidar": _lidar}[args.action](args)
 
 
 def _generate(args) -> int:

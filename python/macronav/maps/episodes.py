@@ -74,7 +74,10 @@ class Episode:
 
     Fields:
         id: unique name, e.g. ``"dungeon-test-17"`` or ``"procedural-100004-a"``.
-        map: the map source, ``{"kind": "dungeon", "split": "test", "index": 17}`` or
+        map: the map source, ``{"kind": "file", "path": "maps/17.png", "sha256": "...", "format": "dungeon"}``
+            (``path`` relative to the list file's folder unless absolute; ``format`` ``"dungeon"`` reads the PNG
+            with read_dungeon, ``"map"`` with read_map), ``{"kind": "dungeon", "split": "test", "index": 17}``
+            (a file of the dungeon-nav data set, found through MACRONAV_DUNGEON_ROOT) or
             ``{"kind": "procedural", "style": "dungeon", "width": W, "height": H, "seed": S, "params": {...}}``.
         start, goal: ``(x, y)`` in cell units.
         resolution: metres per cell.
@@ -102,14 +105,74 @@ class Episode:
 
     def to_json(self) -> dict:
         d = asdict(self)
+        d["map"] = {k: v for k, v in d["map"].items() if not k.startswith("_")}
         d["start"] = [float(v) for v in self.start]
         d["goal"] = [float(v) for v in self.goal]
         return d
 
 
+_SHA256_CACHE: dict[tuple[str, int, int], str] = {}
+
+
+def file_sha256(path: Path) -> str:
+    """Hex sha256 of a file (cached by path, size and mtime: one map serves many episodes)."""
+    import hashlib  # noqa: PLC0415
+
+    st = path.stat()
+    key = (str(path), st.st_size, st.st_mtime_ns)
+    if key not in _SHA256_CACHE:
+        digest = hashlib.sha256()
+        with open(path, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                digest.update(block)
+        _SHA256_CACHE[key] = digest.hexdigest()
+    return _SHA256_CACHE[key]
+
+
+def file_map_source(map_path, list_dir, fmt: str = "dungeon") -> dict:
+    """A ``{"kind": "file"}`` map source for ``map_path``: its path relative to ``list_dir`` (the folder of the
+    episode list that will name it) when one exists, else absolute, and its sha256."""
+    import os  # noqa: PLC0415
+
+    map_path = Path(map_path).resolve()
+    try:
+        stored = Path(os.path.relpath(map_path, Path(list_dir).resolve())).as_posix()
+    except ValueError:  # another drive (Windows)
+        stored = map_path.as_posix()
+    return {"kind": "file", "path": stored, "sha256": file_sha256(map_path), "format": fmt}
+
+
+def _load_file_source(source: dict) -> GridMap:
+    from macronav.maps.files import read_dungeon, read_map  # noqa: PLC0415
+
+    if not isinstance(source.get("path"), str) or not source["path"]:
+        raise ValueError(f"map: a 'file' map source needs a 'path', got {source!r}")
+    path = Path(source["path"])
+    base = source.get("_list_dir")
+    if not path.is_absolute() and base is not None:
+        path = Path(base) / path
+    if not path.is_file():
+        where = f" (relative to the episode list's folder {base})" if base is not None else ""
+        raise FileNotFoundError(f"{path}: map file named by the episode list not found{where}")
+    want = source.get("sha256")
+    if want is not None and file_sha256(path) != want:
+        raise ValueError(f"{path}: map file differs from the one the episode list was made with (sha256 "
+                         f"{file_sha256(path)[:12]}..., list has {str(want)[:12]}...)")
+    fmt = source.get("format", "dungeon")
+    if fmt == "dungeon":
+        return read_dungeon(path)[0]
+    if fmt == "map":
+        return read_map(path)
+    raise ValueError(f"map: unknown file map format {fmt!r} (expected 'dungeon' or 'map')")
+
+
 def load_map_source(source: dict, dungeon_root=None) -> GridMap:
     """Loads the map a ``map`` dict describes (see Episode.map)."""
+    if not isinstance(source, dict):
+        raise ValueError(f"map: expected a map source dict, got {type(source).__name__}")
     kind = source.get("kind")
+    if kind == "file":
+        return _load_file_source(source)
     if kind == "dungeon":
         from macronav.maps.files import dungeon_root as find_root, read_dungeon  # noqa: PLC0415
 
@@ -123,7 +186,16 @@ def load_map_source(source: dict, dungeon_root=None) -> GridMap:
         grid = generate_map(int(source["width"]), int(source["height"]), int(source["seed"]),
                             source.get("style", "dungeon"), **source.get("params", {}))
         return GridMap(grid, float(source.get("resolution", DUNGEON_RESOLUTION)))
-    raise ValueError(f"map: unknown map source kind {kind!r} (expected 'dungeon' or 'procedural')")
+    raise ValueError(f"map: unknown map source kind {kind!r} (expected 'file', 'dungeon' or 'procedural')")
+
+
+def _is_finite_number(v) -> bool:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return False
+    try:
+        return math.isfinite(float(v))
+    except OverflowError:  # a 400-digit integer
+        return False
 
 
 def load_episodes(path) -> list[Episode]:
@@ -139,11 +211,24 @@ def load_episodes(path) -> list[Episode]:
     if not isinstance(items, list):
         raise ValueError(f"{path}: expected a list of episodes under 'episodes'")
     episodes = []
+    list_dir = str(path.resolve().parent)
     for i, item in enumerate(items):
         try:
             ep = Episode(**{**item, "start": tuple(item["start"]), "goal": tuple(item["goal"])})
         except (TypeError, KeyError) as e:
             raise ValueError(f"{path}: episode {i} is malformed ({e})") from None
+        if not isinstance(ep.map, dict):
+            raise ValueError(f"{path}: episode {i} has no map source dict")
+        for name in ("start", "goal"):
+            point = getattr(ep, name)
+            if len(point) != 2 or not all(_is_finite_number(v) for v in point):
+                raise ValueError(f"{path}: episode {i}: '{name}' must be two finite numbers, got {str(point)[:60]}")
+        for name in ("resolution", "geodesic", "euclidean", "tortuosity"):
+            if not _is_finite_number(getattr(ep, name)):
+                raise ValueError(f"{path}: episode {i}: '{name}' must be a finite number, got "
+                                 f"{str(getattr(ep, name))[:60]}")
+        if ep.map.get("kind") == "file":  # relative paths are relative to the list file, wherever it is run from
+            ep.map = {**ep.map, "_list_dir": list_dir}
         if ep.level not in LEVELS:
             raise ValueError(f"{path}: episode {i} has unknown level {ep.level!r}")
         episodes.append(ep)
@@ -291,9 +376,12 @@ def _wanted(counts: dict[str, int], per_level: int) -> list[str]:
 
 
 def make_dungeon_episodes(root, split: str, cfg: EpisodeConfig, indices: list[int] | None = None,
-                          max_rounds: int = 50) -> list[Episode]:
+                          max_rounds: int = 50, list_dir=None) -> list[Episode]:
     """Episodes on dungeon-nav ``root/split``: every map's marked pair (kept while its level has room), then seeded
-    pairs cycling over the maps until each level holds ``cfg.per_level`` (or ``max_rounds`` passes)."""
+    pairs cycling over the maps until each level holds ``cfg.per_level`` (or ``max_rounds`` passes).
+
+    ``list_dir``: the folder of the list file to be written; when given, each episode names its map file by path
+    (relative to it) and sha256 instead of by data-set split and index."""
     from macronav.maps.files import read_dungeon  # noqa: PLC0415
 
     root = Path(root)
@@ -305,15 +393,17 @@ def make_dungeon_episodes(root, split: str, cfg: EpisodeConfig, indices: list[in
     episodes: list[Episode] = []
     counts = {lv: 0 for lv in LEVELS}
     clearance = clearance_cells(cfg.robot_radius_m, DUNGEON_RESOLUTION)
+    sources = {}
     for i in indices:
         gm, start, goal = read_dungeon(root / split / f"{i}.png")
         maps[i] = gm.grid
+        sources[i] = ({"kind": "dungeon", "split": split, "index": i} if list_dir is None
+                      else file_map_source(root / split / f"{i}.png", list_dir))
         m = measure(gm.grid, start, goal, gm.resolution, clearance, cfg.thresholds)
         if m is None or counts[m["level"]] >= cfg.per_level:
             continue
         counts[m["level"]] += 1
-        source = {"kind": "dungeon", "split": split, "index": i}
-        episodes.append(_episode(f"dungeon-{split}-{i}", source, start, goal, gm.resolution, m, True))
+        episodes.append(_episode(f"dungeon-{split}-{i}", sources[i], start, goal, gm.resolution, m, True))
     rng = _SplitMix64(cfg.seed)
     for rnd in range(max_rounds):
         for i in indices:
@@ -325,8 +415,8 @@ def make_dungeon_episodes(root, split: str, cfg: EpisodeConfig, indices: list[in
                 continue
             start, goal, m = pair
             counts[m["level"]] += 1
-            source = {"kind": "dungeon", "split": split, "index": i}
-            episodes.append(_episode(f"dungeon-{split}-{i}-s{rnd}", source, start, goal, DUNGEON_RESOLUTION, m, False))
+            episodes.append(_episode(f"dungeon-{split}-{i}-s{rnd}", sources[i], start, goal, DUNGEON_RESOLUTION, m,
+                                     False))
     return episodes
 
 

@@ -60,23 +60,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if args.n <= 0:
-        print("--n: must be positive", file=sys.stderr)
-        return 2
+        raise ValueError(f"--n: must be positive, got {args.n}")
     command = "macronav episodes " + " ".join(shlex.quote(a) for a in _argv_of(args))
     cfg = EpisodeConfig(per_level=args.n, seed=args.seed, width=args.width, height=args.height, style=args.style,
                         params=parse_params(args.param), pairs_per_map=args.pairs_per_map,
                         min_geodesic_m=args.min_geodesic)
     if args.maps == "procedural":
         if args.seed >= 1_000_000:
-            print("--seed: procedural seeds >= 1,000,000 are reserved for training", file=sys.stderr)
-            return 2
+            raise ValueError("--seed: procedural seeds >= 1,000,000 are reserved for training")
         episodes = make_procedural_episodes(cfg)
         if episodes and episodes[-1].map["seed"] >= 1_000_000:
             print("warning: the list reached map seeds of the training range", file=sys.stderr)
         source = "procedural"
     else:
         root, split = resolve_dungeon_dir(args.maps)
-        episodes = make_dungeon_episodes(root, split, cfg)
+        # A folder given by path: episodes name each map file by path (relative to the list) and sha256, so the
+        # list evaluates from anywhere and notices a changed file; dungeon:SPLIT keeps data-set references.
+        list_dir = None if args.maps.startswith("dungeon:") else Path(args.out).resolve().parent
+        episodes = make_dungeon_episodes(root, split, cfg, list_dir=list_dir)
         source = "dungeon"
     write_episodes(args.out, episodes, command, cfg, source)
     counts = level_counts(episodes)

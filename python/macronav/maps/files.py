@@ -73,13 +73,57 @@ def dungeon_root() -> Path | None:
     return None
 
 
+# Largest map YAML accepted (bytes); a map_server YAML is a few hundred bytes.
+MAX_YAML_BYTES = 1 << 20
+# Largest grid a .npy / .npz map may hold (cells), as for images (the core's kMaxImagePixels).
+MAX_GRID_CELLS = 1 << 28
+
+
 def _read_image(path: Path) -> np.ndarray:
     try:
         return _core.read_image(str(path))
     except FileNotFoundError:
         raise
-    except ValueError as e:
-        raise MapFileError(str(e)) from None
+    except (ValueError, RuntimeError) as e:
+        raise MapFileError(str(e) if str(path) in str(e) else f"{path}: {e}") from None
+
+
+def _require_regular_file(path: Path, max_bytes: int | None = None) -> None:
+    """FileNotFoundError when ``path`` is missing; MapFileError naming it for a directory, FIFO or device, or a
+    file over ``max_bytes``."""
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{path}: no such file") from None
+    except OSError as e:
+        raise MapFileError(f"{path}: cannot read ({e.strerror or e})") from None
+    import stat  # noqa: PLC0415
+
+    if stat.S_ISDIR(st.st_mode):
+        raise MapFileError(f"{path}: is a directory, not a map file")
+    if not stat.S_ISREG(st.st_mode):
+        raise MapFileError(f"{path}: not a regular file (FIFO, socket or device)")
+    if max_bytes is not None and st.st_size > max_bytes:
+        raise MapFileError(f"{path}: file of {st.st_size} bytes exceeds the limit of {max_bytes} bytes")
+
+
+def _safe_yaml(text: str, path: Path):
+    """``yaml.safe_load`` without aliases: a few hundred bytes of nested aliases ("billion laughs") would
+    otherwise expand to billions of nodes; map files never need them."""
+    import yaml  # noqa: PLC0415
+
+    class NoAliasLoader(yaml.SafeLoader):
+        def compose_node(self, parent, index):  # noqa: ANN001, ANN202
+            if self.check_event(yaml.events.AliasEvent):
+                event = self.peek_event()
+                raise MapFileError(f"{path}: YAML aliases (*{event.anchor}, line {event.start_mark.line + 1}) are "
+                                   "not allowed in map files")
+            return super().compose_node(parent, index)
+
+    try:
+        return yaml.load(text, Loader=NoAliasLoader)  # noqa: S506 - a SafeLoader subclass
+    except yaml.YAMLError as e:
+        raise MapFileError(f"{path}: invalid YAML ({e})") from None
 
 
 def _write_image(path: Path, image: np.ndarray) -> None:
@@ -174,32 +218,44 @@ def write_dungeon(path, gridmap: GridMap, start_xy=None, goal_xy=None) -> None:
 _MAP_SERVER_MODES = ("trinary", "scale", "raw")
 
 
+def _finite_float(v) -> float | None:
+    """``float(v)`` for a finite real number (not bool); None otherwise, also for ints too large for a float."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return None
+    try:
+        f = float(v)
+    except OverflowError:  # a 400-digit integer
+        return None
+    return f if math.isfinite(f) else None
+
+
+def _short(v) -> str:
+    text = repr(v)
+    return text if len(text) <= 60 else text[:40] + f"... ({len(text)} characters)"
+
+
 def _yaml_number(meta: dict, key: str, path: Path, default=None) -> float:
     if key not in meta:
         if default is None:
             raise MapFileError(f"{path}: missing required key '{key}'")
         return float(default)
-    v = meta[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
-        raise MapFileError(f"{path}: '{key}' must be a finite number, got {v!r}")
-    return float(v)
+    v = _finite_float(meta[key])
+    if v is None:
+        raise MapFileError(f"{path}: '{key}' must be a finite number, got {_short(meta[key])}")
+    return v
 
 
 def read_map_server(path) -> GridMap:
     """Reads a ROS map_server map: the YAML file and the image it names (see the module docstring)."""
-    import yaml  # noqa: PLC0415
-
     path = Path(path)
+    _require_regular_file(path, MAX_YAML_BYTES)
     try:
         text = path.read_text()
     except FileNotFoundError:
         raise FileNotFoundError(f"{path}: no such file") from None
     except (OSError, UnicodeDecodeError) as e:
         raise MapFileError(f"{path}: cannot read YAML ({e})") from None
-    try:
-        meta = yaml.safe_load(text)
-    except yaml.YAMLError as e:
-        raise MapFileError(f"{path}: invalid YAML ({e})") from None
+    meta = _safe_yaml(text, path)
     if not isinstance(meta, dict):
         raise MapFileError(f"{path}: expected a YAML mapping with keys image, resolution, origin, ...")
     if not isinstance(meta.get("image"), str) or not meta["image"]:
@@ -211,12 +267,12 @@ def read_map_server(path) -> GridMap:
     if (
         not isinstance(origin, (list, tuple))
         or len(origin) not in (2, 3)
-        or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in origin)
+        or not all(_finite_float(v) is not None for v in origin)
     ):
-        raise MapFileError(f"{path}: 'origin' must be [x, y, yaw] numbers, got {origin!r}")
+        raise MapFileError(f"{path}: 'origin' must be [x, y, yaw] finite numbers, got {_short(origin)}")
     negate = meta.get("negate", 0)
     if negate not in (0, 1, True, False):
-        raise MapFileError(f"{path}: 'negate' must be 0 or 1, got {negate!r}")
+        raise MapFileError(f"{path}: 'negate' must be 0 or 1, got {_short(negate)}")
     occ_th = _yaml_number(meta, "occupied_thresh", path, 0.65)
     free_th = _yaml_number(meta, "free_thresh", path, 0.196)
     if not (0.0 <= free_th <= occ_th <= 1.0):
@@ -225,7 +281,7 @@ def read_map_server(path) -> GridMap:
         )
     mode = str(meta.get("mode", "trinary")).lower()
     if mode not in _MAP_SERVER_MODES:
-        raise MapFileError(f"{path}: 'mode' must be one of {', '.join(_MAP_SERVER_MODES)}, got {meta['mode']!r}")
+        raise MapFileError(f"{path}: 'mode' must be one of {', '.join(_MAP_SERVER_MODES)}, got {_short(meta['mode'])}")
     image_path = Path(meta["image"])
     if not image_path.is_absolute():
         image_path = path.parent / image_path
@@ -321,18 +377,55 @@ def _check_grid_array(grid, path: Path) -> np.ndarray:
     return np.ascontiguousarray(grid)
 
 
-def _read_npy(path: Path) -> GridMap:
+def _check_npy_header(f, path: Path, available: int) -> None:
+    """Reads a .npy header from ``f`` and refuses, before any allocation, a grid that is not int8 (H, W), holds more
+    than MAX_GRID_CELLS cells or more bytes than the file (or zip member) has: ``available`` bytes."""
+    fmt = np.lib.format
     try:
+        version = fmt.read_magic(f)
+        if version == (1, 0):
+            shape, _, dtype = fmt.read_array_header_1_0(f, max_header_size=1 << 16)
+        else:
+            shape, _, dtype = fmt.read_array_header_2_0(f, max_header_size=1 << 16)
+    except (ValueError, OSError, EOFError, SyntaxError, TypeError) as e:
+        raise MapFileError(f"{path}: corrupt or truncated .npy header ({e})") from None
+    if dtype != np.int8 or len(shape) != 2:
+        raise MapFileError(f"{path}: expected a non-empty int8 (H, W) grid, got dtype {dtype}, shape {shape}")
+    cells = int(shape[0]) * int(shape[1])
+    if cells > MAX_GRID_CELLS:
+        raise MapFileError(f"{path}: grid shape {shape} has more than {MAX_GRID_CELLS} cells")
+    if cells > available:
+        raise MapFileError(f"{path}: header declares shape {shape} ({cells} bytes) but the file holds only "
+                           f"{available} bytes: truncated or corrupt")
+
+
+def _read_npy(path: Path) -> GridMap:
+    _require_regular_file(path)
+    try:
+        with open(path, "rb") as f:
+            _check_npy_header(f, path, path.stat().st_size)
         grid = np.load(path, allow_pickle=False)
     except FileNotFoundError:
         raise FileNotFoundError(f"{path}: no such file") from None
-    except (ValueError, OSError, EOFError) as e:
-        raise MapFileError(f"{path}: corrupt or truncated .npy file ({e})") from None
+    except MapFileError:
+        raise
+    except (ValueError, OSError, EOFError, MemoryError) as e:
+        raise MapFileError(f"{path}: corrupt or truncated .npy file ({type(e).__name__}: {e})") from None
     return GridMap(_check_grid_array(grid, path))
 
 
 def _read_npz(path: Path) -> GridMap:
+    _require_regular_file(path)
     try:
+        with zipfile.ZipFile(path) as archive:  # check every member's header before numpy allocates anything
+            for info in archive.infolist():
+                if info.filename.endswith(".npy"):
+                    with archive.open(info) as member:
+                        if info.filename == "grid.npy":
+                            _check_npy_header(member, path, info.file_size)
+                        elif info.file_size > 1 << 16:
+                            raise MapFileError(f"{path}: array {info.filename[:-4]!r} is too large "
+                                               f"({info.file_size} bytes); a map's metadata is a few numbers")
         with np.load(path, allow_pickle=False) as z:
             if "grid" not in z.files:
                 raise MapFileError(f"{path}: missing array 'grid' (found {', '.join(z.files) or 'none'})")
@@ -344,7 +437,7 @@ def _read_npz(path: Path) -> GridMap:
         raise FileNotFoundError(f"{path}: no such file") from None
     except MapFileError:
         raise
-    except (ValueError, OSError, EOFError, zipfile.BadZipFile, TypeError) as e:
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile, TypeError, MemoryError, KeyError) as e:
         raise MapFileError(f"{path}: corrupt or truncated .npz file ({e})") from None
     try:
         return GridMap(grid, res, origin, yaw)

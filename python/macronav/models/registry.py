@@ -11,8 +11,13 @@ spec               encoder
 ``resnet34``
 ``resnet18:PATH``  the same with ImageNet weights from a local torchvision-format state dict; the first
 ``resnet34:PATH``  convolution's RGB filters are summed into one input channel
-``file:PATH``      any local TorchScript module (or pickled ``nn.Module``) mapping (B, 1, S, S) to (B, N, C)
+``file:PATH``      a local TorchScript module (``torch.jit.save``) mapping (B, 1, S, S) to (B, N, C), or a
+                   state-dict file ``{"recipe": RECIPE, "state_dict": {...}}`` whose RECIPE is one that
+                   :func:`rebuild_context_branch` knows (``resnet``, ``vit-config``, ``vit-preset``)
 =================  ==========================================================================================
+
+No file is ever unpickled with code execution: state dicts are read with ``torch.load(weights_only=True)``
+and pickled ``nn.Module`` objects are refused.
 
 Every encoder is wrapped in :class:`ContextBranch`, which records an honest human-readable ``label`` and a
 ``recipe`` that rebuilds the same architecture from a checkpoint without the original weight file.
@@ -187,33 +192,56 @@ def _vit_recipe(encoder: nn.Module, preset: str) -> dict[str, Any]:
     return {"kind": "vit-preset", "preset": preset}
 
 
-def _module_bytes(module: nn.Module) -> bytes:
+def _torchscript_bytes(module: nn.Module) -> bytes:
     buffer = io.BytesIO()
-    if isinstance(module, torch.jit.ScriptModule):
-        torch.jit.save(module, buffer)
-    else:
-        torch.save(module, buffer)
+    torch.jit.save(module, buffer)
     return buffer.getvalue()
 
 
-def _module_from_bytes(data: bytes) -> nn.Module:
+def _torchscript_from_bytes(data: bytes, origin: str) -> nn.Module:
+    """A TorchScript module from bytes (TorchScript archives are read by a restricted loader, never pickle)."""
     try:
-        return torch.jit.load(io.BytesIO(data), map_location="cpu")
-    except RuntimeError:
-        # A pickled nn.Module written by ourselves (file:PATH was given a torch.save'd module).
-        return torch.load(io.BytesIO(data), map_location="cpu", weights_only=False)
+        return torch.jit.load(io.BytesIO(bytes(data)), map_location="cpu")
+    except Exception as exc:
+        raise ValueError(
+            f"{origin}: embedded encoder is not a TorchScript module ({type(exc).__name__}); pickled modules are "
+            "not loaded (they could run code) - save the encoder with torch.jit.save and retrain"
+        ) from None
 
 
-def _load_file_module(path: str) -> nn.Module:
+# Recipes a state-dict file (``file:PATH`` holding {"recipe", "state_dict"}) may name.
+STATE_DICT_RECIPES = ("resnet", "vit-config", "vit-preset")
+
+
+def _load_file_module(path: str) -> tuple[nn.Module, dict[str, Any]]:
+    """``file:PATH`` -> (module, recipe): a TorchScript module, or a recipe-plus-state-dict file."""
+    from macronav.models.checkpoint import read_checkpoint  # noqa: PLC0415
+
     if not Path(path).is_file():
         raise FileNotFoundError(f"encoder file not found: {path}")
     try:
-        return torch.jit.load(path, map_location="cpu")
-    except RuntimeError:
-        module = torch.load(path, map_location="cpu", weights_only=False)
-        if not isinstance(module, nn.Module):
-            raise ValueError(f"{path}: neither a TorchScript module nor a pickled nn.Module") from None
-        return module
+        return torch.jit.load(path, map_location="cpu"), {"kind": "torchscript"}
+    except Exception:  # not a TorchScript archive: maybe a state-dict file (read weights-only below)
+        pass
+    try:
+        data = read_checkpoint(path)
+    except ValueError as exc:
+        raise ValueError(
+            f"{path}: not a TorchScript module nor a weights-only state-dict file ({exc}); pickled nn.Module "
+            "files are refused because loading them can run code"
+        ) from None
+    recipe, state = data.get("recipe"), data.get("state_dict")
+    if not isinstance(recipe, dict) or recipe.get("kind") not in STATE_DICT_RECIPES or not isinstance(state, dict):
+        raise ValueError(
+            f"{path}: a state-dict encoder file must hold {{'recipe': {{'kind': one of {STATE_DICT_RECIPES}, ...}}, "
+            "'state_dict': {...}}"
+        )
+    module = _encoder_from_recipe(recipe, path)
+    try:
+        module.load_state_dict(state)
+    except (RuntimeError, TypeError, ValueError) as exc:
+        raise ValueError(f"{path}: state_dict does not match its recipe {recipe} ({exc})") from None
+    return module, dict(recipe)
 
 
 def _probe(module: nn.Module, context_size: int, name: str) -> tuple[int, int]:
@@ -267,10 +295,9 @@ def build_context_branch(
         recipe = _vit_recipe(encoder, preset)
         out_dim = int(encoder.out_dim)
     elif kind == "file":
-        encoder = _load_file_module(path)
+        encoder, recipe = _load_file_module(path)
         _, out_dim = _probe(encoder, context_size, str(parsed))
         label = f"local encoder file {path}"
-        recipe = {"kind": "module-bytes"}
     else:  # pragma: no cover - parse_encoder_spec guarantees the kind
         raise AssertionError(kind)
     if freeze:
@@ -289,8 +316,8 @@ def branch_metadata(branch: ContextBranch | None) -> dict[str, Any] | None:
         "out_dim": branch.out_dim,
         "frozen": branch.frozen,
     }
-    if branch.recipe["kind"] == "module-bytes":
-        meta["module_bytes"] = _module_bytes(branch.encoder)
+    if branch.recipe["kind"] == "torchscript":  # the code travels as TorchScript bytes, the weights in the state dict
+        meta["torchscript"] = _torchscript_bytes(branch.encoder)
     return meta
 
 
@@ -300,23 +327,32 @@ def rebuild_context_branch(meta: dict[str, Any] | None) -> ContextBranch | None:
         return None
     recipe = meta["recipe"]
     kind = recipe["kind"]
-    if kind == "resnet":
-        encoder: nn.Module = ResNetTokens(recipe["depth"], recipe["input_size"])
-    elif kind == "vit-config":
-        from macronav import models
-
-        encoder = _build_vit_from_config(models, recipe["config"])
-    elif kind == "vit-preset":
-        from macronav import models
-
-        encoder = models.build_encoder(recipe["preset"])
-    elif kind == "module-bytes":
-        encoder = _module_from_bytes(meta["module_bytes"])
+    if kind == "torchscript":
+        encoder: nn.Module = _torchscript_from_bytes(meta["torchscript"], meta.get("spec", "checkpoint"))
+    elif kind == "module-bytes":  # older checkpoints: accepted only when the bytes are TorchScript
+        encoder = _torchscript_from_bytes(meta["module_bytes"], meta.get("spec", "checkpoint"))
     else:
-        raise ValueError(f"unknown encoder recipe kind {kind!r}")
+        encoder = _encoder_from_recipe(recipe, meta.get("spec", "checkpoint"))
     return ContextBranch(
         encoder, spec=meta["spec"], label=meta["label"], recipe=recipe, out_dim=meta["out_dim"], frozen=meta["frozen"]
     )
+
+
+def _encoder_from_recipe(recipe: dict[str, Any], origin: str) -> nn.Module:
+    """The architecture a ``resnet`` / ``vit-config`` / ``vit-preset`` recipe names, weights still random."""
+    kind = recipe.get("kind")
+    try:
+        if kind == "resnet":
+            return ResNetTokens(int(recipe["depth"]), int(recipe["input_size"]))
+        if kind in ("vit-config", "vit-preset"):
+            from macronav import models  # noqa: PLC0415
+
+            if kind == "vit-config":
+                return _build_vit_from_config(models, recipe["config"])
+            return models.build_encoder(recipe["preset"])
+    except (KeyError, TypeError) as exc:
+        raise ValueError(f"{origin}: encoder recipe {recipe!r} is incomplete ({exc!r})") from None
+    raise ValueError(f"{origin}: unknown encoder recipe kind {kind!r}")
 
 
 def _build_vit_from_config(models: Any, config: dict[str, Any]) -> nn.Module:

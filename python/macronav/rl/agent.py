@@ -26,17 +26,17 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
     neither."""
     from macronav.rl.trainer import CHECKPOINT_FORMAT
 
+    from macronav.models.checkpoint import read_checkpoint as read_weights_only
+
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"checkpoint not found: {path}")
-    try:
-        data = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as exc:  # corrupt / truncated file
-        raise ValueError(f"{path}: cannot read checkpoint ({exc})") from exc
-    if not isinstance(data, dict) or data.get("format") != CHECKPOINT_FORMAT:
+    data = read_weights_only(path)  # weights_only=True: a crafted pickle runs nothing, it is refused
+    if data.get("format") != CHECKPOINT_FORMAT:
         raise ValueError(f"{path}: not a MacroNav SAC checkpoint (format {CHECKPOINT_FORMAT})")
     if data.get("kind") == "train-state":
-        data = {**data, "policy_state": data["learner"]["policy"]}
+        learner = data.get("learner")
+        if not isinstance(learner, dict) or "policy" not in learner:
+            raise ValueError(f"{path}: training state without learner policy weights")
+        data = {**data, "policy_state": learner["policy"]}
     elif data.get("kind") != "policy":
         raise ValueError(f"{path}: unknown checkpoint kind {data.get('kind')!r}")
     return data
@@ -56,12 +56,15 @@ class CheckpointPolicy:
         torch.set_num_threads(1)
         self.path = str(path)
         self.name = f"checkpoint:{path}"
-        self.model = PolicyModel.from_metadata(data["model"])
-        self.model.load_state_dict(data["policy_state"])
+        try:
+            self.model = PolicyModel.from_metadata(data["model"])
+            self.model.load_state_dict(data["policy_state"])
+            self.env_kind = data["env"]["kind"]
+            self.env_config = dict(data["env"]["config"])
+        except (KeyError, TypeError, ValueError, RuntimeError) as exc:  # damaged or hand-made metadata
+            raise ValueError(f"{path}: malformed MacroNav checkpoint ({type(exc).__name__}: {exc})") from None
         self.model.eval()
         self.label = data.get("encoder_label", "")
-        self.env_kind = data["env"]["kind"]
-        self.env_config = dict(data["env"]["config"])
         self.greedy = greedy
         self.metadata = {k: data.get(k) for k in ("env_steps", "updates", "validation")}
         self._state = None
