@@ -6,4 +6,14 @@ Conventions (SPEC §2): grids are int8, C-contiguous ``(H, W)``, ``UNKNOWN = -1`
 """
 
 from macronav._core import *  # noqa: F401,F403
-from macronav._core import __version__  # noqa: F401
+from macronav._core import FREE_THRESHOLD, OCCUPIED_THRESHOLD, __version__  # noqa: F401
+
+
+def free_mask(grid):
+    """Known-free cells of an occupancy grid: ``0 <= v < FREE_THRESHOLD`` (a bool array of its shape)."""
+    return (grid >= 0) & (grid < FREE_THRESHOLD)
+
+
+def occupied_mask(grid):
+    """Occupied cells of an occupancy grid: ``v >= OCCUPIED_THRESHOLD`` (a bool array of its shape)."""
+    return grid >= OCCUPIED_THRESHOLD

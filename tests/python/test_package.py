@@ -3,6 +3,7 @@
 import subprocess
 import sys
 
+import numpy as np
 import macronav
 import macronav.core as core
 from macronav import cli
@@ -18,6 +19,9 @@ def test_version_matches_extension():
 def test_occupancy_constants_follow_ros_convention():
     assert (core.UNKNOWN, core.FREE, core.OCCUPIED) == (-1, 0, 100)
     assert (core.FREE_THRESHOLD, core.OCCUPIED_THRESHOLD) == (25, 65)
+    values = np.arange(-1, 101, dtype=np.int8)
+    assert values[core.free_mask(values)].tolist() == list(range(0, 25))
+    assert values[core.occupied_mask(values)].tolist() == list(range(65, 101))
 
 
 def test_cli_lists_its_commands(capsys):

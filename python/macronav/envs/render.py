@@ -7,6 +7,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from PIL import Image, ImageDraw
 
+from macronav import core
+
 if TYPE_CHECKING:
     from macronav.envs.nav_env import NavEnv
 
@@ -27,9 +29,9 @@ def map_image(truth: np.ndarray, belief: np.ndarray, frontier: np.ndarray | None
     """uint8 (H, W, 3): seen cells in strong colours over the faded ground truth."""
     img = np.empty(truth.shape + (3,), dtype=np.uint8)
     img[:] = TRUTH_FREE
-    img[truth >= 65] = TRUTH_WALL
-    img[(belief >= 0) & (belief < 25)] = SEEN_FREE
-    img[belief >= 65] = SEEN_WALL
+    img[core.occupied_mask(truth)] = TRUTH_WALL
+    img[core.free_mask(belief)] = SEEN_FREE
+    img[core.occupied_mask(belief)] = SEEN_WALL
     if frontier is not None:
         img[frontier] = FRONTIER
     return img

@@ -68,7 +68,7 @@ def has_clearance(grid: np.ndarray, col: int, row: int, clearance: float) -> boo
     if not on_map.all():
         return False
     values = grid[rows, cols]
-    return bool(((values >= 0) & (values < 25)).all())
+    return bool(core.free_mask(values).all())
 
 
 def draw_start_goal(
@@ -81,7 +81,7 @@ def draw_start_goal(
     admissible geodesic distance from it (finite field values already imply clearance); the goal is redrawn when
     none qualifies. Raises RuntimeError when the map has no such pair after ``tries`` goals.
     """
-    free = np.flatnonzero((truth >= 0) & (truth < 25))
+    free = np.flatnonzero(core.free_mask(truth))
     if free.size < 2:
         raise RuntimeError("map has fewer than two free cells")
     w = truth.shape[1]
@@ -118,7 +118,7 @@ def custom_setup(options: dict, default_resolution: float) -> EpisodeSetup:
             raise ValueError(f"options['{name}'] must be a finite (x, y) point, got {options[name]!r}")
         if not (0 <= p[0] < grid.shape[1] and 0 <= p[1] < grid.shape[0]):
             raise ValueError(f"options['{name}'] {tuple(p)} lies outside the {grid.shape[1]} x {grid.shape[0]} map")
-        if not 0 <= grid[int(p[1]), int(p[0])] < 25:
+        if not core.free_mask(grid[int(p[1]), int(p[0])]):
             raise ValueError(f"options['{name}'] {tuple(p)} is not on a free cell")
         points[name] = p
     res = float(options.get("resolution", default_resolution))

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from macronav import core
 from macronav.maps.episodes_cli import parse_params
 
 _FORMATS = ("png", "npy", "npz", "yaml")
@@ -77,8 +78,8 @@ def render(grid: np.ndarray, scale: int = 1, start=None, goal=None, path: np.nda
     """RGB uint8 (H * scale, W * scale, 3): free light grey, occupied grey, unknown dark; path blue, start yellow,
     goal red (points in cell units)."""
     img = np.empty(grid.shape + (3,), np.uint8)
-    img[(grid >= 0) & (grid < 25)] = _FREE_RGB
-    img[grid >= 25] = _WALL_RGB
+    img[core.free_mask(grid)] = _FREE_RGB
+    img[grid >= core.FREE_THRESHOLD] = _WALL_RGB
     img[grid < 0] = _UNKNOWN_RGB
     img = np.repeat(np.repeat(img, scale, axis=0), scale, axis=1)
     h, w = img.shape[:2]
@@ -159,7 +160,7 @@ def _stats(args) -> int:
                     levels.append(m["level"])
             else:
                 gm = read_map(p)
-            free_m2.append(float(((gm.grid >= 0) & (gm.grid < 25)).sum()) * gm.resolution**2)
+            free_m2.append(float(core.free_mask(gm.grid).sum()) * gm.resolution**2)
         print(f"maps: {len(files)}, free area (m^2): mean {np.mean(free_m2):.0f}, min {np.min(free_m2):.0f}, "
               f"max {np.max(free_m2):.0f}")
     if taus:
@@ -211,7 +212,7 @@ def _lidar(args) -> int:
                           render(proj, 1)], axis=1)
     _core.write_image(args.out, img)
     known = proj >= 0
-    agree = ((proj[known] >= 65) == (grid[known] >= 65)).mean() if known.any() else float("nan")
+    agree = (core.occupied_mask(proj[known]) == core.occupied_mask(grid[known])).mean() if known.any() else float("nan")
     print(f"{len(poses)} scans, {n_points} points, {octo.num_leaves} leaves; projection: {known.mean():.1%} known, "
           f"{agree:.1%} of known cells agree with the truth; wrote {args.out}")
     return 0

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from macronav import _core
+from macronav import _core, core
 from macronav.maps.gridmap import DUNGEON_RESOLUTION, GridMap
 
 __all__ = [
@@ -202,7 +202,7 @@ def write_dungeon(path, gridmap: GridMap, start_xy=None, goal_xy=None) -> None:
     start/goal blocks centred on the given cell-unit points (optional)."""
     g = gridmap.grid
     img = np.empty(g.shape + (3,), dtype=np.uint8)
-    free = (g >= 0) & (g < 25)
+    free = core.free_mask(g)
     img[free] = DUNGEON_FLOOR
     img[~free] = DUNGEON_WALL
     for p, colour in ((start_xy, DUNGEON_START), (goal_xy, DUNGEON_GOAL)):
@@ -341,8 +341,8 @@ def write_map_server(gridmap: GridMap, path, image_format: str = "pgm", mode: st
     g = gridmap.grid[::-1]  # image top row = highest y
     if mode == "trinary":
         img = np.full(g.shape, 205, dtype=np.uint8)
-        img[(g >= 0) & (g < 25)] = 254
-        img[g >= 65] = 0
+        img[core.free_mask(g)] = 254
+        img[core.occupied_mask(g)] = 0
         free_th, occ_th = 0.196, 0.65
     else:
         if np.any((g < -1) | (g > 100)):
