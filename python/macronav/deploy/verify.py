@@ -7,6 +7,8 @@ from typing import Any
 
 import numpy as np
 
+from macronav import seeds
+
 
 def record_observations(nav_config: Any, steps: int, *, seed: int = 0, model: Any = None,
                         rng_actions: bool = True) -> list[list[dict[str, np.ndarray]]]:
@@ -72,5 +74,5 @@ def compare_on_env(checkpoint: str | Path, directory: str | Path, steps: int = 2
     from macronav.rl.agent import CheckpointPolicy  # noqa: PLC0415
 
     policy = CheckpointPolicy(checkpoint)
-    nav = policy.nav_config.replace(map_source="procedural", episodes=None, procedural_seed_offset=500_000)
+    nav = policy.nav_config.replace(map_source="procedural", episodes=None, procedural_seed_offset=seeds.EVALUATION.start)
     return compare(policy.model, directory, record_observations(nav, steps))
