@@ -12,6 +12,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from macronav import seeds
+
 MAP_SOURCES = ("procedural", "dungeon", "episodes")
 
 # Node features of each feature set, in observation order (``NavEnv.node_features``).
@@ -62,7 +64,7 @@ CONFIG_LIMITS: dict[str, tuple[float, float]] = {
 MAX_SENSOR_RANGE_CELLS = 1 << 16
 
 # Procedural training maps use seeds >= this, so they never overlap test / validation seeds (CONTRACTS.md).
-TRAINING_SEED_OFFSET = 1_000_000
+TRAINING_SEED_OFFSET = seeds.TRAINING.start  # the seed table: macronav/seeds.py
 
 
 @dataclass

@@ -13,6 +13,7 @@ import argparse
 import json
 from pathlib import Path
 
+from macronav import seeds
 from macronav.envs.config import TRAINING_SEED_OFFSET, NavConfig
 from macronav.evaluation.metrics import markdown_table, summarize
 from macronav.evaluation.runner import EvalOptions, default_workers, evaluate
@@ -38,13 +39,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _episode_source(args: argparse.Namespace, overrides: dict) -> tuple[NavConfig, int, str]:
     """(NavConfig, number of episodes, list name) for ``--episodes``; ValueError for a bad one."""
     if args.episodes.startswith("procedural:"):
-        # procedural:N[:OFFSET] -> N seeded procedural episodes, map seeds OFFSET + i (default 500_000)
+        # procedural:N[:OFFSET] -> N seeded procedural episodes, map seeds OFFSET + i (default seeds.EVALUATION)
         parts = args.episodes.split(":")
         try:
             if len(parts) not in (2, 3):
                 raise ValueError
             count = int(parts[1])
-            offset = int(parts[2]) if len(parts) > 2 else 500_000
+            offset = int(parts[2]) if len(parts) > 2 else seeds.EVALUATION.start
         except ValueError:
             raise ValueError(f"--episodes: expected procedural:N or procedural:N:OFFSET with integers, got "
                              f"{args.episodes!r}") from None

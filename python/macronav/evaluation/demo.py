@@ -15,12 +15,14 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from macronav import seeds
 from macronav.envs.config import NavConfig
 from macronav.evaluation.metrics import markdown_table, summarize
 from macronav.evaluation.runner import EvalOptions, evaluate
 
-# Demo maps use seeds 900_000 + i: below the training range (>= 1_000_000) and apart from the shipped test lists.
-DEMO_SEED_OFFSET = 900_000
+# Demo maps use seeds DEMO_SEED_OFFSET + i, a range of their own (macronav/seeds.py): not training, validation or
+# test maps.
+DEMO_SEED_OFFSET = seeds.DEMO.start
 DEFAULT_CHECKPOINT = Path("checkpoints") / "small-ssl.pt"  # inside the installed package
 
 
@@ -31,7 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--policy", default="auto", help="auto (the package's own macronav/checkpoints/small-ssl.pt; "
                         "optimistic, with a warning, if it does not load), a baseline name, or checkpoint:PATH")
     parser.add_argument("--map-size", default="640x480", help="procedural map size WxH in cells (0.2 m each)")
-    parser.add_argument("--seed", type=int, default=0, help="first demo episode (map seed 900000 + seed + i)")
+    parser.add_argument("--seed", type=int, default=0, help=f"first demo episode (map seed {DEMO_SEED_OFFSET} + seed + i)")
     parser.add_argument("--compare", default="optimistic",
                         help="policy run on the same maps as a reference (no images); 'none' to skip")
 

@@ -14,13 +14,14 @@ import argparse
 import json
 from pathlib import Path
 
+from macronav import seeds
 from macronav.rl.sac import SACConfig
 from macronav.rl.rollout import EnvSpec
 from macronav.rl.trainer import TrainConfig, Trainer
 
 # Per-preset defaults of the training schedule; command-line flags override them.
 # Procedural validation maps when no validation episode list exists (never used for training or testing).
-VALIDATION_SEED_BASE = 900_000
+VALIDATION_SEED_BASE = seeds.VALIDATION.start  # the seed table: macronav/seeds.py
 
 PRESET_DEFAULTS = {
     # Sized for 2 shared CPU cores: one update (5 trunk passes over 8 x 11 observations) takes ~0.3-1 s there.

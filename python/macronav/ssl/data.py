@@ -37,13 +37,14 @@ from typing import Iterator
 
 import numpy as np
 
+from macronav import seeds
 from macronav._atomic import atomic_write
 
 SCALE = 127
 MANIFEST = "manifest.json"
 DATA_FORMAT = "macronav-ssl-data"
-TRAIN_SEED_BASE = 1_000_000
-VAL_SEED_BASE = 1_900_000  # still >= 1_000_000 (never a test/validation seed of the episode lists)
+TRAIN_SEED_BASE = seeds.SSL_TRAIN.start  # the seed table: macronav/seeds.py (both inside the training range)
+VAL_SEED_BASE = seeds.SSL_VAL.start
 VAL_DUNGEON_MAPS = 100
 
 
