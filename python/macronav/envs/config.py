@@ -40,6 +40,12 @@ OBSERVATION_FIELDS: tuple[str, ...] = (
     "resolution", "sensor_range_m", "n_beams", "robot_radius_m", "num_candidates", "local_radius_m", "knn_k",
     "visited_radius_m", "context_size", "context_window_m", "node_features", "utility_norm", "goal_distance_clip_m",
 )
+# NavConfig fields that define an evaluation's episodes (maps, goals, time limit): evaluating a trained policy takes
+# these from the evaluation's config and every other field from the policy's training config.
+EPISODE_FIELDS: tuple[str, ...] = (
+    "map_source", "episodes", "dungeon_root", "dungeon_split", "map_width", "map_height", "map_style", "map_params",
+    "procedural_seed_offset", "min_goal_distance_m", "max_goal_distance_m", "max_steps",
+)
 # Fields of the goal token (observation ``goal``), all in [-1, 1].
 GOAL_FEATURES: tuple[str, ...] = (
     "window_x",  # goal position in the context frame, clipped to the window border: (x - robot_x) / (window / 2)

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from macronav.envs.config import NavConfig
+from macronav.envs.config import EPISODE_FIELDS, NavConfig
 from macronav.evaluation.metrics import EpisodeResult, markdown_table, summarize
 
 
@@ -59,9 +59,7 @@ def _resolve_config(policy, config: NavConfig) -> NavConfig:
         return config
     if isinstance(trained, dict):
         trained = NavConfig.from_dict(trained)
-    keep = ("map_source", "episodes", "dungeon_root", "dungeon_split", "map_width", "map_height", "map_style",
-            "map_params", "procedural_seed_offset", "min_goal_distance_m", "max_goal_distance_m", "max_steps")
-    return trained.replace(**{name: getattr(config, name) for name in keep})
+    return trained.replace(**{name: getattr(config, name) for name in EPISODE_FIELDS})
 
 
 def run_episode(env, policy, index: int, seed: int, record: bool = False) -> tuple[EpisodeResult, list[np.ndarray]]:

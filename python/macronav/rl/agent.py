@@ -12,13 +12,8 @@ from typing import Any
 
 import torch
 
+from macronav.envs.config import OBSERVATION_FIELDS
 from macronav.rl.sac import PolicyModel
-
-# NavConfig fields that change what the policy observes; they must match between training and evaluation.
-OBSERVATION_FIELDS = (
-    "resolution", "sensor_range_m", "n_beams", "robot_radius_m", "num_candidates", "local_radius_m", "knn_k",
-    "visited_radius_m", "context_size", "context_window_m", "utility_norm", "goal_distance_clip_m",
-)
 
 
 def read_checkpoint(path: str | Path) -> dict[str, Any]:
