@@ -37,9 +37,10 @@ INT_MINIMUMS: dict[str, dict[str, int]] = {
                  "snapshots_per_trajectory": 1, "shard_size": 1, "workers": 1, "seed": 0},
     "pretrain": {"steps": 1, "batch_size": 1, "warmup_steps": 0, "threads": 0, "val_every": 0, "ckpt_every": 0,
                  "val_samples": 1, "seed": 0},
-    "train": {"steps": 1, "workers": 0, "steps_per_round": 1, "val_count": 0, "eval_every": 0, "checkpoint_every": 0,
-              "threads": 1, "batch_size": 1, "seq_len": 1, "burn_in": 0, "replay_capacity": 1, "learning_starts": 0,
-              "seed": 0},
+    "train": {"total_steps": 1, "workers": 0, "envs_per_worker": 1, "steps_per_round": 1, "val_episodes": 0,
+              "eval_every": 0, "checkpoint_every": 0, "learner_threads": 1, "batch_size": 1, "seq_len": 1,
+              "burn_in": 0, "n_step": 1, "replay_capacity": 1, "learning_starts": 0, "token_pool": 1,
+              "target_copy_every": 0, "seed": 0},
 }
 
 # Exceptions that mean "bad input", not "bug": one line and exit 2. (MapFileError and JSON errors are ValueErrors;
@@ -48,17 +49,21 @@ INT_MINIMUMS: dict[str, dict[str, int]] = {
 USER_ERRORS: tuple[type[BaseException], ...] = (ValueError, OSError, MemoryError)
 
 
+class _UsageError(Exception):
+    """A command-line syntax error (from argparse), reported by main like any input error."""
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse with a one-line error: ``macronav: error: macronav eval: ... (see macronav eval --help)``."""
 
     def error(self, message: str):  # noqa: ANN201 - NoReturn
-        _fail(f"{self.prog}: {message} (see {self.prog} --help)")
+        raise _UsageError(f"{self.prog}: {message} (see {self.prog} --help)")
 
 
-def _fail(message: str) -> None:
+def _fail(message: str) -> int:
     message = " ".join(str(message).split())  # one line, however the message was built
     print(f"macronav: error: {message}", file=sys.stderr)
-    sys.exit(2)
+    return 2
 
 
 def _check_ints(command: str, args: argparse.Namespace) -> None:
@@ -77,16 +82,17 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except SystemExit as exc:
         if isinstance(exc.code, str):  # raise SystemExit("message") in a subcommand: an input error
-            _fail(exc.code)
+            return _fail(exc.code)
         raise
+    except _UsageError as exc:
+        return _fail(str(exc))
     except Exception as exc:
         if not isinstance(exc, USER_ERRORS) or os.environ.get("MACRONAV_TRACEBACK"):
             raise
         text = str(exc) or type(exc).__name__
         if isinstance(exc, OSError) and exc.filename is not None and str(exc.filename) not in text:
             text = f"{exc.filename}: {exc.strerror or text}"
-        _fail(text)
-    return 2  # pragma: no cover - _fail exits
+        return _fail(text)
 
 
 def _main(argv: list[str] | None) -> int:
@@ -96,7 +102,7 @@ def _main(argv: list[str] | None) -> int:
         sub.add_parser(name, help=text, add_help=False)
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] not in COMMANDS:
-        parser.parse_args(argv)  # prints usage or the error and exits
+        parser.parse_args(argv)  # --help exits 0; anything else is a _UsageError
         return 2
     # Imported only now, so one subcommand's heavy (or broken) imports never affect another.
     module = importlib.import_module(COMMANDS[argv[0]][0])

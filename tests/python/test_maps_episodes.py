@@ -106,7 +106,8 @@ def test_cli_regenerates_bit_identically_from_stored_command(tmp_path, monkeypat
     assert main(argv[1:]) == 0
     assert Path("one.json").read_bytes() == Path("first.json").read_bytes()
     assert doc["counts"] == {"easy": 1, "medium": 1, "hard": 1}
-    assert main(["episodes", "make", "--maps", "procedural", "--n", "1", "--seed", "1000000", "--out", "x.json"]) == 2
+    with pytest.raises(ValueError, match="reserved for training"):  # macronav.cli: one line, exit 2
+        main(["episodes", "make", "--maps", "procedural", "--n", "1", "--seed", "1000000", "--out", "x.json"])
 
 
 def test_maps_cli_generate_show_stats(tmp_path, capsys):
@@ -129,7 +130,8 @@ def test_maps_cli_generate_show_stats(tmp_path, capsys):
     assert ((img == (238, 22, 31)).all(-1)).sum() > 0 and ((img == (255, 217, 0)).all(-1)).sum() > 0
     assert main(["maps", "stats", str(tmp_path / "e.json")]) == 0
     assert "levels: easy 1, medium 1, hard 1" in capsys.readouterr().out
-    assert main(["maps", "show", str(tmp_path / "nothing.npy"), "--out", str(tmp_path / "z.png")]) == 2
+    with pytest.raises(FileNotFoundError, match="nothing.npy"):  # macronav.cli: one line, exit 2
+        main(["maps", "show", str(tmp_path / "nothing.npy"), "--out", str(tmp_path / "z.png")])
 
 
 @pytest.mark.parametrize("name, per_level", [("procedural_test.json", 200), ("procedural_val.json", 50)])

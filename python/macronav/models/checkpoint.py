@@ -17,6 +17,17 @@ def atomic_torch_save(obj: object, path: str | Path) -> None:
         torch.save(obj, f)
 
 
+def _short_reason(err: BaseException) -> str:
+    """One line for a failed load; torch's weights-only refusal is a page of advice around one useful line."""
+    text = str(err)
+    for line in text.splitlines():
+        if "WeightsUnpickler error:" in line:
+            reason = line.split("WeightsUnpickler error:", 1)[1].strip().split(". Please use", 1)[0]
+            return f"refused by the weights-only loader, it holds more than tensors and plain data: {reason}"
+    first = text.strip().splitlines()[0] if text.strip() else ""
+    return f"{type(err).__name__}: {first[:300]}"
+
+
 def read_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") -> dict:
     """Load a checkpoint dict with ``weights_only=True`` (no arbitrary code runs).
 
@@ -29,7 +40,7 @@ def read_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
         data = torch.load(path, map_location=map_location, weights_only=True)
     except (RuntimeError, EOFError, pickle.UnpicklingError, zipfile.BadZipFile, ValueError, OSError, KeyError,
             TypeError, AttributeError, IndexError) as err:  # weights_only refuses anything but tensors and plain data
-        raise ValueError(f"{path}: not a readable checkpoint ({type(err).__name__}: {err})") from err
+        raise ValueError(f"{path}: not a readable checkpoint ({_short_reason(err)})") from None
     if not isinstance(data, dict):
         raise ValueError(f"{path}: not a MacroNav checkpoint (top level is {type(data).__name__}, not a dict)")
     return data

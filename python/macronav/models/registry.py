@@ -130,7 +130,9 @@ class ResNetTokens(nn.Module):
 
     def load_imagenet(self, path: str | Path) -> None:
         """Load a torchvision ImageNet state dict (``fc.*`` ignored; RGB ``conv1`` summed to one channel)."""
-        state = torch.load(path, map_location="cpu", weights_only=True)
+        from macronav.models.checkpoint import read_checkpoint  # noqa: PLC0415
+
+        state = read_checkpoint(path)  # weights only; ValueError naming the file otherwise
         if isinstance(state, dict) and "state_dict" in state:
             state = state["state_dict"]
         if not isinstance(state, dict) or "conv1.weight" not in state:
