@@ -65,6 +65,11 @@ class PolicyConfig:
         Node-to-map cross-attention blocks (``"nodemap"`` only), inserted after the first half of the node blocks.
     position_frequencies:
         Octaves of the Fourier position encoding of context-frame positions (``"nodemap"`` only).
+    token_pool:
+        Average ``token_pool`` x ``token_pool`` blocks of the encoder's token grid before the policy reads them
+        (1 = all tokens). The small preset pools its 16 x 16 grid to 8 x 8 tokens of 12.8 m: the learner's cost is
+        dominated by projecting and attending to tokens (five trunk passes per update), and 4x fewer tokens make
+        training with a ViT fast enough for 2 CPU cores.
     """
 
     embed_dim: int = 128
@@ -76,11 +81,13 @@ class PolicyConfig:
     arch: str = "nodemap"
     node_map_layers: int = 1
     position_frequencies: int = 6
+    token_pool: int = 1
 
     def __post_init__(self) -> None:
         if self.arch not in ARCHS:
             raise ValueError(f"arch must be one of {ARCHS}, got {self.arch!r}")
-        for name in ("embed_dim", "num_layers", "num_heads", "ffn_ratio", "node_map_layers", "position_frequencies"):
+        for name in ("embed_dim", "num_layers", "num_heads", "ffn_ratio", "node_map_layers", "position_frequencies",
+                     "token_pool"):
             value = getattr(self, name)
             if not isinstance(value, int) or value <= 0:
                 raise ValueError(f"{name} must be a positive int, got {value!r}")
@@ -103,7 +110,7 @@ POLICY_PRESETS: dict[str, PolicyConfig] = {
     # The paper's sizes.
     "paper": PolicyConfig(embed_dim=128, num_layers=6, num_heads=8),
     # Narrow and shallow, so SAC runs on 2 CPU cores.
-    "small": PolicyConfig(embed_dim=64, num_layers=2, num_heads=4),
+    "small": PolicyConfig(embed_dim=64, num_layers=2, num_heads=4, token_pool=2),
 }
 
 

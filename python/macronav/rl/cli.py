@@ -1,10 +1,13 @@
 """``macronav train``: discrete SAC training of the navigation policy.
 
+Every ``TrainConfig`` and ``SACConfig`` field is an option (``--field-name``, help from the field's documentation);
+what is left unset comes from the preset's schedule (``macronav.rl.trainer.SCHEDULES``) or the dataclass default.
+
 Examples::
 
-    macronav train --preset small --encoder none --maps procedural --out runs/rl-none --steps 20000
-    macronav train --preset small --encoder ssl:runs/ssl-small/encoder.pt --maps procedural --out runs/rl-ssl
-    macronav train --out runs/rl-none --resume --steps 50000          # continue a run (its stored settings)
+    macronav train --encoder none --maps procedural --out runs/rl-none --total-steps 100000
+    macronav train --encoder ssl:checkpoints/encoder-small.pt --freeze-encoder --out runs/rl-ssl
+    macronav train --out runs/rl-none --resume --total-steps 200000   # continue a run (its stored settings)
     macronav train ... --backend ray --workers 2                       # Ray actors instead of local processes
 """
 
@@ -14,71 +17,35 @@ import argparse
 import json
 from pathlib import Path
 
-from macronav import seeds
-from macronav.rl.sac import SACConfig
+from macronav.config_cli import add_dataclass_options, dataclass_values
 from macronav.rl.rollout import EnvSpec
-from macronav.rl.trainer import TrainConfig, Trainer
+from macronav.rl.sac import SACConfig
+from macronav.rl.trainer import SCHEDULES, TrainConfig, Trainer
 
-# Per-preset defaults of the training schedule; command-line flags override them.
 # Procedural validation maps when no validation episode list exists (never used for training or testing).
-VALIDATION_SEED_BASE = seeds.VALIDATION.start  # the seed table: macronav/seeds.py
+VALIDATION_SEED_BASE = 900_000
 
-PRESET_DEFAULTS = {
-    # Sized for 2 shared CPU cores: one update (5 trunk passes over 8 x 11 observations) takes ~0.3-1 s there.
-    "small": dict(batch_size=8, seq_len=8, burn_in=2, lr=3e-4, encoder_lr=1e-4, replay_capacity=10_000,
-                  learning_starts=1_000, updates_per_step=0.125, context_size=64),
-    "paper": dict(batch_size=48, seq_len=8, burn_in=8, lr=1e-5, encoder_lr=1e-5, replay_capacity=10_000,
-                  learning_starts=2_000, updates_per_step=0.5, context_size=224),
-}
+# Run-time knobs a resumed run may change; everything else comes from the stored run.
+RESUMABLE = ("total_steps", "backend", "workers", "learner_threads", "eval_every", "checkpoint_every", "device")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--preset", choices=sorted(PRESET_DEFAULTS), default="small", help="network and schedule sizes")
-    parser.add_argument("--encoder", default="none",
-                        help="none | ssl:PATH | vit-scratch | resnet18[:IMAGENET.pth] | resnet34[:PATH] | file:PATH")
-    parser.add_argument("--freeze-encoder", action="store_true", help="keep the context encoder's weights fixed")
-    parser.add_argument("--no-cache-tokens", action="store_true",
-                        help="with --freeze-encoder, store context maps (not encoder tokens) in the replay buffer")
     parser.add_argument("--maps", default="procedural",
                         help="'procedural' (generated maps, seeds >= 1e6), a dungeon-nav folder (its train/ split), "
                              "or 'toy' (the tiny test environment)")
     parser.add_argument("--out", required=True, help="run folder (checkpoints, logs)")
-    parser.add_argument("--steps", type=int, default=20_000, help="total environment steps")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out")
-    parser.add_argument("--backend", choices=("local", "inline", "ray"), default="local")
-    parser.add_argument("--workers", type=int, default=1, help="rollout workers (0 = collect in the learner process)")
-    parser.add_argument("--steps-per-round", type=int, default=32, help="env steps per worker between weight syncs")
-    parser.add_argument("--val-episodes", default="auto",
+    parser.add_argument("--val-list", dest="val_list", default="auto",
                         help="validation episode list (JSON); 'auto' = benchmarks/episodes/procedural_val*.json; "
                              "'none' disables validation. With --resume, an explicit value replaces the run's "
                              "validation set (and resets its best result)")
-    parser.add_argument("--val-count", type=int, default=20, help="validation episodes per evaluation")
-    parser.add_argument("--eval-every", type=int, default=2_000, help="env steps between greedy validations")
-    parser.add_argument("--checkpoint-every", type=int, default=1_000, help="env steps between checkpoints")
-    parser.add_argument("--no-save-replay", action="store_true", help="do not store replay.npz with checkpoints")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--threads", type=int, default=1, help="torch threads of the learner")
-    sac = parser.add_argument_group("SAC (defaults depend on --preset)")
-    sac.add_argument("--batch-size", type=int)
-    sac.add_argument("--seq-len", type=int)
-    sac.add_argument("--burn-in", type=int)
-    sac.add_argument("--lr", type=float, help="actor, critic and temperature learning rate")
-    sac.add_argument("--encoder-lr", type=float)
-    sac.add_argument("--gamma", type=float, default=0.99)
-    sac.add_argument("--tau", type=float, default=0.005)
-    sac.add_argument("--init-alpha", type=float, default=0.2)
-    sac.add_argument("--target-entropy-frac", type=float, default=0.3,
-                     help="target entropy as a fraction of log |valid actions|")
-    sac.add_argument("--grad-clip", type=float, default=5.0)
-    sac.add_argument("--replay-capacity", type=int)
-    sac.add_argument("--learning-starts", type=int)
-    sac.add_argument("--updates-per-step", type=float)
     parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
-
-
-def _pick(args: argparse.Namespace, name: str, defaults: dict) -> object:
-    value = getattr(args, name)
-    return defaults[name] if value is None else value
+    run = parser.add_argument_group("run (TrainConfig)")
+    add_dataclass_options(run, TrainConfig, aliases={"total_steps": ["--steps"], "learner_threads": ["--threads"],
+                                                    "val_episodes": ["--val-count"]})
+    sac = parser.add_argument_group("SAC (SACConfig; learning rates and batch shape default per --preset)")
+    add_dataclass_options(sac, SACConfig)
+    sac.add_argument("--lr", type=float, help="set actor, critic and temperature learning rates at once")
 
 
 def _find_validation_list() -> Path | None:
@@ -91,96 +58,96 @@ def _find_validation_list() -> Path | None:
     return None
 
 
-def env_specs(args: argparse.Namespace, context_size: int) -> tuple[EnvSpec, EnvSpec | None]:
-    """Training and validation environments for ``--maps`` / ``--val-episodes``."""
+def env_specs(args: argparse.Namespace, context_size: int, node_features: str) -> tuple[EnvSpec, EnvSpec | None]:
+    """Training and validation environments for ``--maps`` / ``--val-list``."""
     if args.maps == "toy":
         from macronav.rl.toy_env import ToyNavConfig
 
         train = ToyNavConfig()
-        val = ToyNavConfig(episode_seeds=list(range(10_000, 10_000 + max(1, args.val_count))))
-        return EnvSpec("toy", train.to_dict()), (None if args.val_episodes == "none" else EnvSpec("toy", val.to_dict()))
+        count = max(1, args.val_episodes or 20)
+        val = ToyNavConfig(episode_seeds=list(range(10_000, 10_000 + count)))
+        return EnvSpec("toy", train.to_dict()), (None if args.val_list == "none" else EnvSpec("toy", val.to_dict()))
     from macronav.envs import NavConfig
 
+    common = {"context_size": context_size, "node_features": node_features}
     if args.maps == "procedural":
-        train = NavConfig(context_size=context_size)
+        train = NavConfig(**common)
     else:
         folder = Path(args.maps)
         if (folder / "train").is_dir():
-            train = NavConfig(map_source="dungeon", dungeon_root=str(folder), dungeon_split="train",
-                              context_size=context_size)
+            train = NavConfig(map_source="dungeon", dungeon_root=str(folder), dungeon_split="train", **common)
         elif folder.is_dir() and folder.name in ("train", "test"):
-            train = NavConfig(map_source="dungeon", dungeon_root=str(folder.parent), dungeon_split=folder.name,
-                              context_size=context_size)
+            train = NavConfig(map_source="dungeon", dungeon_root=str(folder.parent), dungeon_split=folder.name, **common)
         else:
-            raise SystemExit(f"--maps: {folder} is neither 'procedural', 'toy' nor a dungeon-nav folder with train/")
+            raise ValueError(f"--maps: {folder} is neither 'procedural', 'toy' nor a dungeon-nav folder with train/")
         if train.dungeon_split == "test":
-            raise SystemExit("--maps: refusing to train on the dungeon-nav test split")
-    if args.val_episodes == "none":
+            raise ValueError("--maps: refusing to train on the dungeon-nav test split")
+    if args.val_list == "none":
         return EnvSpec("nav", train.to_dict()), None
-    path = _find_validation_list() if args.val_episodes == "auto" else Path(args.val_episodes)
-    if path is None and args.val_episodes == "auto":
-        # No shipped list yet: procedural maps with seeds VALIDATION_SEED_BASE + i (map seed = reset seed, offset 0),
+    path = _find_validation_list() if args.val_list == "auto" else Path(args.val_list)
+    if path is None and args.val_list == "auto":
+        # No shipped list: procedural maps with seeds VALIDATION_SEED_BASE + i (map seed = reset seed, offset 0),
         # disjoint from training maps (seeds >= 1_000_000).
-        print(f"[train] no benchmarks/episodes/procedural_val*.json: validating on procedural seeds "
-              f"{VALIDATION_SEED_BASE}..{VALIDATION_SEED_BASE + args.val_count - 1}")
+        print(f"[train] no benchmarks/episodes/procedural_val*.json: validating on procedural seeds from "
+              f"{VALIDATION_SEED_BASE}")
         val = train.replace(map_source="procedural", procedural_seed_offset=0)
         return EnvSpec("nav", train.to_dict()), EnvSpec("nav", val.to_dict())
     if path is None or not path.is_file():
-        raise SystemExit(f"--val-episodes: no such episode list {path}")
+        raise ValueError(f"--val-list: no such episode list {path}")
     val = train.replace(map_source="episodes", episodes=str(path.resolve()))
     return EnvSpec("nav", train.to_dict()), EnvSpec("nav", val.to_dict())
 
 
-def run(args: argparse.Namespace) -> int:
-    defaults = PRESET_DEFAULTS[args.preset]
-    if args.resume:
-        # Settings come from the stored run; only budget and run-time knobs are taken from the command line.
-        config = TrainConfig(total_steps=args.steps, backend=args.backend, workers=args.workers,
-                             learner_threads=args.threads, eval_every=args.eval_every,
-                             checkpoint_every=args.checkpoint_every)
-    else:
-        lr = _pick(args, "lr", defaults)
-        sac = SACConfig(
-            gamma=args.gamma, tau=args.tau, actor_lr=lr, critic_lr=lr, alpha_lr=lr,
-            encoder_lr=_pick(args, "encoder_lr", defaults), init_alpha=args.init_alpha,
-            target_entropy_frac=args.target_entropy_frac, grad_clip=args.grad_clip,
-            batch_size=_pick(args, "batch_size", defaults), seq_len=_pick(args, "seq_len", defaults),
-            burn_in=_pick(args, "burn_in", defaults),
-        )
-        train_env, val_env = env_specs(args, defaults["context_size"])
-        val_seeds = None
-        if val_env is not None and val_env.kind == "nav" and val_env.config.get("map_source") == "procedural":
-            val_seeds = list(range(VALIDATION_SEED_BASE, VALIDATION_SEED_BASE + args.val_count))
-        config = TrainConfig(
-            preset=args.preset, encoder=args.encoder, freeze_encoder=args.freeze_encoder, env=train_env,
-            val_env=val_env, val_episodes=args.val_count, val_seeds=val_seeds, total_steps=args.steps, backend=args.backend,
-            workers=args.workers, steps_per_round=args.steps_per_round,
-            learning_starts=_pick(args, "learning_starts", defaults),
-            updates_per_step=_pick(args, "updates_per_step", defaults),
-            replay_capacity=_pick(args, "replay_capacity", defaults), eval_every=args.eval_every,
-            checkpoint_every=args.checkpoint_every, save_replay=not args.no_save_replay,
-            learner_threads=args.threads, seed=args.seed, sac=sac,
-            cache_tokens=bool(args.freeze_encoder and args.encoder != "none" and not args.no_cache_tokens),
-        )
-    new_validation = None
-    if args.resume and args.val_episodes != "auto":
-        stored = json.loads((Path(args.out) / "config.json").read_text())
-        train_env = EnvSpec(**stored["env"])
-        if train_env.kind != "nav":
-            raise SystemExit("--val-episodes with --resume only applies to NavEnv runs")
-        from macronav.envs import NavConfig
+def _new_config(args: argparse.Namespace) -> TrainConfig:
+    given = dataclass_values(args, TrainConfig)
+    preset = given.get("preset", "small")
+    if preset not in SCHEDULES:
+        raise ValueError(f"--preset must be one of {sorted(SCHEDULES)}, got {preset!r}")
+    sac_values = {**SCHEDULES[preset]["sac"], **dataclass_values(args, SACConfig)}
+    if args.lr is not None:
+        sac_values.update(actor_lr=args.lr, critic_lr=args.lr, alpha_lr=args.lr)
+    sac = SACConfig(**sac_values)
+    node_features = given.get("node_features", "paper")
+    train_env, val_env = env_specs(args, SCHEDULES[preset]["context_size"], node_features)
+    val_seeds = None
+    count = given.get("val_episodes", 20)
+    if val_env is not None and val_env.kind == "nav" and val_env.config.get("map_source") == "procedural":
+        val_seeds = list(range(VALIDATION_SEED_BASE, VALIDATION_SEED_BASE + count))
+    return TrainConfig(**given, env=train_env, val_env=val_env, val_seeds=val_seeds, sac=sac)
 
-        train = NavConfig.from_dict(train_env.config)
-        if args.val_episodes == "none":
-            new_validation = (None, None)
-        else:
-            path = Path(args.val_episodes)
-            if not path.is_file():
-                raise SystemExit(f"--val-episodes: no such episode list {path}")
-            val = train.replace(map_source="episodes", episodes=str(path.resolve()))
-            new_validation = (EnvSpec("nav", val.to_dict()), None)
+
+def _replacement_validation(args: argparse.Namespace):
+    """With ``--resume --val-list X``: the new validation environment and seeds, else None."""
+    if not args.resume or args.val_list == "auto":
+        return None
+    config_path = Path(args.out) / "config.json"
+    if not config_path.is_file():
+        raise ValueError(f"--resume: no {config_path}")
+    stored = json.loads(config_path.read_text())
+    train_env = EnvSpec(**stored["env"])
+    if train_env.kind != "nav":
+        raise ValueError("--val-list with --resume only applies to NavEnv runs")
+    from macronav.envs import NavConfig
+
+    if args.val_list == "none":
+        return None, None
+    path = Path(args.val_list)
+    if not path.is_file():
+        raise ValueError(f"--val-list: no such episode list {path}")
+    val = NavConfig.from_dict(train_env.config).replace(map_source="episodes", episodes=str(path.resolve()))
+    return EnvSpec("nav", val.to_dict()), None
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.resume:
+        # Settings come from the stored run; only the budget and run-time knobs come from the command line.
+        given = {k: v for k, v in dataclass_values(args, TrainConfig).items() if k in RESUMABLE}
+        config = TrainConfig(**given)
+    else:
+        config = _new_config(args)
     trainer = Trainer(config, args.out, resume=args.resume, progress=not args.no_progress,
-                      new_validation=new_validation)
+                      new_validation=_replacement_validation(args), resume_overrides=
+                      set(dataclass_values(args, TrainConfig)) & set(RESUMABLE) if args.resume else None)
     summary = trainer.run()
     print(json.dumps({k: summary.get(k) for k in ("env_steps", "updates", "avg_env_steps_per_s", "avg_updates_per_s",
                                                  "train_sr", "best_validation")}, default=float))

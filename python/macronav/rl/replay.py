@@ -171,15 +171,22 @@ class SequenceReplay:
         )
         return arrays
 
-    def save(self, path: str | Path) -> None:
-        """Write the whole buffer atomically (``path`` ends in ``.npz``)."""
+    def save(self, path: str | Path, token: str = "") -> None:
+        """Write the whole buffer atomically (``path`` ends in ``.npz``), compressed (contexts are mostly constant).
+        ``token`` identifies the training state saved with it."""
         path = Path(path)
         with atomic_write(path) as f:
-            np.savez(f, **self.state_arrays())
+            np.savez_compressed(f, token=np.array(token), **self.state_arrays())
 
-    def load(self, path: str | Path) -> None:
-        """Restore a buffer written by :meth:`save`; shapes and capacity must match this one."""
-        with np.load(path) as data:
+    def load(self, path: str | Path, expect_token: str | None = None) -> None:
+        """Restore a buffer written by :meth:`save`; shapes and capacity must match this one, and its token must
+        equal ``expect_token`` when one is given (ValueError otherwise)."""
+        with np.load(path, allow_pickle=False) as data:
+            if expect_token is not None:
+                token = str(data["token"]) if "token" in data else ""
+                if token != expect_token:
+                    raise ValueError(f"{path} was not written with this training state (token {token!r}, the state "
+                                     f"expects {expect_token!r}); remove it to resume with an empty buffer")
             cursor, next_id, total, capacity = (int(x) for x in data["counters"])
             if capacity != self.capacity:
                 raise ValueError(f"{path}: replay capacity {capacity} != configured {self.capacity}")

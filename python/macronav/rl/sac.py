@@ -153,9 +153,20 @@ def stack_observations(observations: list[dict[str, Any]], fields: tuple[str, ..
     return {k: np.stack([np.asarray(o[k]) for o in observations]) for k in fields}
 
 
-def branch_tokens(branch: ContextBranch | None, obs: dict[str, torch.Tensor]) -> torch.Tensor | None:
-    """Context tokens (B, T, N, C) of ``obs``: precomputed ``context_tokens`` when present (frozen encoder), else
-    ``branch`` applied to ``context`` (B, T, 1, S, S); None without a branch."""
+def pool_tokens(tokens: torch.Tensor, factor: int) -> torch.Tensor:
+    """Average ``factor`` x ``factor`` blocks of a row-major square token grid: (M, N, C) -> (M, N / factor², C).
+    Unchanged for ``factor`` 1 or a grid that is not square or not divisible."""
+    m, n, c = tokens.shape
+    g = int(round(math.sqrt(n)))
+    if factor <= 1 or g * g != n or g % factor:
+        return tokens
+    grid = tokens.reshape(m, g // factor, factor, g // factor, factor, c)
+    return grid.mean(dim=(2, 4)).reshape(m, -1, c)
+
+
+def branch_tokens(branch: ContextBranch | None, obs: dict[str, torch.Tensor], pool: int = 1) -> torch.Tensor | None:
+    """Context tokens (B, T, N, C) of ``obs``: precomputed ``context_tokens`` when present (frozen encoder, already
+    pooled), else ``branch`` applied to ``context`` (B, T, 1, S, S) and pooled by ``pool``; None without a branch."""
     if branch is None:
         return None
     if "context_tokens" in obs:
@@ -164,7 +175,7 @@ def branch_tokens(branch: ContextBranch | None, obs: dict[str, torch.Tensor]) ->
         return obs["context_tokens"]
     ctx = obs["context"]
     b, t = ctx.shape[:2]
-    tokens = branch(ctx.reshape(b * t, *ctx.shape[2:]))
+    tokens = pool_tokens(branch(ctx.reshape(b * t, *ctx.shape[2:])), pool)
     return tokens.reshape(b, t, *tokens.shape[1:])
 
 
@@ -210,13 +221,13 @@ class PolicyModel(nn.Module):
     def context_tokens(self, obs: dict[str, torch.Tensor]) -> torch.Tensor | None:
         """(B, T, 1, S, S) context -> (B, T, N, C) tokens, or None without a context branch. Precomputed
         ``obs["context_tokens"]`` (frozen encoders, see ``RolloutWorker``) are used as they are."""
-        return branch_tokens(self.branch, obs)
+        return branch_tokens(self.branch, obs, self.policy_config.token_pool)
 
     @torch.no_grad()
     def single_tokens(self, context: np.ndarray) -> np.ndarray:
         """One (1, S, S) context -> its (N, C) tokens as float16 (what the replay stores for frozen encoders)."""
         tokens = self.branch(torch.as_tensor(np.asarray(context, np.float32))[None])
-        return tokens[0].numpy().astype(np.float16)
+        return pool_tokens(tokens, self.policy_config.token_pool)[0].numpy().astype(np.float16)
 
     def forward(
         self, obs: dict[str, torch.Tensor], state: LSTMState | None = None
@@ -233,7 +244,8 @@ class PolicyModel(nn.Module):
         if self.uses_context and "context_tokens" in obs:
             keep.discard("context")
             keep.add("context_tokens")
-        batch = obs_to_tensors({k: np.asarray(obs[k])[None, None] for k in keep})
+        device = next(self.actor.parameters()).device
+        batch = obs_to_tensors({k: np.asarray(obs[k])[None, None] for k in keep}, device)
         logits, state = self.forward(batch, state)
         probs, _ = masked_probs_and_log_probs(logits[0, 0], batch["action_mask"][0, 0])
         if greedy:
@@ -326,7 +338,8 @@ class SACLearner:
         mask = obs["action_mask"]  # (B, W, K)
 
         self.policy.train()
-        tokens = branch_tokens(self.policy.branch, obs)
+        pool = self.policy.policy_config.token_pool
+        tokens = branch_tokens(self.policy.branch, obs, pool)
         q1, _ = self.critic1(obs, tokens)
         q2, _ = self.critic2(obs, tokens)
         logits, _ = self.policy.actor(obs, tokens.detach() if tokens is not None else None)
@@ -334,7 +347,7 @@ class SACLearner:
         alpha = self.log_alpha.exp().detach()
 
         with torch.no_grad():
-            target_tokens = branch_tokens(self.target_branch, obs)
+            target_tokens = branch_tokens(self.target_branch, obs, pool)
             tq1, _ = self.target1(obs, target_tokens)
             tq2, _ = self.target2(obs, target_tokens)
             soft_v = (probs.detach() * (torch.minimum(tq1, tq2) - alpha * log_probs.detach())).sum(-1)  # (B, W)

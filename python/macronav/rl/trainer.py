@@ -37,49 +37,118 @@ from macronav.rl.sac import PolicyModel, SACConfig, SACLearner
 
 CHECKPOINT_FORMAT = "macronav-sac-v1"
 
+# Per-preset schedule: TrainConfig fields left at None, SACConfig fields, and the policy's token pooling. The one
+# place these defaults live (the CLI reads them from here).
+SCHEDULES: dict[str, dict[str, Any]] = {
+    # Sized for 2 shared CPU cores: one update (five trunk passes over 8 windows of 15 observations) takes
+    # ~0.1-0.15 s there (`python -m macronav.bench train`).
+    "small": {
+        "train": {"learning_starts": 2_000, "updates_per_step": 0.125, "replay_capacity": 50_000},
+        "sac": {"batch_size": 8, "seq_len": 8, "burn_in": 2, "actor_lr": 3e-4, "critic_lr": 3e-4, "alpha_lr": 3e-4,
+                "encoder_lr": 1e-4},
+        "token_pool": 2,
+        "context_size": 128,
+    },
+    # The paper's: batch 48, lr 1e-5, 2,000 transitions before learning (GPU).
+    "paper": {
+        "train": {"learning_starts": 2_000, "updates_per_step": 0.5, "replay_capacity": 10_000},
+        "sac": {"batch_size": 48, "seq_len": 8, "burn_in": 8, "actor_lr": 1e-5, "critic_lr": 1e-5, "alpha_lr": 1e-5,
+                "encoder_lr": 1e-5},
+        "token_pool": 1,
+        "context_size": 224,
+    },
+}
+
 
 @dataclass
 class TrainConfig:
-    """Everything ``macronav train`` needs (stored in ``config.json`` and the checkpoints).
+    """Everything ``macronav train`` needs (stored in ``config.json`` and the checkpoints). ``macronav train``
+    derives one option per field from this docstring (``--field-name``); ``None`` defaults come from the preset's
+    schedule (:data:`SCHEDULES`).
 
-    preset: ``"small"`` or ``"paper"`` sizes (policy trunk and ViT). encoder: registry spec (``none``, ``ssl:PATH``,
-    ``vit-scratch``, ``resnet18[:PATH]``, ``resnet34[:PATH]``, ``file:PATH``). freeze_encoder: keep it fixed.
-    env: how to build the training environment; val_env: the validation environment (an episode list, iterated
-    by ``episode_index``) or ``None`` to skip validation; val_episodes: how many of its episodes each validation runs;
-    val_seeds: reset seeds to use instead of ``episode_index`` (procedural validation without an episode list).
-    total_steps: stop after this many environment steps. backend, workers: rollout backend (``local``, ``inline``,
-    ``ray``) and worker count (``0`` = inline). steps_per_round: env steps per worker per round. learning_starts:
-    uniform-random actions and no updates until the buffer holds this many transitions. updates_per_step: gradient
-    steps per collected env step (update-to-data ratio). replay_capacity: entries in the replay ring.
-    eval_every, checkpoint_every: in env steps. save_replay: write ``replay.npz`` with each checkpoint.
-    learner_threads: torch threads of the learner process. seed: everything random derives from it.
-    cache_tokens: with a frozen encoder, workers store its tokens instead of context maps and the learner never runs
-    the encoder (much faster; more replay memory: N x C float16 per entry).
-    policy_overrides: fields of ``PolicyConfig`` replacing the preset's. sac: SAC hyper-parameters.
+    Attributes:
+        preset: network sizes and schedule, ``"small"`` (2 CPU cores) or ``"paper"`` (the paper's sizes).
+        encoder: context encoder spec: ``none``, ``ssl:PATH``, ``vit-scratch``, ``resnet18[:PATH]``,
+            ``resnet34[:PATH]`` or ``file:PATH`` (``macronav.models.registry``).
+        freeze_encoder: keep the encoder's weights fixed (no fine-tuning).
+        cache_tokens: with a frozen encoder, rollout workers store its (pooled) tokens in the replay buffer instead
+            of context maps, so the learner never runs the encoder; ``None`` = on exactly when frozen.
+        arch: policy trunk: ``nodemap`` (goal token, node-to-map attention) or ``paper`` (the paper's trunk).
+        node_features: node feature set, ``paper`` or ``extended`` (adds the belief cost-to-go prior).
+        token_pool: pool the encoder's token grid by this factor before the policy (``None`` = the preset's; the
+            ``paper`` arch defaults to 1).
+        total_steps: stop after this many environment steps.
+        backend: rollout backend: ``local`` (worker processes), ``inline`` (in the learner) or ``ray``.
+        workers: rollout workers (``0`` = collect in the learner process).
+        envs_per_worker: environments per worker, stepped in lockstep with one batched policy call.
+        steps_per_round: env steps per worker between weight broadcasts.
+        learning_starts: uniform-random actions and no updates until this many transitions are stored.
+        updates_per_step: gradient steps per collected env step (update-to-data ratio).
+        replay_capacity: entries (observations) in the replay ring.
+        eval_every: env steps between greedy validations.
+        checkpoint_every: env steps between atomic checkpoints (``last.pt`` + ``replay.npz``).
+        save_replay: write ``replay.npz`` with each checkpoint, so a resumed run keeps its data.
+        learner_threads: torch threads of the learner process.
+        device: torch device of the learner (``cpu`` or ``cuda``); rollout workers always run on the CPU.
+        seed: every random stream derives from it.
+        val_episodes: episodes per validation.
+        env: how to build the training environment (set from ``--maps``).
+        val_env: the validation environment (an episode list iterated by ``episode_index``) or ``None``.
+        val_seeds: reset seeds for procedural validation without an episode list.
+        policy_overrides: fields of ``PolicyConfig`` replacing the preset's.
+        sac: SAC hyper-parameters (``SACConfig``).
     """
 
     preset: str = "small"
     encoder: str = "none"
     freeze_encoder: bool = False
-    env: EnvSpec = field(default_factory=lambda: EnvSpec("nav", {}))
-    val_env: EnvSpec | None = None
-    val_episodes: int = 20
-    val_seeds: list[int] | None = None
-    total_steps: int = 20_000
+    cache_tokens: bool | None = None
+    arch: str = "nodemap"
+    node_features: str = "paper"
+    token_pool: int | None = None
+    total_steps: int = 100_000
     backend: str = "local"
     workers: int = 1
-    steps_per_round: int = 32
-    learning_starts: int = 1_000
-    updates_per_step: float = 0.25
-    replay_capacity: int = 10_000
-    eval_every: int = 2_000
-    checkpoint_every: int = 1_000
+    envs_per_worker: int = 4
+    steps_per_round: int = 64
+    learning_starts: int | None = None
+    updates_per_step: float | None = None
+    replay_capacity: int | None = None
+    eval_every: int = 5_000
+    checkpoint_every: int = 2_000
     save_replay: bool = True
     learner_threads: int = 1
+    device: str = "cpu"
     seed: int = 0
-    cache_tokens: bool = False
+    val_episodes: int = 20
+    env: EnvSpec = field(default_factory=lambda: EnvSpec("nav", {}))
+    val_env: EnvSpec | None = None
+    val_seeds: list[int] | None = None
     policy_overrides: dict[str, Any] = field(default_factory=dict)
     sac: SACConfig = field(default_factory=SACConfig)
+
+    def __post_init__(self) -> None:
+        schedule = SCHEDULES.get(self.preset)
+        if schedule is None:
+            raise ValueError(f"preset must be one of {sorted(SCHEDULES)}, got {self.preset!r}")
+        for name, value in schedule["train"].items():
+            if getattr(self, name) is None:
+                setattr(self, name, value)
+        if self.cache_tokens is None:
+            self.cache_tokens = bool(self.freeze_encoder and self.encoder != "none")
+        if self.token_pool is None:
+            self.token_pool = 1 if self.arch == "paper" else schedule["token_pool"]
+        for name in ("total_steps", "envs_per_worker", "steps_per_round", "replay_capacity", "learner_threads",
+                     "token_pool"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
+        for name in ("workers", "learning_starts", "eval_every", "checkpoint_every", "val_episodes"):
+            if int(getattr(self, name)) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        if not self.updates_per_step >= 0:
+            raise ValueError(f"updates_per_step must be >= 0, got {self.updates_per_step!r}")
+        if self.backend not in ("local", "inline", "ray"):
+            raise ValueError(f"backend must be 'local', 'inline' or 'ray', got {self.backend!r}")
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -87,6 +156,8 @@ class TrainConfig:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "TrainConfig":
         data = dict(data)
+        for old in ("arch", "token_pool", "envs_per_worker"):  # runs from before these fields: the old behaviour
+            data.setdefault(old, {"arch": "paper", "token_pool": 1, "envs_per_worker": 1}[old])
         data["env"] = EnvSpec(**data["env"])
         data["val_env"] = EnvSpec(**data["val_env"]) if data.get("val_env") else None
         data["sac"] = SACConfig.from_dict(data["sac"])
@@ -124,7 +195,8 @@ def probe_env(spec: EnvSpec) -> dict[str, Any]:
 
 
 def build_policy(config: TrainConfig, sizes: dict[str, Any]) -> PolicyModel:
-    pc = policy_config(config.preset, **config.policy_overrides)
+    overrides = {"arch": config.arch, "token_pool": config.token_pool, **config.policy_overrides}
+    pc = policy_config(config.preset, **overrides)
     branch = build_context_branch(
         config.encoder, preset=config.preset, context_size=sizes["context_size"], freeze=config.freeze_encoder
     )
@@ -179,8 +251,38 @@ ROUND_FIELDS = (
     "env_steps", "updates", "episodes", "wall_s", "round_s", "env_steps_per_s", "updates_per_s", "avg_env_steps_per_s",
     "avg_updates_per_s", "worker_env_s", "worker_policy_s", "update_s", "train_sr", "train_spl", "train_return",
     "train_length", "critic_loss", "actor_loss", "alpha_loss", "alpha", "entropy", "target_entropy", "q_mean",
-    "replay_transitions", "worker_restarts", "load_avg_1m",
+    "replay_transitions", "worker_restarts", "load_avg_1m", "critic_grad_norm", "critic_clip_fraction", "q_return_corr",
 )
+QR_EPISODES = 8  # successful episodes the Q-return correlation is measured on
+QR_EVERY_ROUNDS = 10
+
+
+@torch.no_grad()
+def q_return_correlation(learner: SACLearner, episodes: list[Any]) -> float:
+    """Pearson correlation of ``Q1(s_t, a_t)`` with the scaled discounted return ``Σ_k γ^k c r_{t+k}`` over every
+    step of the given complete (successful, so the return is exact) episodes; NaN when undefined. Each episode is
+    unrolled from a zero LSTM state, as in acting."""
+    from macronav.rl.sac import branch_tokens, obs_to_tensors
+
+    cfg = learner.config
+    qs, returns = [], []
+    learner.critic1.eval()
+    for ep in episodes:
+        obs = obs_to_tensors({k: np.asarray(v)[None] for k, v in ep.observations.items()}, learner.device)
+        tokens = branch_tokens(learner.policy.branch, obs, learner.policy.policy_config.token_pool)
+        q, _ = learner.critic1(obs, tokens)
+        actions = torch.as_tensor(ep.actions, device=learner.device)
+        qs.append(q[0, :-1].gather(-1, actions[:, None])[:, 0].cpu().numpy())
+        g, out = 0.0, np.zeros(len(ep.rewards))
+        for t in range(len(ep.rewards) - 1, -1, -1):
+            g = cfg.reward_scale * float(ep.rewards[t]) + cfg.gamma * g
+            out[t] = g
+        returns.append(out)
+    learner.critic1.train()
+    q_all, g_all = np.concatenate(qs), np.concatenate(returns)
+    if len(q_all) < 3 or q_all.std() == 0 or g_all.std() == 0:
+        return float("nan")
+    return float(np.corrcoef(q_all, g_all)[0, 1])
 VAL_FIELDS = ("env_steps", "updates", "wall_s", "sr", "spl", "return", "steps", "episodes", "best")
 
 
@@ -228,9 +330,11 @@ class Trainer:
     def __init__(
         self, config: TrainConfig, out: str | Path, *, resume: bool = False, progress: bool = True,
         new_validation: tuple[EnvSpec | None, list[int] | None] | None = None,
+        resume_overrides: set[str] | None = None,
     ) -> None:
         """``new_validation``: on resume, replace the stored validation environment and seeds (the best result so
-        far is forgotten, since it was measured on other episodes)."""
+        far is forgotten, since it was measured on other episodes). ``resume_overrides``: the run-time fields of
+        ``config`` that replace the stored run's on resume (default: the budget and the rollout/learner knobs)."""
         self.out = Path(out)
         self.progress = progress
         last = self.out / "last.pt"
@@ -240,12 +344,19 @@ class Trainer:
         if resume:
             if not last.exists():
                 raise FileNotFoundError(f"--resume: no {last}")
-            state = torch.load(last, map_location="cpu", weights_only=False)
-            if state.get("format") != CHECKPOINT_FORMAT or state.get("kind") != "train-state":
+            if not last.is_file():
+                raise ValueError(f"--resume: {last} is not a regular file")
+            try:
+                state = torch.load(last, map_location="cpu", weights_only=True)  # never unpickle code
+            except Exception as exc:
+                raise ValueError(f"--resume: cannot read {last} as a weights-only training state ({exc})") from None
+            if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT or state.get("kind") != "train-state":
                 raise ValueError(f"{last}: not a {CHECKPOINT_FORMAT} training state")
             stored = TrainConfig.from_dict(state["train_config"])
             # The stored run defines the model and environment; only the step budget and run-time knobs may change.
-            for name in ("total_steps", "backend", "workers", "learner_threads", "eval_every", "checkpoint_every"):
+            names = resume_overrides if resume_overrides is not None else (
+                "total_steps", "backend", "workers", "learner_threads", "eval_every", "checkpoint_every")
+            for name in names:
                 setattr(stored, name, getattr(config, name))
             config = stored
             if new_validation is not None:
@@ -259,7 +370,7 @@ class Trainer:
             policy = PolicyModel.from_metadata(state["model"])
         else:
             policy = build_policy(config, sizes)
-        self.learner = SACLearner(policy, config.sac)
+        self.learner = SACLearner(policy, config.sac, device=config.device)
         obs_shapes = {
             "nodes": (sizes["max_nodes"], sizes["node_features"]),
             "node_mask": (sizes["max_nodes"],),
@@ -293,7 +404,7 @@ class Trainer:
             self.session = int(state.get("session", 0)) + 1
             replay_path = self.out / "replay.npz"
             if replay_path.exists():
-                self.replay.load(replay_path)
+                self.replay.load(replay_path, expect_token=state.get("replay_token"))
                 self.replay.rng = np.random.default_rng([config.seed, self.session])
             torch.set_rng_state(state["torch_rng"])
             for name in ("train.csv", "validation.csv"):  # rows written after the checkpoint are redone now
@@ -322,7 +433,9 @@ class Trainer:
             "torch_rng": torch.get_rng_state(),
         }
         if cfg.save_replay:
-            self.replay.save(self.out / "replay.npz")
+            # last.pt names the replay file written with it, so a resume never pairs a state with other data
+            state["replay_token"] = f"{self.env_steps}-{os.getpid()}-{time.time_ns()}"
+            self.replay.save(self.out / "replay.npz", token=state["replay_token"])
         atomic_torch_save(state, self.out / "last.pt")
         self.last_ckpt_step = self.env_steps
 
@@ -357,12 +470,16 @@ class Trainer:
         round_log = CsvLog(self.out / "train.csv", ROUND_FIELDS)
         val_log = CsvLog(self.out / "validation.csv", VAL_FIELDS)
         backend = make_backend(cfg.backend, cfg.env, self.learner.policy.metadata(), cfg.seed * 1000 + self.session,
-                               cfg.workers, cfg.cache_tokens)
+                               cfg.workers, cfg.cache_tokens, cfg.envs_per_worker)
         bar = tqdm(total=cfg.total_steps, initial=min(self.env_steps, cfg.total_steps), unit="step",
                    disable=not self.progress, dynamic_ncols=True)
         start_wall = time.perf_counter()
         start_steps, start_updates = self.env_steps, self.learner.updates
         recent: list[Any] = []
+        successes: list[Any] = []  # the last successful episodes, whole, for the Q-return correlation
+        grad_norms: list[float] = []
+        clipped: list[float] = []
+        rounds = 0
         last_stats: dict[str, float] = {}
         summary: dict[str, Any] = {}
         try:
@@ -379,12 +496,16 @@ class Trainer:
                     for _ in range(n_updates):
                         batch = self.replay.sample(sac.batch_size, sac.seq_len, sac.burn_in, sac.n_step)
                         last_stats = self.learner.update(batch)
+                        grad_norms.append(last_stats["grad_norm_critic"])
+                        clipped.append(last_stats["critic_clipped"])
                     update_s = time.perf_counter() - t0
                 results: list[RoundResult] = backend.finish_round()
                 for r in results:
                     for ep in r.episodes:
                         self.replay.add_episode(ep.observations, ep.actions, ep.rewards, ep.terminated)
                         recent.append(self._episode_summary(ep))
+                        if ep.success:
+                            successes = (successes + [ep])[-QR_EPISODES:]
                     self.env_steps += r.steps
                 self.episodes += sum(len(r.episodes) for r in results)
                 recent = recent[-100:]
@@ -415,6 +536,12 @@ class Trainer:
                                alpha_loss=last_stats["alpha_loss"], alpha=last_stats["alpha"],
                                entropy=last_stats["entropy"], target_entropy=last_stats["target_entropy"],
                                q_mean=last_stats["q_mean"])
+                if grad_norms:
+                    row.update(critic_grad_norm=float(np.mean(grad_norms)), critic_clip_fraction=float(np.mean(clipped)))
+                    grad_norms, clipped = [], []
+                rounds += 1
+                if last_stats and successes and rounds % QR_EVERY_ROUNDS == 0:
+                    row["q_return_corr"] = q_return_correlation(self.learner, successes)
                 round_log.write(row)
                 self._tensorboard(writer, row)
                 bar.update(min(steps_now, max(0, cfg.total_steps - bar.n)))
@@ -467,7 +594,9 @@ class Trainer:
     def _tensorboard(self, writer, row: dict[str, Any]) -> None:
         step = self.env_steps
         for key, tag in (("critic_loss", "losses/critic"), ("actor_loss", "losses/actor"), ("alpha_loss", "losses/alpha"),
-                         ("q_mean", "losses/q_mean"), ("alpha", "charts/alpha"), ("entropy", "charts/entropy"),
+                         ("q_mean", "losses/q_mean"), ("critic_grad_norm", "losses/critic_grad_norm"),
+                         ("critic_clip_fraction", "losses/critic_clip_fraction"), ("q_return_corr", "charts/q_return_corr"),
+                         ("alpha", "charts/alpha"), ("entropy", "charts/entropy"),
                          ("target_entropy", "charts/target_entropy"), ("train_sr", "charts/SR"),
                          ("train_spl", "charts/SPL"), ("train_return", "charts/episode_return"),
                          ("train_length", "charts/episode_length"), ("env_steps_per_s", "charts/env_steps_per_s"),
