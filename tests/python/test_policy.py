@@ -22,7 +22,8 @@ from macronav.models.registry import (
     rebuild_context_branch,
 )
 from macronav.rl.sac import PolicyModel, obs_to_tensors
-from test_rl_common import one_thread  # noqa: F401 (autouse fixture)
+
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 K, F = 10, 7
 

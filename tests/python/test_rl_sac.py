@@ -20,7 +20,8 @@ from macronav.rl.sac import (
     n_step_targets,
     target_entropy,
 )
-from test_rl_common import one_thread  # noqa: F401 (autouse fixture)
+
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 K, F = 6, 7
 

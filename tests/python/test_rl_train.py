@@ -4,6 +4,7 @@ checkpoints, resume and ``load_policy``."""
 from __future__ import annotations
 
 import csv
+import json
 import os
 import signal
 import time
@@ -17,8 +18,9 @@ from macronav.rl.agent import load_policy
 from macronav.rl.rollout import EnvSpec, LocalBackend, RayBackend
 from macronav.rl.sac import PolicyModel, SACConfig
 from macronav.rl.toy_env import ToyNavConfig, ToyNavEnv
-from macronav.rl.trainer import TrainConfig, Trainer, build_policy, policy_checkpoint, probe_env
-from test_rl_common import one_thread  # noqa: F401 (autouse fixture)
+from macronav.rl.trainer import TrainConfig, Trainer, build_policy, greedy_validation, policy_checkpoint, probe_env
+
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 TINY = {"embed_dim": 16, "num_layers": 1, "num_heads": 2}
 
@@ -51,7 +53,12 @@ def test_inline_training_checkpoints_and_resume(tmp_path):
     rows = read_csv(out / "train.csv")
     assert float(rows[-1]["env_steps_per_s"]) > 0 and rows[-1]["critic_loss"] != ""
     val_rows = read_csv(out / "validation.csv")
-    assert len(val_rows) >= 2 and all(0.0 <= float(r["sr"]) <= 1.0 for r in val_rows)
+    assert len(val_rows) >= 2 and all(r["episodes"] == "3" for r in val_rows)
+    assert int(val_rows[-1]["env_steps"]) == summary["env_steps"]
+    # the last validation is that of the final policy: greedy rollouts reproduce it exactly
+    final = greedy_validation(load_policy(out / "final.pt").model, toy_config().val_env, 3)
+    assert {k: float(val_rows[-1][k]) for k in ("sr", "spl", "return", "steps")} == {
+        k: final[k] for k in ("sr", "spl", "return", "steps")}
     best = max((float(r["sr"]), float(r["spl"])) for r in val_rows)
     assert summary["best_validation"] == {"sr": best[0], "spl": best[1]}
 
@@ -157,6 +164,17 @@ def ray_session():
     ray.shutdown()
 
 
+def wait_until_dead(ray, actor, timeout_s: float = 60.0) -> None:
+    """Returns once a call on the killed ``actor`` fails with RayActorError (ray.kill is asynchronous)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            ray.get(actor.__ray_ready__.remote(), timeout=timeout_s)
+        except ray.exceptions.RayActorError:
+            return
+    pytest.fail(f"the killed actor still answers after {timeout_s} s")
+
+
 def test_ray_backend_collects_and_restarts_a_dead_actor(ray_session):
     env_spec, model = backend_parts()
     backend = RayBackend(env_spec, model.metadata(), seed=0, num_workers=2)
@@ -165,7 +183,7 @@ def test_ray_backend_collects_and_restarts_a_dead_actor(ray_session):
         backend.start_round(weights, 16, False)
         check_round(backend.finish_round(), 16, 2)
         ray_session.kill(backend.actors[0])
-        time.sleep(0.5)
+        wait_until_dead(ray_session, backend.actors[0])
         backend.start_round(weights, 16, False)
         results = backend.finish_round()
         assert [r.worker_id for r in results] == [1] and backend.restarts == 1
@@ -224,9 +242,9 @@ def _nav_env_available() -> bool:
 
 @pytest.mark.skipif(not _nav_env_available(), reason="macronav.envs.NavEnv is not available")
 def test_workers_and_validation_run_on_the_real_environment():
-    from macronav.envs import NavConfig
+    from macronav import seeds
+    from macronav.envs import NavConfig, NavEnv
     from macronav.rl.rollout import RolloutWorker
-    from macronav.rl.trainer import greedy_validation
 
     nav = NavConfig(map_width=120, map_height=90, min_goal_distance_m=4.0, max_steps=4, record_timings=True)
     spec = EnvSpec("nav", nav.to_dict())
@@ -242,8 +260,25 @@ def test_workers_and_validation_run_on_the_real_environment():
         assert np.all(ep.observations["action_mask"][np.arange(ep.length), ep.actions] == 1)
         assert ep.optimal_length > 0
     assert result.stage_seconds  # the env's per-stage timings are collected
-    val = greedy_validation(model, EnvSpec("nav", nav.replace(procedural_seed_offset=0).to_dict()), 2, [900_000, 900_001])
-    assert val["episodes"] == 2 and 0.0 <= val["sr"] <= 1.0 and val["steps"] <= 4
+    val_nav = nav.replace(procedural_seed_offset=0)
+    val_seeds = [seeds.VALIDATION.seed(0), seeds.VALIDATION.seed(1)]
+    val = greedy_validation(model, EnvSpec("nav", val_nav.to_dict()), 2, val_seeds)
+    # the same greedy rollouts, replayed here
+    env, successes, lengths = NavEnv(val_nav), [], []
+    model.eval()
+    for seed in val_seeds:
+        obs, info = env.reset(seed=seed)
+        state, done, steps = None, False, 0
+        while not done:
+            action, state = model.act(obs, state, greedy=True)
+            obs, _, terminated, truncated, info = env.step(action)
+            steps += 1
+            done = terminated or truncated
+        successes.append(bool(info["is_success"]))
+        lengths.append(steps)
+    model.train()
+    assert val["episodes"] == 2 and val["sr"] == np.mean(successes) and val["steps"] == np.mean(lengths)
+    assert all(n == 4 for n, ok in zip(lengths, successes) if not ok)  # max_steps=4: a failure is a time-out
 
 
 def test_resume_can_switch_the_validation_set(tmp_path):
@@ -255,4 +290,4 @@ def test_resume_can_switch_the_validation_set(tmp_path):
     assert trainer.best == (-1.0, -1.0) and trainer.config.val_env.config["episode_seeds"] == [101, 102]
     summary = trainer.run()
     assert summary["best_validation"] is not None
-    assert '"episode_seeds": [\n' in (out / "config.json").read_text() or "101" in (out / "config.json").read_text()
+    assert json.loads((out / "config.json").read_text())["val_env"]["config"]["episode_seeds"] == [101, 102]
