@@ -5,7 +5,7 @@ JOBS    ?= 2
 BUILD   ?= build/cpp
 PREFIX  ?= $(CURDIR)/build/install
 SAN_BUILD ?= build/sanitize
-PIP_EXTRAS ?= test,ray
+PIP_EXTRAS ?= test,ray,deploy,ros
 CMAKE_LAUNCHER := $(if $(shell command -v ccache 2>/dev/null),-DCMAKE_CXX_COMPILER_LAUNCHER=ccache,)
 
 APT_PACKAGES = build-essential cmake git libeigen3-dev liboctomap-dev libopencv-dev libgtest-dev \

@@ -253,3 +253,12 @@ def test_export_cli(tmp_path, capsys):
     assert (tmp_path / MANIFEST).is_file()
     assert "greedy actions equal: True" in capsys.readouterr().out
     assert main(["export", "--policy", "optimistic", "--out", str(tmp_path / "x")]) == 2
+
+
+def test_bench_decide_smoke(capsys):
+    from macronav.bench.__main__ import main
+
+    assert main(["decide", "--presets", "small", "--decisions", "3", "--passes", "1", "--backends",
+                 "onnxruntime,torch"]) == 0
+    out = capsys.readouterr().out
+    assert "| small | onnxruntime |" in out and "| small | torch |" in out and "Jetson Orin" in out

@@ -5,7 +5,8 @@ from __future__ import annotations
 import importlib
 import sys
 
-SUITES = {"core": "macronav.bench.core", "env": "macronav.bench.env", "ssl": "macronav.bench.ssl"}
+SUITES = {"core": "macronav.bench.core", "env": "macronav.bench.env", "ssl": "macronav.bench.ssl",
+          "decide": "macronav.bench.decide", "train": "macronav.bench.train"}
 
 
 def main(argv: list[str] | None = None) -> int:

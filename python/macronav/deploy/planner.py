@@ -91,7 +91,18 @@ class Planner:
             raise FileNotFoundError(f"source {source!r}: no exported policy folder there")
         if nav_config is not None and not isinstance(self.decider, BaselineDecider):
             raise ValueError("nav_config is fixed by the policy; pass it only with a baseline")
-        self.source = str(source)
+        self._start(str(source), seed)
+
+    @classmethod
+    def from_decider(cls, decider: Any, nav_config: NavConfig, *, seed: int = 0, source: str = "") -> "Planner":
+        """A planner around any decider (``decide(obs, view)``, ``reset()``), e.g. ``TorchDecider(model=...)``."""
+        self = cls.__new__(cls)
+        self.decider, self.nav_config = decider, nav_config
+        self._start(source or type(decider).__name__, seed)
+        return self
+
+    def _start(self, source: str, seed: int) -> None:
+        self.source = source
         self.seed = int(seed)
         self._rng = np.random.default_rng(self.seed)
         self._builder: ObservationBuilder | None = None

@@ -97,11 +97,18 @@ class TorchDecider:
 
     kind = "torch"
 
-    def __init__(self, path: str | Path) -> None:
-        from macronav.rl.agent import CheckpointPolicy  # noqa: PLC0415
+    def __init__(self, path: str | Path | None = None, *, model: Any = None, nav_config: Any = None) -> None:
+        import torch  # noqa: PLC0415
 
-        self.policy = CheckpointPolicy(path)
-        self.nav_config = self.policy.nav_config
+        if model is None:
+            from macronav.rl.agent import CheckpointPolicy  # noqa: PLC0415
+
+            policy = CheckpointPolicy(path)
+            model, nav_config = policy.model, policy.nav_config
+        torch.set_num_threads(1)  # one decision at a time: intra-op threads only add overhead (as CheckpointPolicy)
+        self.model = model.eval()
+        self.nav_config = nav_config
+        self._fields: list[str] | None = None
         self.reset()
 
     def reset(self) -> None:
@@ -113,8 +120,10 @@ class TorchDecider:
         from macronav.deploy.export import model_fields  # noqa: PLC0415
         from macronav.rl.sac import obs_to_tensors  # noqa: PLC0415
 
-        model = self.policy.model
-        fields = model_fields(model, list(obs))
+        model = self.model
+        if self._fields is None:
+            self._fields = model_fields(model, list(obs))
+        fields = self._fields
         batch = obs_to_tensors({k: np.asarray(obs[k])[None, None] for k in fields})
         with torch.no_grad():
             logits, self.state = model(batch, self.state)
