@@ -31,7 +31,7 @@ def make_learner(context: bool = False, freeze: bool = False, **sac) -> SACLearn
     branch = build_context_branch("resnet18", preset="small", context_size=32, freeze=freeze) if context else None
     pc = policy_config("small", embed_dim=16, num_layers=1, num_heads=2)
     # one-step, unscaled targets unless a test asks otherwise (the reference below is the one-step formula)
-    return SACLearner(PolicyModel(pc, F, K, 32, branch), SACConfig(**{"n_step": 1, "reward_scale": 1.0, **sac}))
+    return SACLearner(PolicyModel(pc, F, K, 32, branch), SACConfig(**{"n_step": 1, "reward_scale": 1.0, "shared_trunk": False, **sac}))
 
 
 def make_batch(b: int = 3, w: int = 4, seed: int = 0, context: bool = False) -> dict:
@@ -301,3 +301,24 @@ def test_learner_uses_scaled_n_step_targets():
     m = torch.as_tensor(batch["loss_mask"]).float()
     got = learner.losses(batch)["target_mean"]
     torch.testing.assert_close(got, (expected * m).sum() / m.sum(), rtol=1e-4, atol=1e-4)
+
+
+def test_shared_trunk_critic_trains_the_trunk_and_the_actor_only_its_head():
+    learner = make_learner(shared_trunk=True, n_step=2, reward_scale=0.5)
+    batch = make_batch(seed=11)
+    out = learner.losses(batch)
+    trunk = list(learner.policy.actor.trunk.parameters())
+    head = list(learner.policy.actor.query.parameters()) + list(learner.policy.actor.key.parameters())
+    grads = torch.autograd.grad(out["actor"], trunk + head, allow_unused=True)
+    assert all(g is None or torch.count_nonzero(g) == 0 for g in grads[: len(trunk)])  # detached trunk outputs
+    assert any(g is not None and torch.count_nonzero(g) > 0 for g in grads[len(trunk):])
+    critic_grads = torch.autograd.grad(out["critic"], trunk, allow_unused=True)
+    assert any(g is not None and torch.count_nonzero(g) > 0 for g in critic_grads)
+    # targets come from the target trunk and heads: equal to the online ones before any update
+    obs = obs_to_tensors(batch["obs"])
+    with torch.no_grad():
+        torch.testing.assert_close(learner.q1(obs), learner.critic1(*learner.target_trunk(obs, None)[:2]))
+    before = [p.clone() for p in learner.target_trunk.parameters()]
+    learner.update(batch)
+    moved = [not torch.equal(a, b) for a, b in zip(before, learner.target_trunk.parameters())]
+    assert any(moved)  # Polyak-averaged toward the trained trunk

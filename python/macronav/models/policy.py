@@ -375,32 +375,44 @@ class Actor(nn.Module):
         self.key = nn.Linear(d, d)
         self.scale = 1.0 / math.sqrt(d)
 
+    def pointer(self, h2: torch.Tensor, z_n: torch.Tensor) -> torch.Tensor:
+        """Pointer logits ``q(h2)·k(z_i)/sqrt(d)``: h2 (B, T, d), z_n (B, T, K, d) -> (B, T, K)."""
+        return torch.einsum("btd,btkd->btk", self.query(h2), self.key(z_n)) * self.scale
+
     def forward(
         self, obs: dict[str, torch.Tensor], context_tokens: torch.Tensor | None, state: LSTMState | None = None
     ) -> tuple[torch.Tensor, LSTMState | None]:
         """Logits (B, T, K), unmasked; apply :func:`masked_log_softmax` with ``obs["action_mask"]``."""
         h2, z_n, state = self.trunk(obs, context_tokens, state)
-        logits = torch.einsum("btd,btkd->btk", self.query(h2), self.key(z_n)) * self.scale
-        return logits, state
+        return self.pointer(h2, z_n), state
+
+
+class QHead(nn.Module):
+    """``Q(o, a)`` for every node from the trunk's outputs: an MLP on ``[h2, z_a]``, its first layer split into an
+    ``h2`` part and a ``z_a`` part (the same function without a (B, T, K, 2d) concatenation)."""
+
+    def __init__(self, dim: int) -> None:
+        super().__init__()
+        self.head_state = nn.Linear(dim, dim)
+        self.head_node = nn.Linear(dim, dim, bias=False)
+        self.head_out = nn.Sequential(nn.GELU(), nn.Linear(dim, 1))
+
+    def forward(self, h2: torch.Tensor, z_n: torch.Tensor) -> torch.Tensor:
+        """h2 (B, T, d), z_n (B, T, K, d) -> Q (B, T, K)."""
+        return self.head_out(self.head_state(h2).unsqueeze(2) + self.head_node(z_n)).squeeze(-1)
 
 
 class Critic(nn.Module):
-    """``Q(o, a)`` for every node ``a``: trunk + MLP on ``[h2, z_a]``."""
+    """``Q(o, a)`` for every node ``a`` with a trunk of its own: trunk + :class:`QHead`."""
 
     def __init__(self, config: PolicyConfig, node_features: int, context_dim: int | None) -> None:
         super().__init__()
         self.trunk = NavTrunk(config, node_features, context_dim)
-        d = config.embed_dim
-        # MLP on [h2, z_a]; its first layer is split into an h2 part and a z_a part (same function, no (B, T, K, 2d)
-        # concatenation).
-        self.head_state = nn.Linear(d, d)
-        self.head_node = nn.Linear(d, d, bias=False)
-        self.head_out = nn.Sequential(nn.GELU(), nn.Linear(d, 1))
+        self.head = QHead(config.embed_dim)
 
     def forward(
         self, obs: dict[str, torch.Tensor], context_tokens: torch.Tensor | None, state: LSTMState | None = None
     ) -> tuple[torch.Tensor, LSTMState | None]:
         """Q values (B, T, K); entries of invalid actions are meaningless and must be masked by the caller."""
         h2, z_n, state = self.trunk(obs, context_tokens, state)
-        hidden = self.head_state(h2).unsqueeze(2) + self.head_node(z_n)
-        return self.head_out(hidden).squeeze(-1), state
+        return self.head(h2, z_n), state

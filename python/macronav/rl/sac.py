@@ -14,7 +14,8 @@
   modified in place.
 - One context encoder is shared by actor and critics and fine-tuned through the critic loss (the actor sees
   detached tokens, as in SAC-AE / DrQ); the target critics use a Polyak copy of it. A frozen encoder is never
-  updated and serves as its own target.
+  updated and serves as its own target. With ``shared_trunk`` (the default) the whole trunk is shared the same
+  way: twin Q heads on it, trained by the critic loss, and the actor's pointer head on its detached outputs.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from macronav.models.policy import Actor, Critic, LSTMState, PolicyConfig, masked_probs_and_log_probs
+from macronav.models.policy import Actor, Critic, LSTMState, PolicyConfig, QHead, masked_probs_and_log_probs
 from macronav.models.registry import ContextBranch, branch_metadata, rebuild_context_branch
 
 
@@ -49,6 +50,9 @@ class SACConfig:
         target_entropy_frac: ``H̄`` as a fraction of ``log |valid actions|``.
         grad_clip: max global gradient norm per optimiser.
         batch_size: windows per update.
+        shared_trunk: the twin Q heads sit on the policy's trunk, trained by the critic loss only; the actor's
+            pointer head reads detached trunk outputs (as SAC-AE / DrQ share an encoder). One trunk pass with
+            gradients instead of three makes an update ~2.5x cheaper. ``False`` gives each critic its own trunk.
         seq_len: transitions with a loss per window.
         burn_in: warm-up steps of the LSTM per window (see ``SequenceReplay``).
     """
@@ -66,6 +70,7 @@ class SACConfig:
     target_entropy_frac: float = 0.3
     grad_clip: float = 5.0
     batch_size: int = 16
+    shared_trunk: bool = True
     seq_len: int = 8
     burn_in: int = 4
 
@@ -92,6 +97,7 @@ class SACConfig:
         data = dict(data)
         data.setdefault("n_step", 1)
         data.setdefault("reward_scale", 1.0)
+        data.setdefault("shared_trunk", False)
         return cls(**data)
 
 
@@ -305,26 +311,47 @@ class SACLearner:
         self.device = torch.device(device)
         self.policy = policy.to(self.device)
         pc, nf = policy.policy_config, policy.node_features
-        self.critic1 = Critic(pc, nf, policy.context_dim).to(self.device)
-        self.critic2 = Critic(pc, nf, policy.context_dim).to(self.device)
+        self.shared = config.shared_trunk
+        actor = policy.actor
+        if self.shared:  # twin Q heads on the policy's own trunk, which only the critic loss trains
+            self.critic1 = QHead(pc.embed_dim).to(self.device)
+            self.critic2 = QHead(pc.embed_dim).to(self.device)
+            self.target_trunk = copy.deepcopy(actor.trunk).requires_grad_(False)
+            trunk_params = list(actor.trunk.parameters())
+            actor_params = list(actor.query.parameters()) + list(actor.key.parameters())
+        else:
+            self.critic1 = Critic(pc, nf, policy.context_dim).to(self.device)
+            self.critic2 = Critic(pc, nf, policy.context_dim).to(self.device)
+            self.target_trunk = None
+            trunk_params = []
+            actor_params = list(actor.parameters())
+        self.actor_params = actor_params
         self.target1 = copy.deepcopy(self.critic1).requires_grad_(False)
         self.target2 = copy.deepcopy(self.critic2).requires_grad_(False)
         branch = policy.branch
         self.encoder_trained = branch is not None and not branch.frozen
         self.target_branch = copy.deepcopy(branch).requires_grad_(False) if self.encoder_trained else branch
         self.log_alpha = torch.tensor(math.log(config.init_alpha), device=self.device, requires_grad=True)
-        critic_groups = [{"params": list(self.critic1.parameters()) + list(self.critic2.parameters()),
+        critic_groups = [{"params": trunk_params + list(self.critic1.parameters()) + list(self.critic2.parameters()),
                           "lr": config.critic_lr}]
         if self.encoder_trained:
             critic_groups.append({"params": list(branch.parameters()), "lr": config.encoder_lr})
         self.critic_opt = torch.optim.Adam(critic_groups)
-        self.actor_opt = torch.optim.Adam(policy.actor.parameters(), lr=config.actor_lr)
+        self.actor_opt = torch.optim.Adam(actor_params, lr=config.actor_lr)
         self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=config.alpha_lr)
         self.updates = 0
 
     @property
     def alpha(self) -> float:
         return float(self.log_alpha.detach().exp())
+
+    def q1(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
+        """The first online critic's Q values (B, T, K) on a sequence, unrolled from a zero LSTM state."""
+        tokens = branch_tokens(self.policy.branch, obs, self.policy.policy_config.token_pool)
+        if self.shared:
+            h2, z_n, _ = self.policy.actor.trunk(obs, tokens)
+            return self.critic1(h2, z_n)
+        return self.critic1(obs, tokens)[0]
 
 
     def losses(self, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
@@ -340,16 +367,25 @@ class SACLearner:
         self.policy.train()
         pool = self.policy.policy_config.token_pool
         tokens = branch_tokens(self.policy.branch, obs, pool)
-        q1, _ = self.critic1(obs, tokens)
-        q2, _ = self.critic2(obs, tokens)
-        logits, _ = self.policy.actor(obs, tokens.detach() if tokens is not None else None)
+        if self.shared:
+            h2, z_n, _ = self.policy.actor.trunk(obs, tokens)
+            q1, q2 = self.critic1(h2, z_n), self.critic2(h2, z_n)
+            logits = self.policy.actor.pointer(h2.detach(), z_n.detach())
+        else:
+            q1, _ = self.critic1(obs, tokens)
+            q2, _ = self.critic2(obs, tokens)
+            logits, _ = self.policy.actor(obs, tokens.detach() if tokens is not None else None)
         probs, log_probs = masked_probs_and_log_probs(logits, mask)
         alpha = self.log_alpha.exp().detach()
 
         with torch.no_grad():
             target_tokens = branch_tokens(self.target_branch, obs, pool)
-            tq1, _ = self.target1(obs, target_tokens)
-            tq2, _ = self.target2(obs, target_tokens)
+            if self.shared:
+                th2, tz_n, _ = self.target_trunk(obs, target_tokens)
+                tq1, tq2 = self.target1(th2, tz_n), self.target2(th2, tz_n)
+            else:
+                tq1, _ = self.target1(obs, target_tokens)
+                tq2, _ = self.target2(obs, target_tokens)
             soft_v = (probs.detach() * (torch.minimum(tq1, tq2) - alpha * log_probs.detach())).sum(-1)  # (B, W)
             valid = torch.as_tensor(batch["valid"], device=self.device).bool()
             target = n_step_targets(reward * cfg.reward_scale, done.bool(), valid, soft_v, cfg.gamma, cfg.n_step)
@@ -386,7 +422,7 @@ class SACLearner:
         (out["critic"] + out["actor"] + out["alpha_loss"]).backward()
         critic_params = [p for g in self.critic_opt.param_groups for p in g["params"]]
         grad_critic = nn.utils.clip_grad_norm_(critic_params, cfg.grad_clip)
-        grad_actor = nn.utils.clip_grad_norm_(self.policy.actor.parameters(), cfg.grad_clip)
+        grad_actor = nn.utils.clip_grad_norm_(self.actor_params, cfg.grad_clip)
         self.critic_opt.step()
         self.actor_opt.step()
         self.alpha_opt.step()
@@ -398,6 +434,8 @@ class SACLearner:
         if rate > 0:
             polyak_update(self.target1, self.critic1, rate)
             polyak_update(self.target2, self.critic2, rate)
+            if self.shared:
+                polyak_update(self.target_trunk, self.policy.actor.trunk, rate)
             if self.encoder_trained:
                 polyak_update(self.target_branch, self.policy.branch, rate)
         stats = {k: float(v.detach()) for k, v in out.items()}
@@ -414,6 +452,7 @@ class SACLearner:
             "target1": self.target1.state_dict(),
             "target2": self.target2.state_dict(),
             "target_branch": self.target_branch.state_dict() if self.encoder_trained else None,
+            "target_trunk": self.target_trunk.state_dict() if self.shared else None,
             "log_alpha": self.log_alpha.detach().cpu(),
             "critic_opt": self.critic_opt.state_dict(),
             "actor_opt": self.actor_opt.state_dict(),
@@ -429,6 +468,8 @@ class SACLearner:
         self.target2.load_state_dict(state["target2"])
         if self.encoder_trained:
             self.target_branch.load_state_dict(state["target_branch"])
+        if self.shared:
+            self.target_trunk.load_state_dict(state["target_trunk"])
         with torch.no_grad():
             self.log_alpha.copy_(state["log_alpha"])
         self.critic_opt.load_state_dict(state["critic_opt"])

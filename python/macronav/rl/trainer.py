@@ -262,15 +262,13 @@ def q_return_correlation(learner: SACLearner, episodes: list[Any]) -> float:
     """Pearson correlation of ``Q1(s_t, a_t)`` with the scaled discounted return ``Σ_k γ^k c r_{t+k}`` over every
     step of the given complete (successful, so the return is exact) episodes; NaN when undefined. Each episode is
     unrolled from a zero LSTM state, as in acting."""
-    from macronav.rl.sac import branch_tokens, obs_to_tensors
+    from macronav.rl.sac import obs_to_tensors
 
     cfg = learner.config
     qs, returns = [], []
-    learner.critic1.eval()
     for ep in episodes:
         obs = obs_to_tensors({k: np.asarray(v)[None] for k, v in ep.observations.items()}, learner.device)
-        tokens = branch_tokens(learner.policy.branch, obs, learner.policy.policy_config.token_pool)
-        q, _ = learner.critic1(obs, tokens)
+        q = learner.q1(obs)
         actions = torch.as_tensor(ep.actions, device=learner.device)
         qs.append(q[0, :-1].gather(-1, actions[:, None])[:, 0].cpu().numpy())
         g, out = 0.0, np.zeros(len(ep.rewards))
@@ -278,7 +276,6 @@ def q_return_correlation(learner: SACLearner, episodes: list[Any]) -> float:
             g = cfg.reward_scale * float(ep.rewards[t]) + cfg.gamma * g
             out[t] = g
         returns.append(out)
-    learner.critic1.train()
     q_all, g_all = np.concatenate(qs), np.concatenate(returns)
     if len(q_all) < 3 or q_all.std() == 0 or g_all.std() == 0:
         return float("nan")
