@@ -26,13 +26,15 @@ void bind_logodds(py::module_& m) {
   const LogOddsParams defaults;
   m.def(
       "insert_scan",
-      [](py::object logodds_obj, py::object origin_obj, py::object endpoints_obj, double max_range, double l_hit,
-         double l_miss, double l_min, double l_max, py::object hits_obj) {
+      [](py::object logodds_obj, py::object origin_obj, py::object endpoints_obj, py::object max_range_obj,
+         py::object l_hit_obj, py::object l_miss_obj, py::object l_min_obj, py::object l_max_obj, py::object hits_obj) {
         FloatView lo = writable_grid_arg<float>(logodds_obj, "logodds");
         const Point origin = point_in_grid_arg(origin_obj, lo, "origin");
         const std::vector<Point> endpoints = endpoints_arg(endpoints_obj);
+        const double max_range = real_arg(max_range_obj, "max_range");
         require_positive(max_range, "max_range");
-        LogOddsParams p{l_hit, l_miss, l_min, l_max};
+        LogOddsParams p{real_arg(l_hit_obj, "l_hit"), real_arg(l_miss_obj, "l_miss"), real_arg(l_min_obj, "l_min"),
+                        real_arg(l_max_obj, "l_max")};
         py::array_t<std::uint8_t> hits;
         if (!hits_obj.is_none()) {
           py::array h = as_ndarray(hits_obj, "hits");

@@ -23,10 +23,7 @@ std::uint64_t seed_arg(const py::handle& obj) {
 int size_arg(const py::handle& obj, const char* name) {
   if (!py::isinstance<py::int_>(obj) || py::isinstance<py::bool_>(obj))
     throw py::type_error(std::string(name) + ": expected an int");
-  const long long v = obj.cast<long long>();
-  if (v <= 0 || v > (1 << 15))
-    throw py::value_error(std::string(name) + ": expected an integer in [1, 32768], got " + std::to_string(v));
-  return static_cast<int>(v);
+  return int_in_range_arg(obj, name, 1, 1 << 15);  // a ValueError also beyond 64 bits
 }
 
 }  // namespace

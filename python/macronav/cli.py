@@ -45,8 +45,8 @@ INT_MINIMUMS: dict[str, dict[str, int]] = {
 
 # Exceptions that mean "bad input", not "bug": one line and exit 2. (MapFileError and JSON errors are ValueErrors;
 # a missing, unreadable or wrong-kind file is an OSError, as is the evaluation's EvaluationError, a failed or dead
-# worker process.)
-USER_ERRORS: tuple[type[BaseException], ...] = (ValueError, OSError, MemoryError)
+# worker process; an ImportError is a missing optional dependency such as onnxruntime.)
+USER_ERRORS: tuple[type[BaseException], ...] = (ValueError, OSError, MemoryError, ImportError)
 
 
 class _UsageError(Exception):
@@ -62,6 +62,10 @@ class _Parser(argparse.ArgumentParser):
 
 def _fail(message: str) -> int:
     message = " ".join(str(message).split())  # one line, however the message was built
+    tqdm = sys.modules.get("tqdm")
+    if tqdm is not None:  # end a progress bar's line first, so the error starts a line of its own
+        for bar in list(getattr(tqdm.tqdm, "_instances", ())):
+            bar.close()
     print(f"macronav: error: {message}", file=sys.stderr)
     return 2
 
@@ -90,8 +94,8 @@ def main(argv: list[str] | None = None) -> int:
         if not isinstance(exc, USER_ERRORS) or os.environ.get("MACRONAV_TRACEBACK"):
             raise
         text = str(exc) or type(exc).__name__
-        if isinstance(exc, OSError) and exc.filename is not None and str(exc.filename) not in text:
-            text = f"{exc.filename}: {exc.strerror or text}"
+        if isinstance(exc, OSError) and exc.filename is not None and exc.strerror:  # "[Errno 2] ...: 'x'" -> "x: ..."
+            text = f"{exc.filename}: {exc.strerror}"
         return _fail(text)
 
 

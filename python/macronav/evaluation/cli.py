@@ -51,6 +51,8 @@ def _episode_source(args: argparse.Namespace, overrides: dict) -> tuple[NavConfi
                              f"{args.episodes!r}") from None
         if count < 1:
             raise ValueError(f"--episodes: the episode count must be at least 1, got {count}")
+        if offset < 0:
+            raise ValueError(f"--episodes: the seed offset must be >= 0, got {offset}")
         if offset < 0 or offset + count > TRAINING_SEED_OFFSET:
             raise ValueError(f"--episodes: procedural seeds {offset}..{offset + count - 1} reach the training range "
                              f"(>= {TRAINING_SEED_OFFSET})")

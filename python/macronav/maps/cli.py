@@ -11,6 +11,7 @@ from macronav import core
 from macronav.maps.episodes_cli import parse_params
 
 _FORMATS = ("png", "npy", "npz", "yaml")
+MAX_IMAGE_PIXELS = 1 << 28  # as the core's image reader (kMaxImagePixels)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -127,6 +128,10 @@ def _show(args) -> int:
         field = core.geodesic_field(gm.grid, goal, False, clearance_cells(0.2, gm.resolution))
         if np.isfinite(field[int(start[1]), int(start[0])]):
             path = np.asarray(core.shortest_path(field, start, goal))
+    pixels = gm.grid.size * args.scale * args.scale
+    if pixels > MAX_IMAGE_PIXELS:
+        raise ValueError(f"--scale {args.scale}: a {gm.grid.shape[1]} x {gm.grid.shape[0]} map would render "
+                         f"{pixels} pixels, more than {MAX_IMAGE_PIXELS}")
     img = render(gm.grid, args.scale, start, goal, path)
     _core.write_image(args.out, img)
     print(f"wrote {args.out}")

@@ -61,6 +61,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.n <= 0:
         raise ValueError(f"--n: must be positive, got {args.n}")
+    if not 0 <= args.min_geodesic < float("inf"):  # also NaN
+        raise ValueError(f"--min-geodesic: must be a finite number >= 0, got {args.min_geodesic}")
     command = "macronav episodes " + " ".join(shlex.quote(a) for a in _argv_of(args))
     cfg = EpisodeConfig(per_level=args.n, seed=args.seed, width=args.width, height=args.height, style=args.style,
                         params=parse_params(args.param), pairs_per_map=args.pairs_per_map,

@@ -25,6 +25,7 @@ def _short_reason(err: BaseException) -> str:
             reason = line.split("WeightsUnpickler error:", 1)[1].strip().split(". Please use", 1)[0]
             return f"refused by the weights-only loader, it holds more than tensors and plain data: {reason}"
     first = text.strip().splitlines()[0] if text.strip() else ""
+    first = first.split(". ", 1)[0]  # torch's long explanations follow the first sentence
     return f"{type(err).__name__}: {first[:300]}"
 
 
