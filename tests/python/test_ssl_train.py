@@ -68,8 +68,12 @@ def test_run_writes_metrics_logs_and_loadable_checkpoints(tmp_path, data_dir):
     metrics = t.run()
     run = tmp_path / "run"
     saved = json.loads((run / "metrics.json").read_text())
-    assert set(saved) == {"fov", "spm", "mae"} and all(math.isfinite(v) and v > 0 for v in saved.values())
-    assert saved == pytest.approx(metrics)
+    assert set(saved) == {"fov", "spm", "mae", "trivial", "ratio", "step"} and saved["step"] == 6
+    assert all(math.isfinite(saved[t]) and saved[t] > 0 for t in ("fov", "spm", "mae"))
+    assert {t: saved[t] for t in ("fov", "spm", "mae")} == pytest.approx(metrics)
+    # the "all unknown" reference: the mean squared target over the same masked patches
+    assert set(saved["trivial"]) == {"fov", "spm", "mae"} and all(v > 0 for v in saved["trivial"].values())
+    assert saved["ratio"]["fov"] == pytest.approx(saved["fov"] / saved["trivial"]["fov"])
     rows = list(csv.DictReader(open(run / "train.csv")))
     assert [int(r["step"]) for r in rows] == list(range(1, 7))
     assert {r["task"] for r in rows} <= {"fov", "spm", "mae"}
@@ -177,8 +181,37 @@ def test_cli_smoke_run_with_figures(tmp_path, data_dir):
     before = json.loads((out / "metrics.json").read_text())
     (out / "metrics.json").unlink()
     assert main(["pretrain", "--out", str(out), "--eval-only", "--no-figures"]) == 0
-    assert json.loads((out / "metrics.json").read_text()) == pytest.approx(before)
+    after = json.loads((out / "metrics.json").read_text())
+    for key in ("fov", "spm", "mae"):
+        assert after[key] == pytest.approx(before[key]) and after["trivial"][key] == pytest.approx(before["trivial"][key])
     from macronav.ssl.train import table
 
     row = table([out]).splitlines()[-1]
     assert row.startswith("| cli |  | x | x | 2/2 |")
+
+
+def test_trivial_reference_is_the_zero_prediction_mse(tmp_path, data_dir):
+    t = Pretrainer(config(tmp_path, data_dir))
+    t.validate()
+    maps = torch.from_numpy(t._maps(t.val_maps[: t.config.val_samples]))[:, None]
+    rng = np.random.default_rng([t.config.seed, 10_000_019, 1])  # the fixed masks of the second task (spm)
+    from macronav.ssl.tasks import make_masks  # noqa: PLC0415
+
+    sq, n = 0.0, 0
+    for lo in range(0, len(maps), t.config.val_batch):
+        x = maps[lo: lo + t.config.val_batch]
+        m = make_masks("spm", x.shape[0], t.model.encoder.grid_size, t.model.config, rng)
+        patches = t.model.encoder.patchify(x)[torch.as_tensor(m.predict)]
+        sq += float(patches.square().mean(dim=-1).sum())
+        n += int(m.predict.sum())
+    assert t.trivial["spm"] == pytest.approx(sq / n)
+
+
+def test_prefetching_loop_matches_plain_steps(tmp_path, data_dir):
+    a = Pretrainer(config(tmp_path / "a", data_dir, prefetch=True))
+    b = Pretrainer(config(tmp_path / "b", data_dir, prefetch=False))
+    a.run_steps(4)
+    for _ in range(4):
+        b.train_step()
+    for pa, pb in zip(a.model.parameters(), b.model.parameters()):
+        torch.testing.assert_close(pa, pb)

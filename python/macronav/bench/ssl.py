@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import importlib.abc
 import importlib.machinery
 import sys
@@ -135,17 +136,17 @@ def pipeline_rate(preset: str, batch: int, steps: int, threads: int) -> dict[str
         run_steps = getattr(trainer, "run_steps", None)
         for _ in range(3):  # warm-up
             trainer.train_step()
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         if run_steps is not None:  # the prefetching loop, when the trainer has one
             run_steps(steps)
         else:
             for _ in range(steps):
                 trainer.train_step()
-        dt = time.perf_counter() - t0
+        dt, cpu = time.perf_counter() - t0, time.process_time() - c0
         close = getattr(trainer, "close", None)
         if close is not None:
             close()
-    return {"steps_per_s": steps / dt, "samples_per_s": steps * batch / dt}
+    return {"steps_per_s": steps / dt, "samples_per_s": steps * batch / dt, "cpu_s_per_step": cpu / steps}
 
 
 def ours_vs_timm(preset: str, batch: int, repeats: int, device: torch.device) -> Row:
@@ -210,7 +211,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.pipeline_steps and "small" in args.presets.split(","):
         r = pipeline_rate("small", args.small_batch, args.pipeline_steps, args.threads)
         print(f"\nfull pre-training loop, small preset, batch {args.small_batch}, task mix: "
-              f"{r['steps_per_s']:.3f} steps/s ({r['samples_per_s']:.1f} samples/s)", flush=True)
+              f"{r['steps_per_s']:.3f} steps/s ({r['samples_per_s']:.1f} samples/s), {r['cpu_s_per_step']:.3f} CPU s/step "
+              f"(load average {os.getloadavg()[0]:.1f})", flush=True)
     print()
     print(format_table(rows))
     return 0

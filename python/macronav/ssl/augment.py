@@ -37,10 +37,12 @@ def dihedral(maps: np.ndarray, codes: np.ndarray) -> np.ndarray:
 
     Code ``c``: rotate by ``(c % 4) * 90`` degrees, then transpose when ``c >= 4``.
     """
+    codes = np.asarray(codes, dtype=np.int64).reshape(-1)
     out = np.empty_like(maps)
-    for i, c in enumerate(codes):
-        m = np.rot90(maps[i], k=int(c) % 4)
-        out[i] = m.T if c >= 4 else m
+    for c in np.unique(codes):  # one strided copy per symmetry present, not one per sample
+        sel = np.flatnonzero(codes == c)
+        m = np.rot90(maps[sel], k=int(c) % 4, axes=(1, 2))
+        out[sel] = m.transpose(0, 2, 1) if c >= 4 else m
     return out
 
 
@@ -51,14 +53,15 @@ def sensor_noise(maps: np.ndarray, config: NoiseConfig, generator: np.random.Gen
     known = out != 0
     drop = generator.random(b) < config.dropout_p
     if drop.any():
-        hit = generator.random(out[drop].shape) < config.dropout_fraction
+        hit = generator.random(out[drop].shape, dtype=np.float32) < config.dropout_fraction
         sub = out[drop]
         sub[hit & known[drop]] = 0.0
         out[drop] = sub
     jitter = generator.random(b) < config.jitter_p
     if jitter.any():
         sub = out[jitter]
-        noise = generator.normal(0.0, config.jitter_sigma, size=sub.shape).astype(np.float32)
+        noise = generator.standard_normal(size=sub.shape, dtype=np.float32)
+        noise *= np.float32(config.jitter_sigma)
         sub = np.where(sub != 0, np.clip(sub + noise, -1.0, 1.0), 0.0).astype(np.float32)
         out[jitter] = sub
     return out

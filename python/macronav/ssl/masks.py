@@ -57,7 +57,16 @@ def spm_steps(n: int, rho: float) -> int:
 def spm_walks(
     grid_h: int, grid_w: int, rho: np.ndarray, smoothness: np.ndarray, generator: np.random.Generator
 ) -> list[np.ndarray]:
-    """Random walks for ``B`` samples at once; walk ``b`` is an int array ``(T_b + 1, 2)`` of (row, col).
+    """Random walks for ``B`` samples at once; see :func:`_spm_paths`: walk ``b`` is an int array ``(T_b + 1, 2)``."""
+    path, steps = _spm_paths(grid_h, grid_w, rho, smoothness, generator)
+    return [path[: steps[i] + 1, i] for i in range(path.shape[1])]
+
+
+def _spm_paths(
+    grid_h: int, grid_w: int, rho: np.ndarray, smoothness: np.ndarray, generator: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """All ``B`` walks as one array: ``(path (T_max + 1, B, 2) of (row, col), steps (B,))``; walk ``b`` is
+    ``path[: steps[b] + 1, b]`` (rows past it are the walk continued, unused).
 
     ``rho (B,)`` and ``smoothness (B,)`` are per-sample. Each step keeps the previous direction with probability
     ``smoothness``, else draws one of the 8 directions uniformly; a direction that would leave the grid is replaced
@@ -94,7 +103,7 @@ def spm_walks(
             direction[bad] = np.argmax(keys, axis=1)
         pos = nxt[np.arange(b), direction]
         path[t] = pos
-    return [path[: steps[i] + 1, i] for i in range(b)]
+    return path, steps
 
 
 def spm_batch(
@@ -111,8 +120,9 @@ def spm_batch(
     rho = generator.uniform(lo, hi, size=batch)
     smooth = generator.uniform(s_lo, s_hi, size=batch)
     masks = np.zeros((batch, grid_h * grid_w), dtype=bool)
-    for i, walk in enumerate(spm_walks(grid_h, grid_w, rho, smooth, generator)):
-        masks[i, walk[:, 0] * grid_w + walk[:, 1]] = True
+    path, steps = _spm_paths(grid_h, grid_w, rho, smooth, generator)
+    t, b = np.nonzero(np.arange(path.shape[0])[:, None] <= steps[None, :])  # one scatter for the whole batch
+    masks[b, path[t, b, 0] * grid_w + path[t, b, 1]] = True
     return masks
 
 

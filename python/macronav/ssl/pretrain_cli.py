@@ -54,6 +54,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-augment", action="store_true", help="no flips / 90-degree rotations")
     parser.add_argument("--no-noise", action="store_true", help="no sensor-like input noise")
     parser.add_argument("--no-figures", action="store_true")
+    parser.add_argument("--no-prefetch", action="store_true", help="assemble each batch in the training thread")
     parser.add_argument("--encoder", type=_kv, default={}, metavar="K=V,...", help="EncoderConfig overrides, e.g. pos_embed=sincos")
     parser.add_argument("--task-config", type=_kv, default={}, metavar="K=V,...", help="TaskConfig overrides, e.g. mae_ratio=0.75")
 
@@ -78,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
         warmup_steps=min(args.warmup_steps, max(args.steps // 10, 1)), weight_decay=args.weight_decay, seed=args.seed,
         threads=args.threads, device=args.device, amp=args.amp, val_every=args.val_every, ckpt_every=args.ckpt_every,
         val_samples=args.val_samples, max_minutes=args.max_minutes, resume=not args.no_resume,
-        augment=not args.no_augment, noise=not args.no_noise, figures=not args.no_figures,
+        augment=not args.no_augment, noise=not args.no_noise, figures=not args.no_figures, prefetch=not args.no_prefetch,
         encoder_overrides=args.encoder, task_overrides=args.task_config,
     )
     Pretrainer(config).run()

@@ -7,8 +7,13 @@ Everything random in a step (task, batch indices, flips/rotations, input noise, 
 ``numpy.random.default_rng([seed, step])``, so a resumed run replays exactly the steps an uninterrupted one would;
 the learning rate is a pure function of the step (linear warm-up, then cosine), so the schedule continues too.
 
+Speed (2 CPU cores): the next step's batch (int8 gather from memory-mapped shards, flips, noise, masks, all
+batched numpy) is assembled in a background thread while the current step computes, and AdamW runs fused.
+
 Run folder: ``last.pt`` (atomic checkpoint), ``encoder.pt`` (encoder alone), ``train.csv`` and ``val.csv`` (logs),
-``tb/`` (TensorBoard), ``metrics.json`` (``{"fov", "spm", "mae"}`` validation MSE), ``summary.json``, ``figures/``.
+``tb/`` (TensorBoard), ``metrics.json`` (``{"fov", "spm", "mae"}`` validation MSE, beside ``"trivial"``: the MSE
+of predicting "all unknown" (0) on the same masks and maps, and ``"ratio"`` = MSE / trivial), ``summary.json``,
+``figures/``.
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ import csv
 import json
 import math
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -67,6 +73,7 @@ class PretrainConfig:
         val_batch: batch size of validation.
         max_minutes: stop (with a checkpoint) after this many minutes of this invocation; resume continues.
         resume: continue from ``out/last.pt`` when it exists.
+        prefetch: assemble the next batch in a background thread during the current step.
         figures: write reconstruction, attention and curve figures at the end.
         encoder_overrides: EncoderConfig fields changed from the preset.
         task_overrides: TaskConfig fields changed from the preset's.
@@ -98,6 +105,7 @@ class PretrainConfig:
     max_minutes: float | None = None
     resume: bool = True
     figures: bool = True
+    prefetch: bool = True
     encoder_overrides: dict = field(default_factory=dict)
     task_overrides: dict = field(default_factory=dict)
 
@@ -163,7 +171,11 @@ class Pretrainer:
         torch.manual_seed(config.seed)
         encoder = ContextEncoder(PRESETS[config.preset](**config.encoder_overrides))
         self.model = SSLModel(encoder, task_config_for(config.preset, **config.task_overrides)).to(self.device)
-        self.optimizer = torch.optim.AdamW(_param_groups(self.model, config.weight_decay), lr=config.lr, betas=(0.9, 0.95))
+        groups = _param_groups(self.model, config.weight_decay)
+        try:  # one fused kernel per step instead of a Python loop over tensors (same update)
+            self.optimizer = torch.optim.AdamW(groups, lr=config.lr, betas=(0.9, 0.95), fused=True)
+        except (RuntimeError, TypeError, ValueError):
+            self.optimizer = torch.optim.AdamW(groups, lr=config.lr, betas=(0.9, 0.95))
         if train_maps is None:
             train_maps = D.load_split(config.data, "train", mmap=True)
         if val_maps is None:
@@ -178,6 +190,7 @@ class Pretrainer:
         self.step = 0
         self.elapsed_s = 0.0
         self.val_history: list[dict] = []
+        self.trivial: dict[str, float] | None = None
         self.out = Path(config.out)
 
     # ------------------------------------------------------------ batches
@@ -205,13 +218,35 @@ class Pretrainer:
     def _autocast(self):
         return torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.amp)
 
-    def train_step(self) -> dict:
-        """One optimiser step; returns the step's losses and learning rate."""
+    def batches(self, prefetch: bool = True):
+        """Yield ``batch(step)`` for ``step = self.step, self.step + 1, ...``; with ``prefetch`` the next one is
+        assembled in a background thread while the caller trains on the current one."""
+        if not prefetch:
+            while True:
+                yield self.batch(self.step)
+        with ThreadPoolExecutor(1, thread_name_prefix="ssl-batch") as pool:
+            step = self.step
+            future = pool.submit(self.batch, step)
+            while True:
+                current = future.result()
+                future = pool.submit(self.batch, step + 1)
+                yield current
+                step += 1
+
+    def run_steps(self, n: int) -> None:
+        """``n`` training steps through the prefetching loop (no logging; benchmarks)."""
+        source = self.batches(self.config.prefetch)
+        for _ in range(n):
+            self.train_step(next(source))
+        source.close()
+
+    def train_step(self, batch: tuple | None = None) -> dict:
+        """One optimiser step (on ``batch``, else ``self.batch(self.step)``); returns its losses and learning rate."""
         c = self.config
         lr = lr_at(self.step, c)
         for group in self.optimizer.param_groups:
             group["lr"] = lr
-        tasks, inputs, targets, masks = self.batch(self.step)
+        tasks, inputs, targets, masks = self.batch(self.step) if batch is None else batch
         self.model.train()
         with self._autocast():
             losses = {t: self.model.task_loss(t, inputs, masks[t], targets)[0] for t in tasks}
@@ -227,17 +262,19 @@ class Pretrainer:
 
     @torch.no_grad()
     def validate(self, tasks: tuple[str, ...] = TASKS) -> dict[str, float]:
-        """Per-task MSE over the masked patches of the held-out maps (fixed masks; no augmentation or noise)."""
+        """Per-task MSE over the masked patches of the held-out maps (fixed masks; no augmentation or noise).
+
+        Also sets :attr:`trivial`: the same MSE for predicting "all unknown" (0) everywhere, on the same masks."""
         c = self.config
         maps = self.val_maps if len(self.val_maps) else self.train_maps
         if c.val_samples:
             maps = maps[: c.val_samples]
         self.model.eval()
         grid = self.model.encoder.grid_size
-        result = {}
+        result, trivial = {}, {}
         for ti, task in enumerate(tasks):
             rng = np.random.default_rng([c.seed, 10_000_019, ti])
-            sq_sum, count = 0.0, 0
+            sq_sum, zero_sum, count = 0.0, 0.0, 0
             for lo in range(0, len(maps), c.val_batch):
                 x = torch.from_numpy(self._maps(maps[lo: lo + c.val_batch]))[:, None].to(self.device)
                 m = make_masks(task, x.shape[0], grid, self.model.config, rng)
@@ -245,9 +282,21 @@ class Pretrainer:
                     loss, _ = self.model.task_loss(task, x, m)
                 n = int(m.predict.sum())
                 sq_sum += float(loss) * n
+                predict = torch.as_tensor(m.predict, device=x.device)
+                zero_sum += float(self.model.encoder.patchify(x)[predict].square().mean(dim=-1).sum())
                 count += n
             result[task] = sq_sum / max(count, 1)
+            trivial[task] = zero_sum / max(count, 1)
+        self.trivial = trivial
         return result
+
+    def metrics_record(self, metrics: dict[str, float]) -> dict:
+        """``metrics.json``: per-task validation MSE, the "all unknown" reference and their ratio."""
+        trivial = self.trivial or {}
+        return {**{t: metrics[t] for t in TASKS if t in metrics},
+                "trivial": {t: trivial[t] for t in TASKS if t in trivial},
+                "ratio": {t: metrics[t] / trivial[t] for t in TASKS if t in metrics and trivial.get(t)},
+                "step": self.step}
 
     # ------------------------------------------------------------ checkpoints
 
@@ -325,7 +374,7 @@ class Pretrainer:
             print(f"resumed from {last} at step {self.step}/{c.steps}")
         (self.out / "config.json").write_text(json.dumps(c.to_dict(), indent=2))
         train_f, train_csv = self._csv("train.csv", TRAIN_COLUMNS, self.step)
-        val_f, val_csv = self._csv("val.csv", ["step", *TASKS], self.step)
+        val_f, val_csv = self._csv("val.csv", ["step", *TASKS, *(f"trivial_{t}" for t in TASKS)], self.step)
         tb = SummaryWriter(str(self.out / "tb"), purge_step=self.step)
         enc = self.model.encoder
         trainable, fixed = enc.count_parameters()
@@ -336,13 +385,14 @@ class Pretrainer:
         bar = tqdm(total=c.steps, initial=self.step, desc="pretrain", unit="step", mininterval=5.0)
         window_t, window_n = time.perf_counter(), 0
         stopped_early = False
+        source = self.batches(c.prefetch)
         try:
             while self.step < c.steps:
                 if c.max_minutes is not None and time.perf_counter() - started > 60 * c.max_minutes:
                     stopped_early = True
                     break
                 t0 = time.perf_counter()
-                info = self.train_step()
+                info = self.train_step(next(source))
                 self.elapsed_s += time.perf_counter() - t0
                 window_n += 1
                 rate = c.batch_size * window_n / max(time.perf_counter() - window_t, 1e-9)
@@ -362,6 +412,7 @@ class Pretrainer:
                 if self.step % c.ckpt_every == 0:
                     self.save(last)
         finally:
+            source.close()
             bar.close()
             train_f.flush()
         self.save(last)
@@ -370,26 +421,31 @@ class Pretrainer:
         val_f.close()
         tb.close()
         save_encoder(self.model.encoder, self.out / "encoder.pt")
-        (self.out / "metrics.json").write_text(json.dumps({t: metrics[t] for t in ("fov", "spm", "mae")}, indent=2))
+        (self.out / "metrics.json").write_text(json.dumps(self.metrics_record(metrics), indent=2))
         summary = {"step": self.step, "steps": c.steps, "finished": self.step >= c.steps and not stopped_early,
                    "train_seconds": round(self.elapsed_s, 1), "tasks": list(c.tasks), "mode": c.mode,
                    "preset": c.preset, "encoder_parameters": trainable, "val_samples": int(min(len(self.val_maps), c.val_samples or len(self.val_maps))),
-                   "validation_mse": metrics}
+                   "validation_mse": metrics, "trivial_mse": self.trivial}
         (self.out / "summary.json").write_text(json.dumps(summary, indent=2))
         if c.figures:
             from macronav.ssl import figures  # noqa: PLC0415
 
             figures.write_all(self, self.out / "figures")
-        print("validation MSE over masked patches: " + "  ".join(f"{t.upper()} {metrics[t]:.4f}" for t in ("fov", "spm", "mae")))
+        print("validation MSE over masked patches: " + "  ".join(
+            f"{t.upper()} {metrics[t]:.4f} (trivial {self.trivial[t]:.4f})" for t in ("fov", "spm", "mae")))
         return metrics
 
     def _record_val(self, val_csv: csv.DictWriter, val_f, tb) -> dict[str, float]:
         metrics = self.validate()
-        val_csv.writerow({"step": self.step, **{t: round(v, 6) for t, v in metrics.items()}})
+        val_csv.writerow({"step": self.step, **{t: round(v, 6) for t, v in metrics.items()},
+                          **{f"trivial_{t}": round(v, 6) for t, v in (self.trivial or {}).items()}})
         val_f.flush()
         for t, v in metrics.items():
             tb.add_scalar(f"val/{t}", v, self.step)
+            if self.trivial and self.trivial.get(t):
+                tb.add_scalar(f"val/ratio_{t}", v / self.trivial[t], self.step)
         self.val_history.append({"step": self.step, **metrics})
+        (self.out / "metrics.json").write_text(json.dumps(self.metrics_record(metrics), indent=2))
         return metrics
 
 
@@ -404,7 +460,7 @@ def evaluate_run(run_dir: str | Path, data: str | None = None, figures: bool = T
     trainer = Pretrainer(PretrainConfig(**cfg))
     trainer.load(run_dir / "last.pt")
     metrics = trainer.validate()
-    (run_dir / "metrics.json").write_text(json.dumps({t: metrics[t] for t in ("fov", "spm", "mae")}, indent=2))
+    (run_dir / "metrics.json").write_text(json.dumps(trainer.metrics_record(metrics), indent=2))
     if figures:
         from macronav.ssl import figures as F  # noqa: PLC0415
 
