@@ -26,8 +26,13 @@ def test_make_policy_and_protocol():
     for name in POLICIES:
         policy = make_policy(name)
         assert isinstance(policy, Policy) and policy.name == name
-    with pytest.raises(ValueError, match="unknown policy"):
+    with pytest.raises(ValueError, match="unknown baseline"):
         make_policy("teleport")
+    from macronav.evaluation.policies import resolve_policy
+
+    assert isinstance(resolve_policy("greedy"), Policy) and resolve_policy("oracle").name == "oracle"
+    with pytest.raises(ValueError, match="unknown policy"):
+        resolve_policy("teleport")
 
 
 @pytest.mark.parametrize("name", ["greedy", "optimistic", "frontier", "oracle"])

@@ -1,4 +1,7 @@
-"""Classical baselines and the policy protocol shared with the learned policy.
+"""Classical baselines: policies that plan on the belief (or, the oracle, on the truth) instead of learning.
+
+They implement the :class:`Policy` protocol of ``macronav.envs.episode`` (re-exported here). Trained and exported
+policies are loaded by name through ``macronav.evaluation.policies.resolve_policy``.
 
     policy = make_policy("optimistic")
     obs, info = env.reset(seed=0); policy.reset(env)
@@ -19,22 +22,12 @@ from macronav.baselines.policies import (
 
 
 def make_policy(name: str, **kwargs) -> Policy:
-    """A baseline by name (greedy, optimistic, frontier, random, oracle), or ``checkpoint:PATH`` for a trained
-    policy loaded with ``macronav.rl.agent.load_policy``, or ``onnx:DIR`` for a policy exported by
-    ``macronav export`` (``macronav.deploy.policy``)."""
-    if name.startswith("checkpoint:"):
-        from macronav.rl.agent import load_policy  # noqa: PLC0415  (torch only when asked for)
-
-        return load_policy(name.split(":", 1)[1], **kwargs)
-    if name.startswith("onnx:"):
-        from macronav.deploy.policy import load_policy as load_onnx  # noqa: PLC0415  (onnxruntime, no torch)
-
-        return load_onnx(name.split(":", 1)[1], **kwargs)
+    """A baseline by name: greedy, optimistic, frontier, random or oracle (ValueError for anything else)."""
     try:
         cls = POLICIES[name]
     except KeyError:
-        raise ValueError(f"unknown policy {name!r}; choose one of {sorted(POLICIES)}, "
-                         "checkpoint:PATH or onnx:DIR") from None
+        raise ValueError(f"unknown baseline {name!r}; choose one of {sorted(POLICIES)} (trained policies: "
+                         "macronav.evaluation.policies.resolve_policy)") from None
     return cls(**kwargs)
 
 

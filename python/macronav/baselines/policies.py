@@ -8,28 +8,12 @@ oracle reads the ground truth.
 from __future__ import annotations
 
 import zlib
-from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from macronav import core
+from macronav.envs.episode import Policy  # noqa: F401  (the protocol, re-exported)
 from macronav.envs.observation import OptimisticCostToGo, field_at
-
-
-@runtime_checkable
-class Policy(Protocol):
-    """What the evaluation harness and the trainer call.
-
-    - ``name``: short identifier used in tables and file names.
-    - ``reset(env)``: called after ``env.reset()``, at the start of every episode.
-    - ``act(obs, env) -> int``: the node index to drive to; must be allowed by ``obs["action_mask"]``.
-    """
-
-    name: str
-
-    def reset(self, env) -> None: ...
-
-    def act(self, obs: dict, env) -> int: ...
 
 
 def _valid(obs: dict) -> np.ndarray:

@@ -8,42 +8,11 @@
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
 from typing import Iterable, Sequence
 
+from macronav.envs.episode import EpisodeResult, spl_term  # noqa: F401  (the per-episode record, re-exported)
+
 LEVELS = ("easy", "medium", "hard")
-
-
-@dataclass(frozen=True)
-class EpisodeResult:
-    """What one evaluated episode contributes to the metrics (lengths in metres)."""
-
-    episode_id: str
-    level: str | None
-    success: bool
-    path_length: float
-    optimal_length: float
-    steps: int
-
-    @property
-    def spl(self) -> float:
-        return spl_term(self.success, self.optimal_length, self.path_length)
-
-
-def spl_term(success: bool, optimal_length: float, path_length: float) -> float:
-    """``S · L / max(P, L)`` for one episode.
-
-    Raises ValueError when ``L`` is not a positive finite number or ``P`` is negative / NaN, since an
-    unknown optimal length would silently zero the metric.
-    """
-    if not (math.isfinite(optimal_length) and optimal_length > 0):
-        raise ValueError(f"optimal_length must be positive and finite, got {optimal_length!r}")
-    if not (path_length >= 0):  # rejects NaN
-        raise ValueError(f"path_length must be >= 0, got {path_length!r}")
-    if not success:
-        return 0.0
-    return optimal_length / max(path_length, optimal_length)
 
 
 def success_rate(successes: Sequence[bool]) -> float:

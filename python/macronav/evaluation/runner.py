@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from macronav.envs import episode
 from macronav.envs.config import EPISODE_FIELDS, NavConfig
 from macronav.evaluation.metrics import EpisodeResult, markdown_table, summarize
 
@@ -65,24 +66,9 @@ def _resolve_config(policy, config: NavConfig) -> NavConfig:
 def run_episode(env, policy, index: int, seed: int, record: bool = False) -> tuple[EpisodeResult, list[np.ndarray]]:
     """One episode; ``record`` collects a frame per step (the last shows the whole trajectory)."""
     options = {"episode_index": index} if env.config.map_source == "episodes" else {"episode_seed": index}
-    obs, info = env.reset(seed=seed, options=options)
-    policy.reset(env)
-    frames = [env.render_frame()] if record else []
-    terminated = truncated = False
-    steps = 0
-    while not (terminated or truncated):
-        obs, _, terminated, truncated, info = env.step(policy.act(obs, env))
-        steps += 1
-        if record:
-            frames.append(env.render_frame())
-    result = EpisodeResult(
-        episode_id=info["episode_id"],
-        level=info.get("level"),
-        success=bool(info["is_success"]),
-        path_length=float(info["path_length"]),
-        optimal_length=float(info["optimal_length"]),
-        steps=steps,
-    )
+    frames: list[np.ndarray] = []
+    result, _ = episode.run_episode(env, policy, seed=seed, options=options,
+                                    on_step=(lambda e: frames.append(e.render_frame())) if record else None)
     return result, frames
 
 
@@ -95,10 +81,10 @@ class EvaluationError(ChildProcessError):
 
 
 def _init_worker(options: EvalOptions) -> None:
-    from macronav.baselines import make_policy  # noqa: PLC0415
+    from macronav.evaluation.policies import resolve_policy  # noqa: PLC0415
     from macronav.envs import NavEnv  # noqa: PLC0415
 
-    policy = make_policy(options.policy)
+    policy = resolve_policy(options.policy)
     env = NavEnv(_resolve_config(policy, options.nav_config))
     check = getattr(policy, "check_env", None)
     if check is not None:
