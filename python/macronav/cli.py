@@ -22,6 +22,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "ssl-data": ("macronav.ssl.data_cli", "write context-map shards for pre-training"),
     "pretrain": ("macronav.ssl.pretrain_cli", "pre-train the context encoder (SPM, FOV, MAE)"),
     "train": ("macronav.rl.cli", "train the policy with discrete SAC"),
+    "diagnose": ("macronav.evaluation.diagnose", "does a trained policy use its map, features and memory?"),
     "export": ("macronav.deploy.export", "export a trained policy to ONNX for the onboard planner"),
     "ros": ("macronav.deploy.ros_node", "run the planner as a ROS 2 node (needs the [ros] extra)"),
 }
@@ -37,6 +38,7 @@ INT_MINIMUMS: dict[str, dict[str, int]] = {
                  "snapshots_per_trajectory": 1, "shard_size": 1, "workers": 1, "seed": 0},
     "pretrain": {"steps": 1, "batch_size": 1, "warmup_steps": 0, "threads": 0, "val_every": 0, "ckpt_every": 0,
                  "val_samples": 1, "seed": 0},
+    "diagnose": {"limit": 0, "seed": 0},
     "train": {"total_steps": 1, "workers": 0, "envs_per_worker": 1, "steps_per_round": 1, "val_episodes": 0,
               "eval_every": 0, "checkpoint_every": 0, "learner_threads": 1, "batch_size": 1, "seq_len": 1,
               "burn_in": 0, "n_step": 1, "replay_capacity": 1, "learning_starts": 0, "token_pool": 1,

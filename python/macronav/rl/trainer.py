@@ -164,10 +164,19 @@ class TrainConfig:
         return cls(**data)
 
 
-def policy_checkpoint(policy: PolicyModel, config: TrainConfig, extra: dict[str, Any]) -> dict[str, Any]:
-    """The policy-only checkpoint dict that :func:`macronav.rl.agent.load_policy` reads."""
+def policy_checkpoint(policy: PolicyModel, config: TrainConfig, extra: dict[str, Any],
+                      learner: SACLearner | None = None) -> dict[str, Any]:
+    """The policy-only checkpoint dict that :func:`macronav.rl.agent.load_policy` reads. With ``learner``, the
+    first critic rides along (``critic``: its Q head on the policy's trunk, or its own network) so that diagnostics
+    can compare Q values with returns; acting never reads it."""
     label = policy.branch.label if policy.branch is not None else "none (no context encoder)"
+    critic = None
+    if learner is not None:
+        critic = {"shared_trunk": learner.shared, "state": learner.critic1.state_dict()}
     return {
+        "critic": critic,
+        "gamma": config.sac.gamma,
+        "reward_scale": config.sac.reward_scale,
         "format": CHECKPOINT_FORMAT,
         "kind": "policy",
         "model": policy.metadata(),
@@ -438,7 +447,7 @@ class Trainer:
 
     def save_policy(self, name: str, extra: dict[str, Any]) -> None:
         extra = {"env_steps": self.env_steps, "updates": self.learner.updates, **extra}
-        atomic_torch_save(policy_checkpoint(self.learner.policy, self.config, extra), self.out / name)
+        atomic_torch_save(policy_checkpoint(self.learner.policy, self.config, extra, self.learner), self.out / name)
 
     # ------------------------------------------------------------------ loop
     def validate(self, writer, val_log: CsvLog, wall: float) -> dict[str, float] | None:
