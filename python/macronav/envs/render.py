@@ -45,14 +45,14 @@ def render_state(env: "NavEnv", scale: int | None = None) -> np.ndarray:
     h, w = truth.shape
     if scale is None:
         scale = max(1, -(-900 // w))
-    img = Image.fromarray(map_image(truth, belief, env._frontier)).resize((w * scale, h * scale), Image.NEAREST)
+    img = Image.fromarray(map_image(truth, belief, env.frontier)).resize((w * scale, h * scale), Image.NEAREST)
     draw = ImageDraw.Draw(img)
 
     def px(p):
         return (float(p[0]) * scale, float(p[1]) * scale)
 
-    nodes = env._node_xy
-    adjacency = env._adjacency
+    snapshot = env.nodes  # the current decision's read-only node set
+    nodes, adjacency = snapshot.node_xy, snapshot.adjacency
     for i, j in zip(*np.nonzero(np.triu(adjacency))):
         draw.line([px(nodes[i]), px(nodes[j])], fill=EDGE, width=1)
     traj = env.trajectory
