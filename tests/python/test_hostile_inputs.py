@@ -160,9 +160,7 @@ def test_crafted_last_pt_runs_nothing_through_train_resume(evil, tmp_path):
     run.mkdir()
     path.rename(run / "last.pt")
     proc = run_cli(["train", "--resume", "--out", str(run), "--steps", "1"], tmp_path)
-    if marker.exists():
-        pytest.xfail("rl/trainer.py's resume still loads last.pt with weights_only=False (the lead's part of "
-                     "issue 12)")
+    assert not marker.exists()
     assert_one_error_line(proc, "last.pt")
 
 
@@ -289,6 +287,8 @@ def bad_maps(tmp_path) -> dict[str, tuple[Path, str]]:
     d.mkdir()
     write_map(GridMap(np.zeros((4, 4), np.int8)), d / "ok.yaml")
     (d / "laughs.yaml").write_text(BILLION_LAUGHS)
+    (d / "deep.yaml").write_text("a: " + "[" * 100_000 + "]" * 100_000 + "\n")
+    (d / "tag.yaml").write_text(f"image: !!python/object/apply:os.system ['touch {d}/PWNED']\nresolution: 1\n")
     fifo = d / "fifo.pgm"
     os.mkfifo(fifo)
     header = d / "huge_header.pgm"
@@ -307,6 +307,8 @@ def bad_maps(tmp_path) -> dict[str, tuple[Path, str]]:
     digits = "9" * 400
     return {
         "laughs": (d / "laughs.yaml", "aliases"),
+        "deep_yaml": (d / "deep.yaml", "nested too deeply"),
+        "python_tag": (d / "tag.yaml", "invalid YAML"),
         "dev_zero": (_map_yaml(d, "zero.yaml", "/dev/zero"), "not a regular file"),
         "fifo": (_map_yaml(d, "fifo.yaml", str(fifo)), "not a regular file"),
         "image_dir": (_map_yaml(d, "imgdir.yaml", str(npz_dir)), "not a regular file"),
@@ -331,6 +333,7 @@ for name, path in {cases!r}.items():
 """, tmp_path, timeout=60)
     lines = errors_of(out)
     assert len(lines) == len(bad_maps)
+    assert not (tmp_path / "maps" / "PWNED").exists()
     for line, (name, (path, fragment)) in zip(lines, bad_maps.items()):
         assert line.startswith("ERROR MapFileError:"), (name, line)
         assert fragment.lower() in line.lower(), (name, line)
@@ -338,7 +341,7 @@ for name, path in {cases!r}.items():
         assert len(line) < 600, (name, line)
 
 
-@pytest.mark.parametrize("name", ["laughs", "dev_zero", "fifo", "huge_header", "digits_resolution", "npy_header",
+@pytest.mark.parametrize("name", ["laughs", "deep_yaml", "dev_zero", "fifo", "huge_header", "digits_resolution", "npy_header",
                                   "dir_yaml", "dir_png"])
 def test_bad_map_files_through_the_cli(bad_maps, tmp_path, name):
     path, fragment = bad_maps[name]
@@ -354,7 +357,9 @@ def test_bad_episode_lists(tmp_path):
     shipped["episodes"] = shipped["episodes"][:1]
     shipped["episodes"][0]["start"] = [int("9" * 400), 1]
     (d / "digits.json").write_text(json.dumps(shipped))
+    (d / "deep.json").write_text("[" * 100_000 + "]" * 100_000)
     for name, fragment in (("missing.json", "no such file"), ("folder.json", "folder.json"),
+                           ("deep.json", "RecursionError"),
                            ("garbage.json", "not a valid episode list"), ("digits.json", "'start'")):
         proc = run_cli(["eval", "--policy", "optimistic", "--episodes", str(d / name), "--workers", "1",
                         "--no-progress"], tmp_path, timeout=60)
@@ -368,6 +373,9 @@ def test_bad_episode_lists(tmp_path):
     (["eval", "--policy", "optimistic", "--episodes", "procedural:abc"], "procedural:N"),
     (["eval", "--policy", "optimistic", "--episodes", "procedural:-5"], "at least 1"),
     (["eval", "--policy", "optimistic", "--episodes", "procedural:3", "--limit", "-1"], "--limit"),
+    (["eval", "--policy", "optimistic", "--episodes", "procedural:3:-5"], "offset"),
+    (["eval", "--policy", "optimistic", "--episodes", "procedural:3", "--workers", "0"], "--workers"),
+    (["eval", "--policy", "optimistic", "--episodes", "procedural:3", "--config", "{tmp}/deep.json"], "deep.json"),
     (["eval", "--policy", "optimistic", "--episodes", "procedural:3", "--config", "{tmp}/none.json"], "none.json"),
     (["eval", "--policy", "optimistic", "--episodes", "procedural:3", "--config", "{tmp}/bad.json"], "bad.json"),
     (["eval", "--policy", "optimistic", "--episodes", "procedural:3", "--config", "{tmp}/list.json"], "JSON object"),
@@ -385,11 +393,16 @@ def test_bad_episode_lists(tmp_path):
     (["episodes", "make", "--maps", "bogus", "--out", "{tmp}/l.json"], "bogus"),
     (["maps", "generate", "--out", "{tmp}/m", "--count", "-1"], "--count"),
     (["maps", "generate", "--out", "{tmp}/m", "--width", "0"], "--width"),
+    (["maps", "generate", "--out", "{tmp}/m", "--width", str(2**70)], "width"),
+    (["maps", "show", str(REPO / "benchmarks" / "episodes" / "procedural_test.json"), "--scale", "100000",
+      "--out", "{tmp}/x.png"], "--scale"),
+    (["episodes", "make", "--maps", "procedural", "--n", "1", "--min-geodesic", "nan", "--out", "{tmp}/l.json"],
+     "--min-geodesic"),
     (["pretrain", "--data", "{tmp}/nonexistent", "--out", "{tmp}/pt"], "nonexistent"),
     (["pretrain", "--steps", "-5", "--out", "{tmp}/pt"], "--steps"),
     (["train", "--encoder", "bogus", "--out", "{tmp}/t"], "bogus"),
     (["train", "--resume", "--out", "{tmp}/t"], "last.pt"),
-    (["train", "--steps", "-5", "--out", "{tmp}/t"], "--steps"),
+    (["train", "--steps", "-5", "--out", "{tmp}/t"], "steps"),
     (["ssl-data", "--maps", "procedural", "--n", "-1", "--out", "{tmp}/s"], "--n"),
     (["frobnicate"], "invalid choice"),
     (["eval"], "required"),
@@ -398,6 +411,7 @@ def test_cli_mistakes_print_one_line_and_exit_2(tmp_path, args, fragment):
     (tmp_path / "bad.json").write_text("{nope")
     (tmp_path / "list.json").write_text("[1, 2]")
     (tmp_path / "inf.json").write_text('{"sensor_range_m": Infinity}')
+    (tmp_path / "deep.json").write_text("[" * 100_000 + "]" * 100_000)
     (tmp_path / "truncated.pt").write_bytes((REPO / "checkpoints" / "small-none.pt").read_bytes()[:5000])
     args = [a.replace("{tmp}", str(tmp_path)) for a in args]
     proc = run_cli(args, tmp_path)

@@ -88,8 +88,8 @@ def _read_config(path: Path | None) -> dict:
                                 f"--config: {path}: not a regular file")
     try:
         overrides = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
-        raise ValueError(f"--config: {path}: not valid JSON ({exc})") from None
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
+        raise ValueError(f"--config: {path}: not valid JSON ({type(exc).__name__}: {exc})") from None
     if not isinstance(overrides, dict):
         raise ValueError(f"--config: {path}: expected a JSON object of NavConfig fields, got {type(overrides).__name__}")
     from dataclasses import fields  # noqa: PLC0415

@@ -205,8 +205,8 @@ def load_episodes(path) -> list[Episode]:
         data = json.loads(path.read_text())
     except FileNotFoundError:
         raise FileNotFoundError(f"{path}: no such file") from None
-    except (OSError, ValueError) as e:
-        raise ValueError(f"{path}: not a valid episode list ({e})") from None
+    except (OSError, ValueError, RecursionError) as e:  # RecursionError: JSON nested absurdly deep
+        raise ValueError(f"{path}: not a valid episode list ({type(e).__name__}: {e})") from None
     items = data.get("episodes") if isinstance(data, dict) else data
     if not isinstance(items, list):
         raise ValueError(f"{path}: expected a list of episodes under 'episodes'")

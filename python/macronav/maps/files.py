@@ -123,7 +123,9 @@ def _safe_yaml(text: str, path: Path):
     try:
         return yaml.load(text, Loader=NoAliasLoader)  # noqa: S506 - a SafeLoader subclass
     except yaml.YAMLError as e:
-        raise MapFileError(f"{path}: invalid YAML ({e})") from None
+        raise MapFileError(f"{path}: invalid YAML ({' '.join(str(e).split())})") from None
+    except RecursionError:
+        raise MapFileError(f"{path}: YAML nested too deeply for a map file") from None
 
 
 def _write_image(path: Path, image: np.ndarray) -> None:
