@@ -20,9 +20,6 @@ LAYERS = [
     {"cli", "bench", "__init__"},
 ]
 RANK = {unit: i for i, layer in enumerate(LAYERS) for unit in layer}
-# Upward imports still to remove, as (importing module, imported module). The trainer's greedy validation takes
-# spl_term from evaluation.metrics; it moves to macronav.envs.episode with the trainer's validation loop.
-KNOWN_UPWARD = {("macronav.rl.trainer", "macronav.evaluation.metrics")}
 
 
 def unit_of(module: str) -> str:
@@ -59,4 +56,4 @@ def test_no_module_imports_a_higher_layer():
         for target in imports(path, module):
             if unit_of(target) in RANK and RANK[unit_of(target)] > RANK[unit_of(module)]:
                 upward.add((module, target))
-    assert upward == KNOWN_UPWARD
+    assert upward == set()

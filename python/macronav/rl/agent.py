@@ -37,7 +37,23 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
     return data
 
 
-class CheckpointPolicy:
+class ModelPolicy:
+    """A :class:`PolicyModel` as a :class:`macronav.envs.episode.Policy`: argmax actions (sampled ones when
+    ``greedy=False``), with its LSTM state carried through the episode (training validation uses it as it is)."""
+
+    def __init__(self, model: PolicyModel, *, name: str = "model", greedy: bool = True) -> None:
+        self.model, self.name, self.greedy = model, name, greedy
+        self._state = None
+
+    def reset(self, env: Any) -> None:
+        self._state = None
+
+    def act(self, obs: dict[str, Any], env: Any = None) -> int:
+        action, self._state = self.model.act(obs, self._state, greedy=self.greedy)
+        return action
+
+
+class CheckpointPolicy(ModelPolicy):
     """Greedy (argmax) policy from a checkpoint, with its LSTM state carried through the episode.
 
     name: ``"checkpoint:<path>"``. label: the encoder's honest description. env_config: training env config dict;
@@ -87,11 +103,7 @@ class CheckpointPolicy:
 
     def reset(self, env: Any) -> None:
         self.check_env(env)
-        self._state = None
-
-    def act(self, obs: dict[str, Any], env: Any = None) -> int:
-        action, self._state = self.model.act(obs, self._state, greedy=self.greedy)
-        return action
+        super().reset(env)
 
 
 def load_policy(path: str | Path) -> CheckpointPolicy:

@@ -28,6 +28,7 @@ import numpy as np
 import torch
 
 from macronav._atomic import atomic_write
+from macronav.envs.episode import run_episode, spl_term
 from macronav.models.checkpoint import atomic_torch_save
 from macronav.models.policy import policy_config
 from macronav.models.registry import build_context_branch
@@ -217,7 +218,7 @@ def greedy_validation(
 ) -> dict[str, float]:
     """Greedy (argmax) rollouts on ``episodes`` episodes of the validation list, spread evenly over it (lists are
     ordered by level), or on ``reset(seed=seeds[i])``: SR, SPL, mean return and steps."""
-    from macronav.evaluation.metrics import spl_term
+    from macronav.rl.agent import ModelPolicy  # noqa: PLC0415  (agent reads this module's checkpoint format)
 
     env = spec.make()
     indices = list(range(episodes))
@@ -227,25 +228,19 @@ def greedy_validation(
 
         total = len(load_episodes(list_path))
         indices = sorted({int(round(x)) for x in np.linspace(0, total - 1, min(episodes, total))})
+    actor = ModelPolicy(policy, name="validation", greedy=True)
     policy.eval()
     successes, spls, returns, lengths = [], [], [], []
     for i in indices:
         if seeds is not None:
-            obs, info = env.reset(seed=int(seeds[i % len(seeds)]))
+            seed, options = int(seeds[i % len(seeds)]), None
         else:
-            obs, info = env.reset(seed=i, options={"episode_index": i})  # seeded: the same candidates every time
-        state, total, steps, done = None, 0.0, 0, False
-        while not done:
-            action, state = policy.act(obs, state, greedy=True)
-            obs, reward, terminated, truncated, info = env.step(action)
-            total += reward
-            steps += 1
-            done = terminated or truncated
-        success = bool(info.get("is_success", terminated))
-        successes.append(success)
-        spls.append(spl_term(success, float(info["optimal_length"]), float(info["path_length"])))
+            seed, options = i, {"episode_index": i}  # seeded: the same candidates every time
+        result, total = run_episode(env, actor, seed=seed, options=options)
+        successes.append(result.success)
+        spls.append(result.spl)
         returns.append(total)
-        lengths.append(steps)
+        lengths.append(result.steps)
     policy.train()
     return {
         "sr": float(np.mean(successes)),
@@ -578,8 +573,6 @@ class Trainer:
     @staticmethod
     def _episode_summary(ep: Any) -> tuple[float, float, float, float]:
         """(success, SPL term or NaN, return, length) of a training episode; the observations are not kept."""
-        from macronav.evaluation.metrics import spl_term
-
         spl = float("nan")
         if math.isfinite(ep.optimal_length) and ep.optimal_length > 0 and ep.path_length >= 0:
             spl = spl_term(ep.success, ep.optimal_length, ep.path_length)
