@@ -8,6 +8,7 @@
 #include <utility>
 
 #include "macronav/distance.hpp"
+#include "macronav/raycast.hpp"
 
 namespace macronav {
 
@@ -15,40 +16,12 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-// Supercover walk of segment a-b: calls ok(row, col) for every cell the closed segment touches and stops
-// at the first false. Where the segment passes exactly through a cell corner both side cells must pass,
-// so that it never slips between two diagonal obstacles. ok() must bounds-check.
+// The supercover cells of segment a-b (the line-of-sight rule of raycast.hpp): calls ok(row, col) for each and
+// stops at the first false; where the segment passes exactly through a cell corner both side cells must pass, so
+// it never slips between two diagonal obstacles. ok() must bounds-check.
 template <class Ok>
 bool supercover_all(const Point& a, const Point& b, Ok&& ok) {
-  int c, r, ce, re;
-  cell_of(a, r, c);
-  cell_of(b, re, ce);
-  if (!ok(r, c)) return false;
-  const double dx = b.x() - a.x(), dy = b.y() - a.y();
-  const int sx = dx > 0 ? 1 : (dx < 0 ? -1 : 0), sy = dy > 0 ? 1 : (dy < 0 ? -1 : 0);
-  const double tdx = sx ? 1.0 / std::abs(dx) : kInf, tdy = sy ? 1.0 / std::abs(dy) : kInf;
-  double tx = sx > 0 ? (c + 1 - a.x()) * tdx : (sx < 0 ? (a.x() - c) * tdx : kInf);
-  double ty = sy > 0 ? (r + 1 - a.y()) * tdy : (sy < 0 ? (a.y() - r) * tdy : kInf);
-  constexpr double eps = 1e-12;
-  const long max_steps = static_cast<long>(std::abs(ce - c)) + std::abs(re - r);
-  for (long step = 0; step < max_steps && (r != re || c != ce); ++step) {
-    if (tx < ty - eps) {
-      c += sx;
-      tx += tdx;
-    } else if (ty < tx - eps) {
-      r += sy;
-      ty += tdy;
-    } else {
-      if (!ok(r, c + sx) || !ok(r + sy, c)) return false;
-      c += sx;
-      r += sy;
-      tx += tdx;
-      ty += tdy;
-      ++step;
-    }
-    if (!ok(r, c)) return false;
-  }
-  return true;
+  return SupercoverSegment(a, b).walk([&](int col, int row) { return ok(row, col); });
 }
 
 // 4-ary min-heap of trial cells keyed by tentative value, with decrease-key through a position table

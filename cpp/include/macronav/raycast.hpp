@@ -1,8 +1,8 @@
 /// @file raycast.hpp
 /// @brief The one cell traversal (supercover), the simulated 2-D LiDAR, line of sight and visibility counts.
 ///
-/// **Line-of-sight rule** (used by every function here, by knn_graph, by the log-odds insert_scan and by the
-/// horizontal walk of simulate_lidar_3d; OctoMap's own 3-D traversal, `computeRayKeys`, does the same job for
+/// **Line-of-sight rule** (used by every function here, by knn_graph, by geodesic_field's exact seeding and
+/// shortest_path's shortening, by the log-odds insert_scan and by the horizontal walk of simulate_lidar_3d; OctoMap's own 3-D traversal, `computeRayKeys`, does the same job for
 /// OccupancyMap3D::insert_point_cloud):
 /// - A segment `a -> b` covers the cells produced by supercover_line(): an Amanatides–Woo traversal over the
 ///   half-open cells `[c, c+1) x [r, r+1)`, starting in the cell containing `a` and ending in the cell containing `b`.
