@@ -51,3 +51,13 @@ def test_gitignore_covers_the_generated_artefacts():
              "results/r.log"]
     out = subprocess.run(["git", "-C", str(ROOT), "check-ignore", "--no-index", *names], capture_output=True, text=True)
     assert sorted(out.stdout.split()) == sorted(names)
+
+
+@pytest.mark.parametrize("folder, pattern", [("cpp", "src/*.cpp"), ("cpp", "src/*.hpp"), ("cpp", "include/macronav/*.hpp"),
+                                             ("bindings", "*.cpp"), ("tests/cpp", "test_*.cpp"), ("cpp/bench", "*.cpp")])
+def test_cmake_lists_every_source(folder, pattern):
+    """Sources are listed by hand (no file(GLOB)): a new file must be added to its CMakeLists.txt."""
+    listed = (ROOT / folder / "CMakeLists.txt").read_text()
+    missing = [p.name for p in sorted((ROOT / folder).glob(pattern))
+               if p.relative_to(ROOT / folder).as_posix() not in listed and p.name not in listed.split()]
+    assert missing == []
