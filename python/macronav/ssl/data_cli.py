@@ -34,6 +34,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--workers", type=int, default=1, help="processes (the shared machine has 2 cores)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    parser.add_argument("--adopt-train", action="store_true",
+                        help="keep the train shards an interrupted run left in OUT (same settings) instead of "
+                             "simulating train maps again; generate the val split and write the manifest")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -62,8 +65,23 @@ def run(args: argparse.Namespace) -> int:
                                 f"procedural seeds {D.VAL_SEED_BASE}+k"},
     }
     t0 = time.perf_counter()
+    if args.adopt_train:
+        import numpy as np  # noqa: PLC0415
+
+        shards = []
+        for path in sorted(Path(args.out).glob("train-*.npy")):
+            arr = np.load(path, mmap_mode="r")
+            if arr.dtype != np.int8 or arr.shape[1:] != (args.size, args.size):
+                raise SystemExit(f"{path}: not an int8 (n, {args.size}, {args.size}) shard")
+            shards.append({"file": path.name, "count": int(len(arr))})
+        if not shards:
+            raise SystemExit(f"--adopt-train: no train-*.npy shards in {args.out}")
+        manifest["splits"]["train"] = {"shards": shards, "count": sum(s["count"] for s in shards)}
+        manifest["adopted_train"] = (f"generation planned for --n {args.n} stopped after "
+                                     f"{manifest['splits']['train']['count']} samples; those shards are kept")
+        print(f"train: adopted {manifest['splits']['train']['count']} samples in {len(shards)} shards")
     for split, n in (("train", args.n), ("val", n_val)):
-        if n <= 0:
+        if n <= 0 or (split == "train" and args.adopt_train):
             continue
         writer = D.ShardWriter(args.out, split, args.shard_size)
         for block in D.generate(sources, n, split, config, args.seed, args.workers, progress=not args.no_progress):

@@ -1,0 +1,97 @@
+"""``macronav probe``: probe data from NavEnv episodes, the neighbourhood features, AUC / bootstrap, and the CLI."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from macronav.ssl import data as D
+from macronav.ssl import probe as P
+
+TINY = D.DataConfig(size=32, window_cells=128, max_steps=6, map_width=160, map_height=120, snapshot_p=1.0,
+                    min_move_cells=0.0, behaviours="random:1,optimistic:1")
+
+
+@pytest.fixture(scope="module")
+def probe_data():
+    return P.make_probe_data(["procedural"], 24, TINY, seed=3, max_per_map=4)
+
+
+def test_probe_data_shapes_and_labels(probe_data):
+    d = probe_data
+    n = len(d["context"])
+    assert n == 24 and d["context"].shape == d["truth"].shape == (n, 32, 32) and d["context"].dtype == np.int8
+    assert len(np.unique(d["group"])) >= 6  # at most 4 snapshots per map
+    m = len(d["node_sample"])
+    assert m > 0 and d["node_pix"].shape == (m, 2) and d["node_goal"].shape == (m, 6)
+    assert ((d["node_sample"] >= 0) & (d["node_sample"] < n)).all()
+    # dead end <=> the true cost through the node exceeds the belief's by more than 25 %
+    np.testing.assert_array_equal(d["node_dead_end"], d["node_ratio"] > P.DEAD_END_FACTOR)
+    assert (d["node_ratio"] >= 0.9).all()  # unknown-as-free hardly overestimates (only block coarsening can)
+    # nodes lie within r_local (3 m = 0.75 px at 32 px / 25.6 m) of the robot at the centre pixel
+    assert np.abs(d["node_pix"] - 16).max() <= 3 * 32 / 25.6 + 1e-3
+    # the truth is known wherever the belief is
+    known = d["context"] != 0
+    assert (d["truth"][known] != 0).mean() > 0.9
+
+
+def test_patch_rows_is_the_three_by_three_neighbourhood():
+    fmap = torch.arange(2 * 3 * 4 * 4, dtype=torch.float32).reshape(2, 3, 4, 4)
+    rows = P.patch_rows(fmap, np.array([1, 0]), np.array([5, 0]))  # patch (1, 1) of sample 1, (0, 0) of sample 0
+    assert rows.shape == (2, 27)
+    torch.testing.assert_close(rows[0].reshape(9, 3), fmap[1, :, 0:3, 0:3].permute(1, 2, 0).reshape(9, 3))
+    corner = rows[1].reshape(9, 3)
+    assert (corner[:4] == 0).all() and (corner[6] == 0).all()  # outside the grid
+    torch.testing.assert_close(corner[4], fmap[0, :, 0, 0])
+
+
+def test_point_rows_at_a_patch_centre_equal_patch_rows():
+    fmap = torch.randn(1, 2, 4, 4)
+    centre = torch.tensor([[1.5 * 8, 2.5 * 8]], dtype=torch.float64)  # (col, row) pixels of patch (2, 1)
+    torch.testing.assert_close(P.point_rows(fmap, np.array([0]), centre, 8), P.patch_rows(fmap, np.array([0]), np.array([9])))
+
+
+def test_auc_of_perfect_random_and_inverted_scores():
+    rng = np.random.default_rng(0)
+    labels = rng.random(4000) < 0.3
+    groups = rng.integers(0, 20, size=4000)
+    perfect = P.summarise(np.where(labels, 5.0, -5.0), labels, groups)
+    assert perfect["auc"] == pytest.approx(1.0) and perfect["accuracy"] == pytest.approx(1.0)
+    noise = P.summarise(rng.normal(size=4000), labels, groups)
+    assert abs(noise["auc"] - 0.5) < 0.05 and noise["auc_ci"][0] < 0.5 < noise["auc_ci"][1]
+    assert P.summarise(np.where(labels, -5.0, 5.0), labels, groups)["auc"] == pytest.approx(0.0)
+    assert perfect["majority_accuracy"] == pytest.approx(max(labels.mean(), 1 - labels.mean()))
+
+
+def test_logistic_head_learns_a_linear_rule():
+    g = torch.Generator().manual_seed(0)
+    x = torch.randn(3000, 5, generator=g)
+    y = (x[:, 0] - 2 * x[:, 3] > 0).float()[:, None]
+    score = P.fit_logistic(x, y, epochs=40, batch=256, lr=3e-2)
+    assert ((score(x)[:, 0] > 0).float() == y[:, 0]).float().mean() > 0.97
+
+
+def test_run_probes_and_cli(probe_data, tmp_path):
+    from macronav.cli import main
+
+    path = tmp_path / "probe.npz"
+    np.savez_compressed(path, **probe_data)
+    out = tmp_path / "probe.json"
+    enc = tmp_path / "enc.pt"
+    from macronav.models import ContextEncoder, EncoderConfig, save_encoder
+
+    save_encoder(ContextEncoder(EncoderConfig(input_size=32, patch_size=8, dim=16, depth=1, heads=2)), enc)
+    assert main(["probe", "--data", str(path), "--encoder", "none", f"ssl:{enc}", "--epochs", "2", "--out", str(out)]) == 0
+    results = json.loads(out.read_text())["results"]
+    assert [r["encoder"] for r in results] == ["none", f"ssl:{enc}"]
+    assert results[0]["features"] == 9 * 64 and results[1]["features"] == 9 * 16
+    for r in results:
+        for task in ("completion", "dead_end"):
+            m = r[task]
+            assert 0 <= m["accuracy"] <= 1 and m["n"] > 0
+            assert np.isnan(m["auc"]) or 0 <= m["auc"] <= 1
+    with pytest.raises(ValueError, match="ssl:PATH, vit-scratch or none"):
+        P.load_probe_encoder("resnet18")
