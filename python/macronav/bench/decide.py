@@ -8,7 +8,9 @@ actions, so the maps are partly explored and the robot is anywhere), replayed th
 order (visited marks and LSTM state carried). The process pins itself to one core (``--core``, as
 ``taskset -c 0``). Reported: median and p99 of the whole decision, and the median of each stage: candidates
 (sampling), graph (kNN line of sight), utilities (frontier mask + visible frontier counts), context (context map +
-goal token), network (onnxruntime or torch), glue (validation, node features, conversions: the rest).
+goal token), network (onnxruntime or torch), glue (validation, node features, conversions: the rest). The process
+CPU time of each decision is reported beside the wall clock: on a shared machine it leaves out the time the process
+waited for its core.
 
 ``--checkpoint PATH`` adds the shipped checkpoint (its own observation config) as a third preset.
 """
@@ -55,21 +57,23 @@ def record_states(nav, decisions: int, seed: int) -> list[list[dict]]:
 
 def time_planner(planner, episodes: list[list[dict]], passes: int) -> dict:
     """Per-decision seconds: total and per stage, over ``passes`` replays of the recorded episodes."""
-    totals, stages = [], {k: [] for k in STAGES}
+    totals, cpu, stages = [], [], {k: [] for k in STAGES}
     for _ in range(passes):
         for run in episodes:
             planner.reset()
             for state in run:
                 res = state["resolution"]
                 path = None if state["path"] is None else state["path"] * res
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 _, info = planner.plan(state["grid"], res, (0.0, 0.0), state["robot"] * res, state["goal"] * res,
                                        path=path)
                 totals.append(time.perf_counter() - t0)
+                cpu.append(time.process_time() - c0)
                 for k in STAGES:
                     stages[k].append(info["timings"][k])
     ms = lambda v: float(np.median(v) * 1e3)  # noqa: E731
     return {"n": len(totals), "median_ms": ms(totals), "p99_ms": float(np.percentile(totals, 99) * 1e3),
+            "cpu_median_ms": ms(cpu), "cpu_p99_ms": float(np.percentile(cpu, 99) * 1e3),
             **{f"{k}_ms": ms(v) for k, v in stages.items()}}
 
 
@@ -154,12 +158,17 @@ def main(argv: list[str] | None = None) -> int:
     if hasattr(os, "getloadavg"):
         print("load average (1, 5, 15 min): " + ", ".join(f"{v:.2f}" for v in os.getloadavg()))
     print()
-    print("| preset | backend | params | median ms | p99 ms | " + " | ".join(STAGES) + " |")
-    print("|---|---|---:|---:|---:|" + "---:|" * len(STAGES))
+    print("wall-clock median and p99 per decision, CPU time (what the decision costs one core, without the time it "
+          "waited for the core on a busy machine), wall-clock median per stage, all in ms")
+    print()
+    print("| preset | backend | params | median | p99 | CPU median | CPU p99 | " + " | ".join(STAGES) + " |")
+    print("|---|---|---:|---:|---:|---:|---:|" + "---:|" * len(STAGES))
     for r in rows:
         print(f"| {r['preset']} | {r['backend']} | {r['params'] / 1e6:.2f} M | {r['median_ms']:.2f} | "
-              f"{r['p99_ms']:.2f} | " + " | ".join(f"{r[k + '_ms']:.2f}" for k in STAGES) + " |")
-    print(f"| paper, real robot (Jetson Orin) | – | – | {PAPER_ORIN_MS:.0f} | – |" + " – |" * len(STAGES))
+              f"{r['p99_ms']:.2f} | {r['cpu_median_ms']:.2f} | {r['cpu_p99_ms']:.2f} | "
+              + " | ".join(f"{r[k + '_ms']:.2f}" for k in STAGES) + " |")
+    print(f"| paper, real robot (Jetson Orin; 0.036 ± 0.020 s) | – | – | {PAPER_ORIN_MS:.0f} | – | – | – |"
+          + " – |" * len(STAGES))
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2) + "\n")
     return 0

@@ -22,6 +22,7 @@ import contextlib
 import hashlib
 import io
 import json
+import logging
 import platform
 import warnings
 from pathlib import Path
@@ -147,6 +148,7 @@ def export_model(model: Any, nav_config: Any, out_dir: str | Path, *, encoder_la
     module = _decision_module(model, fields)
     names_in = list(fields) + list(STATE_INPUTS)
     names_out = ["logits", *STATE_OUTPUTS]
+    logging.getLogger("torch.onnx._internal.exporter._registration").setLevel(logging.ERROR)  # no torchvision
     with torch.no_grad(), warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
         # the exporter's progress lines and its notes on LSTM weights / cached tensors turned into constants
         warnings.simplefilter("ignore")

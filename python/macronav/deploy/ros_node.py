@@ -24,6 +24,8 @@ from typing import Any
 
 import numpy as np
 
+from macronav.core import OCCUPIED_THRESHOLD
+
 # name -> (default, meaning). Loaded from the --params YAML (ROS parameter-file layout or a flat mapping).
 PARAMETERS: dict[str, tuple[Any, str]] = {
     "map_topic": ("/map", "nav_msgs/OccupancyGrid input"),
@@ -217,7 +219,7 @@ def build_node(planner: Any, params: dict[str, Any] | None = None, name: str = "
                 self.warn(f"goal rejected: ({goal[0]:.2f}, {goal[1]:.2f}) m is outside the map")
                 return
             value = int(self.grid[int(cell[1]), int(cell[0])])
-            if value >= 65:
+            if value >= OCCUPIED_THRESHOLD:
                 self.warn(f"goal rejected: ({goal[0]:.2f}, {goal[1]:.2f}) m is in a wall (occupancy {value})")
                 return
             self.goal = goal

@@ -48,6 +48,7 @@ def compare(model: Any, directory: str | Path, episodes: list[list[dict[str, np.
     from macronav.deploy.runtime import OnnxDecider, masked_argmax  # noqa: PLC0415
     from macronav.rl.sac import obs_to_tensors  # noqa: PLC0415
 
+    torch.set_num_threads(1)  # one observation at a time: extra threads only contend (CheckpointPolicy does the same)
     decider = OnnxDecider(directory)
     worst, equal, n, diffs = 0.0, True, 0, []
     for run in episodes:
