@@ -237,3 +237,28 @@ def test_params_file_layouts(tmp_path):
     bad.write_text("rate: 2\n")
     with pytest.raises(ValueError, match="unknown parameters"):
         load_params(bad)
+
+
+def test_ros_cli_runs_the_node(tmp_path):
+    """``macronav ros`` starts a node from a parameter file and stops after --duration."""
+    import subprocess
+    import sys
+
+    params = tmp_path / "params.yaml"
+    params.write_text("macronav:\n  ros__parameters:\n    rate_hz: 2.0\n    map_topic: /cli_test_map\n")
+    env = dict(os.environ, ROS_DOMAIN_ID=str(150 + os.getpid() % 50))
+    out = subprocess.run([sys.executable, "-m", "macronav.cli", "ros", "--policy", "optimistic", "--params",
+                          str(params), "--duration", "2"], capture_output=True, text=True, timeout=120, env=env)
+    assert out.returncode == 0, out.stderr
+    assert "ready" in out.stderr + out.stdout
+
+
+def test_ros_cli_without_ros_says_what_to_install(monkeypatch, capsys):
+    import argparse
+
+    from macronav.deploy import ros_node
+
+    monkeypatch.setattr(ros_node, "_ros_available", lambda: False)
+    args = argparse.Namespace(policy="optimistic", params=None, name="macronav", duration=0.0)
+    assert ros_node.run(args) == 2
+    assert "macronav[ros]" in capsys.readouterr().out
