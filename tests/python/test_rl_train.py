@@ -38,6 +38,12 @@ def toy_config(**changes) -> TrainConfig:
     return TrainConfig(**base)
 
 
+def expected_updates(config: TrainConfig) -> int:
+    """Gradient steps owed when the last round starts (updates run while a round collects)."""
+    last_round_start = config.total_steps - config.steps_per_round
+    return int(config.updates_per_step * (last_round_start - config.learning_starts))
+
+
 def read_csv(path):
     with open(path) as fh:
         return list(csv.DictReader(fh))
@@ -46,7 +52,7 @@ def read_csv(path):
 def test_inline_training_checkpoints_and_resume(tmp_path):
     out = tmp_path / "run"
     summary = Trainer(toy_config(), out, progress=False).run()
-    assert summary["env_steps"] >= 96 and summary["updates"] > 0
+    assert summary["env_steps"] == 96 and summary["updates"] == expected_updates(toy_config()) == 4
     for name in ("last.pt", "best.pt", "final.pt", "replay.npz", "train.csv", "validation.csv", "config.json"):
         assert (out / name).is_file(), name
     assert any(p.name.startswith("events") for p in (out / "tb").iterdir())
@@ -152,8 +158,9 @@ def test_local_backend_collects_and_restarts_a_killed_worker():
 
 
 def test_local_backend_end_to_end(tmp_path):
-    summary = Trainer(toy_config(backend="local", workers=1), tmp_path / "run", progress=False).run()
-    assert summary["env_steps"] >= 96 and summary["updates"] > 0 and summary["worker_restarts"] == 0
+    config = toy_config(backend="local", workers=1)
+    summary = Trainer(config, tmp_path / "run", progress=False).run()
+    assert summary["env_steps"] == 96 and summary["updates"] == expected_updates(config) and summary["worker_restarts"] == 0
 
 
 @pytest.fixture(scope="module")
