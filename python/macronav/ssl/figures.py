@@ -103,9 +103,12 @@ def curves(run_dir: Path, path: Path, smooth: int = 50) -> None:
             k = max(1, min(smooth, len(losses)))
             axes[0].plot(steps[k - 1:], np.convolve(losses, np.ones(k) / k, mode="valid"), label=task.upper())
         if val_rows:
-            axes[1].plot([int(r["step"]) for r in val_rows], [float(r[task]) for r in val_rows], "o-", label=task.upper())
+            line, = axes[1].plot([int(r["step"]) for r in val_rows], [float(r[task]) for r in val_rows], "o-", label=task.upper())
+            if val_rows[0].get(f"trivial_{task}"):  # the "all unknown" reference on the same masks, dashed
+                axes[1].plot([int(r["step"]) for r in val_rows], [float(r[f"trivial_{task}"]) for r in val_rows], "--",
+                             color=line.get_color(), label=f"{task.upper()} all-unknown")
     axes[0].set(title="training loss (masked-patch MSE)", xlabel="step", yscale="log")
-    axes[1].set(title="validation MSE (held-out maps)", xlabel="step", yscale="log")
+    axes[1].set(title="validation MSE (held-out maps; dashed: all unknown)", xlabel="step", yscale="log")
     axes[2].plot([int(r["step"]) for r in train_rows], [float(r["lr"]) for r in train_rows])
     axes[2].set(title="learning rate", xlabel="step")
     for ax in axes[:2]:
@@ -115,8 +118,8 @@ def curves(run_dir: Path, path: Path, smooth: int = 50) -> None:
     plt.close(fig)
 
 
-def write_all(trainer, folder: Path, n_maps: int = 3) -> None:
-    """Reconstructions, attention and curves of a run into ``folder``."""
+def write_all(trainer, folder: Path, n_maps: int = 3, run_dir: Path | None = None) -> None:
+    """Reconstructions, attention and curves (from ``run_dir``'s logs, default ``trainer.out``) into ``folder``."""
     folder.mkdir(parents=True, exist_ok=True)
     pool = trainer.val_maps if len(trainer.val_maps) else trainer.train_maps
     # The maps with the most known pixels make the most readable panels.
@@ -125,4 +128,4 @@ def write_all(trainer, folder: Path, n_maps: int = 3) -> None:
     maps = pool[pick].astype(np.float32) / 127.0  # int8 shards store round(127 v)
     reconstructions(trainer, maps, folder / "reconstructions.png")
     attention(trainer, maps[:2], folder / "attention.png")
-    curves(trainer.out, folder / "curves.png")
+    curves(Path(run_dir) if run_dir is not None else trainer.out, folder / "curves.png")

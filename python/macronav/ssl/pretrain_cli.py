@@ -54,6 +54,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-augment", action="store_true", help="no flips / 90-degree rotations")
     parser.add_argument("--no-noise", action="store_true", help="no sensor-like input noise")
     parser.add_argument("--no-figures", action="store_true")
+    parser.add_argument("--figures-dir", default=None, help="--eval-only: write the figures here (default OUT/figures)")
     parser.add_argument("--no-prefetch", action="store_true", help="assemble each batch in the training thread")
     parser.add_argument("--encoder", type=_kv, default={}, metavar="K=V,...", help="EncoderConfig overrides, e.g. pos_embed=sincos")
     parser.add_argument("--task-config", type=_kv, default={}, metavar="K=V,...", help="TaskConfig overrides, e.g. mae_ratio=0.75")
@@ -68,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.out:
         raise SystemExit("macronav pretrain: --out is required")
     if args.eval_only:
-        metrics = evaluate_run(args.out, args.data, figures=not args.no_figures)
+        metrics = evaluate_run(args.out, args.data, figures=not args.no_figures, figures_dir=args.figures_dir)
         print("validation MSE over masked patches: " + "  ".join(f"{t.upper()} {metrics[t]:.4f}" for t in ("fov", "spm", "mae")))
         return 0
     if not args.data:

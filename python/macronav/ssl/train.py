@@ -449,8 +449,10 @@ class Pretrainer:
         return metrics
 
 
-def evaluate_run(run_dir: str | Path, data: str | None = None, figures: bool = True) -> dict[str, float]:
-    """Validate ``run_dir/last.pt`` on its held-out maps again (or those of ``data``); rewrites metrics.json, figures."""
+def evaluate_run(run_dir: str | Path, data: str | None = None, figures: bool = True,
+                 figures_dir: str | Path | None = None) -> dict[str, float]:
+    """Validate ``run_dir/last.pt`` on its held-out maps again (or those of ``data``); rewrites metrics.json and the
+    figures (in ``figures_dir``, default ``run_dir/figures``). Safe while the run trains (``last.pt`` is atomic)."""
     run_dir = Path(run_dir)
     saved = read_checkpoint(run_dir / "last.pt")
     if saved.get("format") != CHECKPOINT_FORMAT:
@@ -464,7 +466,7 @@ def evaluate_run(run_dir: str | Path, data: str | None = None, figures: bool = T
     if figures:
         from macronav.ssl import figures as F  # noqa: PLC0415
 
-        F.write_all(trainer, run_dir / "figures")
+        F.write_all(trainer, Path(figures_dir) if figures_dir else run_dir / "figures", run_dir=run_dir)
     return metrics
 
 
