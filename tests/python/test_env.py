@@ -306,3 +306,45 @@ def test_episode_list_source(tmp_path):
     assert info["episode_id"] == listed[0].id
     with pytest.raises(ValueError, match="episode_index"):
         env.reset(options={"episode_index": len(listed)})
+
+
+def test_goal_token_in_the_context_frame():
+    cfg = NavConfig()
+    env = NavEnv(cfg)
+    obs, _ = reset_corridor(env)
+    from macronav.envs.config import GOAL_FEATURES
+
+    goal = dict(zip(GOAL_FEATURES, obs["goal"]))
+    half = cfg.context_window_m / RES / 2
+    assert goal["window_x"] == pytest.approx((GOAL[0] - START[0]) / half) and goal["window_y"] == pytest.approx(0.0)
+    assert goal["dir_x"] == pytest.approx(1.0) and goal["in_window"] == 1.0
+    assert goal["distance"] == pytest.approx(7.0 / cfg.goal_distance_clip_m, rel=1e-6)
+    # a goal beyond the window sits on its border, in the right direction, flagged outside
+    far = NavEnv(cfg.replace(context_window_m=4.0))
+    obs, _ = reset_corridor(far)
+    goal = dict(zip(GOAL_FEATURES, obs["goal"]))
+    assert goal["window_x"] == 1.0 and goal["in_window"] == 0.0 and goal["dir_x"] == pytest.approx(1.0)
+
+
+def test_extended_features_are_the_optimistic_cost_to_go():
+    from macronav.envs.observation import OptimisticCostToGo
+
+    cfg = NavConfig(node_features="extended")
+    env = NavEnv(cfg)
+    obs, _ = reset_corridor(env)
+    names = env.node_features
+    assert names[-2:] == ("belief_cost_to_go", "belief_progress") and obs["nodes"].shape[1] == len(names)
+    assert obs in env.observation_space
+    valid = np.flatnonzero(obs["node_mask"])
+    points = env.node_xy[valid]
+    h = OptimisticCostToGo()(env.belief, env.goal_xy, env.robot_xy, env.clearance_cells, points)
+    expected = np.minimum(h * RES / cfg.goal_distance_clip_m, 1.0)
+    np.testing.assert_allclose(obs["nodes"][valid, names.index("belief_cost_to_go")], expected, rtol=1e-5, atol=1e-6)
+    progress = obs["nodes"][valid, names.index("belief_progress")]
+    # in an open corridor toward the goal, nodes nearer the goal have positive progress, the robot exactly 0
+    assert progress[0] == 0.0
+    ahead = env.node_xy[valid][:, 0] > START[0] + 3
+    assert np.all(progress[ahead] > 0) and np.all(np.abs(progress) <= 1.0)
+    # the paper set is the same observation minus the two extra columns
+    paper_obs, _ = reset_corridor(NavEnv(NavConfig()))
+    np.testing.assert_array_equal(paper_obs["nodes"], obs["nodes"][:, :-2])

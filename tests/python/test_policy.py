@@ -270,3 +270,61 @@ def test_vit_scratch_and_ssl_branches(tmp_path):
         torch.testing.assert_close(rebuilt(x), pretrained(x))
     with pytest.raises(ValueError, match="px"):
         build_context_branch(f"ssl:{path}", preset="small", context_size=32)
+
+
+# ---------------------------------------------------------------------------------------------- nodemap trunk
+
+
+def test_token_grid_positions_are_patch_centres_in_the_context_frame():
+    from macronav.models.policy import token_grid_positions
+
+    xy = token_grid_positions(4)  # 2 x 2 grid, row-major, rows along +y
+    torch.testing.assert_close(xy, torch.tensor([[-0.5, -0.5], [0.5, -0.5], [-0.5, 0.5], [0.5, 0.5]]))
+    assert torch.all(token_grid_positions(5) == 0)  # no square layout: no positions
+
+
+@pytest.mark.parametrize("arch", ["nodemap", "paper"])
+def test_nodes_read_the_map_only_in_the_nodemap_trunk(arch):
+    torch.manual_seed(0)
+    actor = Actor(PolicyConfig(embed_dim=32, num_layers=2, num_heads=4, arch=arch), F, 16).eval()
+    t = obs_to_tensors(random_obs(1, 1, seed=5))
+    tokens = torch.randn(1, 1, 16, 16)
+    with torch.no_grad():
+        tk = actor.trunk.token_set(t, tokens, 1)
+        z = actor.trunk.encode_nodes(t["nodes"][:, 0], t["node_mask"][:, 0], t["adjacency"][:, 0], tk)
+        tokens2 = tokens.clone()
+        tokens2[0, 0, 3] += 2.0  # one map token changes
+        tk2 = actor.trunk.token_set(t, tokens2, 1)
+        z2 = actor.trunk.encode_nodes(t["nodes"][:, 0], t["node_mask"][:, 0], t["adjacency"][:, 0], tk2)
+        goal = dict(t)
+        goal["goal"] = t["goal"] + 0.5
+        l1, _ = actor(t, tokens)
+        l2, _ = actor(goal, tokens)
+    valid = t["node_mask"][0, 0]
+    if arch == "nodemap":
+        assert tk.shape == (1, 17, 32)  # 16 map tokens and the goal token
+        assert not torch.allclose(z[0, valid], z2[0, valid])  # every valid node sees the changed token
+        assert (z[0, valid] - z2[0, valid]).abs().sum(-1).min() > 0
+        assert not torch.allclose(l1, l2)  # the goal token matters
+    else:
+        torch.testing.assert_close(z, z2)  # the paper's nodes never see the map
+        torch.testing.assert_close(l1, l2)  # and there is no goal token
+
+
+def test_nodemap_logits_are_equivariant_to_node_order():
+    torch.manual_seed(0)
+    actor = Actor(PolicyConfig(embed_dim=32, num_layers=2, num_heads=4), F, 16).eval()
+    obs = random_obs(1, 1, seed=6)
+    obs["node_mask"][:] = True
+    obs["action_mask"][:] = True
+    perm = np.random.default_rng(0).permutation(K)
+    permuted = {k: v for k, v in obs.items()}
+    for key in ("nodes", "node_mask", "action_mask"):
+        permuted[key] = obs[key][:, :, perm]
+    permuted["adjacency"] = obs["adjacency"][:, :, perm][:, :, :, perm]
+    permuted["robot_index"] = np.full_like(obs["robot_index"], int(np.flatnonzero(perm == 0)[0]))
+    tokens = torch.randn(1, 1, 16, 16)
+    with torch.no_grad():
+        a, _ = actor(obs_to_tensors(obs), tokens)
+        b, _ = actor(obs_to_tensors(permuted), tokens)
+    torch.testing.assert_close(a[..., perm], b, rtol=1e-4, atol=1e-5)

@@ -322,3 +322,25 @@ def test_shared_trunk_critic_trains_the_trunk_and_the_actor_only_its_head():
     learner.update(batch)
     moved = [not torch.equal(a, b) for a, b in zip(before, learner.target_trunk.parameters())]
     assert any(moved)  # Polyak-averaged toward the trained trunk
+
+
+def test_rollout_worker_caches_pooled_frozen_tokens_equal_to_a_fresh_pass():
+    from macronav.rl.rollout import EnvSpec, RolloutWorker
+    from macronav.rl.sac import pool_tokens
+    from macronav.rl.toy_env import ToyNavConfig
+
+    torch.manual_seed(0)
+    branch = build_context_branch("resnet18", preset="small", context_size=64, freeze=True)
+    pc = policy_config("small", embed_dim=16, num_layers=1, num_heads=2, token_pool=2)
+    model = PolicyModel(pc, 7, 22, 64, branch)
+    worker = RolloutWorker(EnvSpec("toy", ToyNavConfig(context_size=64).to_dict()), model.metadata(), 0, (0, 0, 0),
+                           cache_tokens=True, num_envs=2)
+    worker.model.load_state_dict(model.state_dict())
+    result = worker.collect(None, 40, random_actions=False)
+    assert result.steps == 40 and "context" not in worker.fields
+    for i, obs in enumerate(worker._obs):
+        if obs is None:
+            continue
+        fresh = pool_tokens(model.branch(torch.as_tensor(obs["context"])[None]), 2)[0]
+        assert obs["context_tokens"].shape == tuple(fresh.shape) == (1, 512)  # 2 x 2 tokens pooled to 1
+        torch.testing.assert_close(torch.as_tensor(obs["context_tokens"]).float(), fresh, rtol=1e-2, atol=1e-2)
