@@ -262,3 +262,38 @@ def test_ros_cli_without_ros_says_what_to_install(monkeypatch, capsys):
     args = argparse.Namespace(policy="optimistic", params=None, name="macronav", duration=0.0)
     assert ros_node.run(args) == 2
     assert "macronav[ros]" in capsys.readouterr().out
+
+
+def test_pose_topic_and_fixed_rate(ros, exported):
+    """A PoseStamped pose topic instead of odometry, and planning at rate_hz while the robot stands still."""
+    node = build_node(Planner(exported), {"pose_topic": "/robot_pose", "rate_hz": 10.0})
+    peer = Node("pose_peer")
+    pub_map = peer.create_publisher(OccupancyGrid, "/map", 10)
+    pub_pose = peer.create_publisher(PoseStamped, "/robot_pose", 10)
+    pub_goal = peer.create_publisher(PoseStamped, "/goal_pose", 10)
+    waypoints = []
+    peer.create_subscription(PoseStamped, "/macronav/waypoint", waypoints.append, 10)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    executor.add_node(peer)
+    grid = np.full((60, 80), -1, np.int8)
+    grid[10:50, 10:70] = 0
+    try:
+        assert spin_until(executor, lambda: peer.count_subscribers("/robot_pose") > 0, 5.0)
+        pub_map.publish(grid_msg(peer, grid, 0.2, (0.0, 0.0)))
+        assert spin_until(executor, lambda: node.grid is not None, 5.0)
+        end = time.monotonic() + 1.5
+        pub_goal_sent = False
+        while time.monotonic() < end:  # keep the pose fresh, as a localisation node would
+            pub_pose.publish(pose_msg(peer, (4.1, 4.1)))
+            if node.pose is not None and not pub_goal_sent:
+                pub_goal.publish(pose_msg(peer, (12.0, 8.0)))
+                pub_goal_sent = True
+            spin_until(executor, lambda: False, 0.05)
+        assert pub_goal_sent and node.status == "planning"
+        assert len(waypoints) >= 5, len(waypoints)  # ~10 Hz for over a second
+        assert not node.warnings, node.warnings
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        peer.destroy_node()
