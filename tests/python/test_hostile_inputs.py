@@ -189,6 +189,27 @@ torch.save(data, {str(ckpt)!r})
     assert not marker.exists()
 
 
+@pytest.mark.parametrize("mutation, fragment", [
+    ('data["model"]["policy_config"]["num_layers"] = 10**7', "num_layers"),  # minutes to build, even on meta
+    ('data["model"]["policy_config"]["embed_dim"] = 60000', "disagree"),  # terabytes of weights
+    ('data["model"]["branch"]["recipe"]["config"]["dim"] = 50000', "disagree"),
+    ('data["model"]["node_features"] = "x"', "malformed"),
+    ('data["policy_state"] = [1, 2]', "not a state dict"),
+])
+def test_checkpoint_metadata_bombs_are_refused_before_building(tmp_path, mutation, fragment):
+    ckpt = tmp_path / "bomb.pt"
+    code = f"""
+import torch
+data = torch.load({str(REPO / 'checkpoints' / 'small-ssl.pt')!r}, weights_only=True)
+{mutation}
+torch.save(data, {str(ckpt)!r})
+"""
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=TIME_LIMIT_S, env=_env())
+    proc = run_cli(["eval", "--policy", f"checkpoint:{ckpt}", "--episodes", "procedural:1", "--workers", "1",
+                    "--no-progress"], tmp_path, timeout=60)
+    assert_one_error_line(proc, fragment)
+
+
 def test_shipped_checkpoints_load_weights_only(tmp_path):
     out = run_py(f"""
 import glob, torch

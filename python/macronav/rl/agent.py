@@ -37,6 +37,47 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
     return data
 
 
+# Bounds on architecture metadata, checked before anything is built: even on the meta device, a network of 10**7
+# layers takes minutes to construct. Far above any real model (the paper's ViT has depth 12, the policy 2 layers).
+MAX_META_INT = 1 << 16
+MAX_META_COUNT = 256
+_COUNT_KEYS = ("depth", "num_layers", "layers", "num_heads", "heads")
+
+
+def _check_meta_sizes(meta: Any, path: str | Path, where: str = "model", key: str = "") -> None:
+    if isinstance(meta, bool):
+        return
+    if isinstance(meta, int):
+        limit = MAX_META_COUNT if key in _COUNT_KEYS else MAX_META_INT
+        if abs(meta) > limit:
+            raise ValueError(f"{path}: {where} = {meta} is beyond any real model (limit {limit})")
+    elif isinstance(meta, dict):
+        for k, value in meta.items():
+            _check_meta_sizes(value, path, f"{where}.{k}", str(k))
+    elif isinstance(meta, (list, tuple)):
+        for i, value in enumerate(meta):
+            _check_meta_sizes(value, path, f"{where}[{i}]", key)
+
+
+def check_architecture(model_meta: dict[str, Any], state: Any, path: str | Path) -> None:
+    """ValueError unless the model that ``model_meta`` describes has exactly the tensors of ``state`` (names and
+    shapes). The model is first built on the ``meta`` device (no memory), so metadata asking for a gigantic
+    network cannot exhaust memory: the weights, which the file really holds, must match it."""
+    if not isinstance(state, dict):
+        raise ValueError(f"{path}: policy weights are a {type(state).__name__}, not a state dict")
+    _check_meta_sizes(model_meta, path)
+    with torch.device("meta"):
+        skeleton = PolicyModel.from_metadata(model_meta)
+    expected = skeleton.state_dict()
+    missing = [k for k in expected if k not in state]
+    unexpected = [k for k in state if k not in expected]
+    wrong = [k for k, v in expected.items() if k in state
+             and (not isinstance(state[k], torch.Tensor) or tuple(state[k].shape) != tuple(v.shape))]
+    if missing or unexpected or wrong:
+        raise ValueError(f"{path}: the model metadata and the stored weights disagree (missing {missing[:3]}, "
+                         f"unexpected {unexpected[:3]}, other shape {wrong[:3]})")
+
+
 class ModelPolicy:
     """A :class:`PolicyModel` as a :class:`macronav.envs.episode.Policy`: argmax actions (sampled ones when
     ``greedy=False``), with its LSTM state carried through the episode (training validation uses it as it is)."""
@@ -68,12 +109,15 @@ class CheckpointPolicy(ModelPolicy):
         self.path = str(path)
         self.name = f"checkpoint:{path}"
         try:
+            check_architecture(data["model"], data["policy_state"], path)
             self.model = PolicyModel.from_metadata(data["model"])
             self.model.load_state_dict(data["policy_state"])
             self.env_kind = data["env"]["kind"]
             self.env_config = dict(data["env"]["config"])
-        except (KeyError, TypeError, ValueError, RuntimeError) as exc:  # damaged or hand-made metadata
-            raise ValueError(f"{path}: malformed MacroNav checkpoint ({type(exc).__name__}: {exc})") from None
+        except (KeyError, TypeError, ValueError, RuntimeError, AttributeError, IndexError) as exc:  # damaged metadata
+            text = str(exc)
+            raise ValueError(text if text.startswith(f"{path}:") else
+                             f"{path}: malformed MacroNav checkpoint ({type(exc).__name__}: {text})") from None
         self.model.eval()
         self.label = data.get("encoder_label", "")
         self.greedy = greedy
