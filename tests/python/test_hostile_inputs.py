@@ -379,7 +379,14 @@ def test_bad_episode_lists(tmp_path):
     shipped["episodes"][0]["start"] = [int("9" * 400), 1]
     (d / "digits.json").write_text(json.dumps(shipped))
     (d / "deep.json").write_text("[" * 100_000 + "]" * 100_000)
+    shipped["episodes"][0]["start"] = [10.5, 10.5]
+    shipped["episodes"][0]["map"]["width"] = 10**9
+    (d / "huge_map.json").write_text(json.dumps(shipped))
+    shipped["episodes"][0]["map"] = {"kind": "dungeon", "split": "../../../etc", "index": 0}
+    (d / "traversal.json").write_text(json.dumps(shipped))
     for name, fragment in (("missing.json", "no such file"), ("folder.json", "folder.json"),
+                           ("huge_map.json", "episode 0: ValueError: map: procedural map size 1000000000"),
+                           ("traversal.json", "split 'train' or 'test'"),
                            ("deep.json", "RecursionError"),
                            ("garbage.json", "not a valid episode list"), ("digits.json", "'start'")):
         proc = run_cli(["eval", "--policy", "optimistic", "--episodes", str(d / name), "--workers", "1",

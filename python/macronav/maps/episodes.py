@@ -112,6 +112,7 @@ class Episode:
 
 
 _SHA256_CACHE: dict[tuple[str, int, int], str] = {}
+MAX_PROCEDURAL_SIDE = 1 << 14  # as NavConfig's map_width / map_height
 
 
 def file_sha256(path: Path) -> str:
@@ -176,15 +177,29 @@ def load_map_source(source: dict, dungeon_root=None) -> GridMap:
     if kind == "dungeon":
         from macronav.maps.files import dungeon_root as find_root, read_dungeon  # noqa: PLC0415
 
+        split, index = source.get("split"), source.get("index")
+        if split not in ("train", "test") or isinstance(index, bool) or not isinstance(index, int) or index < 0:
+            raise ValueError(f"map: a dungeon map source needs split 'train' or 'test' and an index >= 0, got "
+                             f"{str(source)[:120]}")
         root = Path(dungeon_root) if dungeon_root is not None else find_root()
         if root is None:
             raise FileNotFoundError("dungeon-nav maps not found: set MACRONAV_DUNGEON_ROOT or pass dungeon_root")
-        return read_dungeon(root / source["split"] / f"{int(source['index'])}.png")[0]
+        return read_dungeon(root / split / f"{index}.png")[0]
     if kind == "procedural":
         from macronav.core import generate_map  # noqa: PLC0415
 
-        grid = generate_map(int(source["width"]), int(source["height"]), int(source["seed"]),
-                            source.get("style", "dungeon"), **source.get("params", {}))
+        try:
+            width, height, seed = (source[k] for k in ("width", "height", "seed"))
+            params = source.get("params", {})
+            if not all(isinstance(v, int) and not isinstance(v, bool) for v in (width, height, seed)) \
+                    or not isinstance(params, dict):
+                raise TypeError
+        except (KeyError, TypeError):
+            raise ValueError(f"map: a procedural map source needs integer width, height and seed (and a params "
+                             f"dict), got {str(source)[:120]}") from None
+        if not (0 < width <= MAX_PROCEDURAL_SIDE and 0 < height <= MAX_PROCEDURAL_SIDE):
+            raise ValueError(f"map: procedural map size {width} x {height} beyond 1..{MAX_PROCEDURAL_SIDE} cells")
+        grid = generate_map(width, height, seed, source.get("style", "dungeon"), **params)
         return GridMap(grid, float(source.get("resolution", DUNGEON_RESOLUTION)))
     raise ValueError(f"map: unknown map source kind {kind!r} (expected 'file', 'dungeon' or 'procedural')")
 
