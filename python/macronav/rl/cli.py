@@ -6,7 +6,7 @@ what is left unset comes from the preset's schedule (``macronav.rl.trainer.SCHED
 Examples::
 
     macronav train --encoder none --maps procedural --out runs/rl-none --total-steps 100000
-    macronav train --encoder ssl:checkpoints/ssl-small-encoder.pt --freeze-encoder --out runs/rl-ssl
+    macronav train --encoder ssl:checkpoints/encoder-small.pt --freeze-encoder --out runs/rl-ssl
     macronav train --out runs/rl-none --resume --total-steps 200000   # continue a run (its stored settings)
     macronav train ... --backend ray --workers 2                       # Ray actors instead of local processes
 """
