@@ -6,9 +6,11 @@ from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[2] / "python" / "macronav"
 
-# Lowest first. Top-level modules are their own unit (macronav.core, macronav.seeds, ...).
+# Lowest first. Top-level modules are their own unit (macronav.core, macronav.seeds, ...); the package root
+# ("__init__": the version and the Gymnasium registration by string) stays at the bottom, since every import of a
+# submodule runs it first.
 LAYERS = [
-    {"_core", "core", "seeds", "_atomic", "config_cli"},
+    {"__init__", "_core", "core", "seeds", "_atomic", "config_cli"},
     {"maps"},
     {"envs"},
     {"baselines"},
@@ -17,7 +19,7 @@ LAYERS = [
     {"rl"},
     {"deploy"},
     {"evaluation"},
-    {"cli", "bench", "__init__"},
+    {"cli", "bench"},
 ]
 RANK = {unit: i for i, layer in enumerate(LAYERS) for unit in layer}
 
@@ -36,8 +38,10 @@ def imports(path: Path, module: str):
             base = node.module or ""
             if node.level:
                 base = ".".join(package.split(".")[: len(package.split(".")) - node.level + 1] + ([base] if base else []))
-            if base == "macronav":  # from macronav import core, seeds
-                yield from (f"macronav.{a.name}" for a in node.names)
+            if base == "macronav":  # from macronav import core, seeds (submodules) or ENV_ID (the root's names)
+                for a in node.names:
+                    sub = (PACKAGE / a.name).is_dir() or (PACKAGE / f"{a.name}.py").exists() or a.name == "_core"
+                    yield f"macronav.{a.name}" if sub else "macronav"
             elif base.startswith("macronav."):
                 yield base
 
