@@ -35,7 +35,10 @@ void bind_logodds(py::module_& m) {
         require_positive(max_range, "max_range");
         LogOddsParams p{real_arg(l_hit_obj, "l_hit"), real_arg(l_miss_obj, "l_miss"), real_arg(l_min_obj, "l_min"),
                         real_arg(l_max_obj, "l_max")};
+        // A default-constructed array_t is an empty array, not a null handle: track presence explicitly, or
+        // hits=None would read hit flags from a zero-length buffer (whatever memory follows it).
         py::array_t<std::uint8_t> hits;
+        const std::uint8_t* hp = nullptr;
         if (!hits_obj.is_none()) {
           py::array h = as_ndarray(hits_obj, "hits");
           if (!has_dtype<bool>(h) && !has_dtype<std::uint8_t>(h))
@@ -43,8 +46,8 @@ void bind_logodds(py::module_& m) {
           if (h.ndim() != 1 || static_cast<std::size_t>(h.shape(0)) != endpoints.size())
             throw py::value_error("hits: expected shape (n,) matching endpoints");
           hits = py::array_t<std::uint8_t, py::array::c_style | py::array::forcecast>::ensure(h.attr("view")("uint8"));
+          hp = hits.data();
         }
-        const std::uint8_t* hp = hits ? hits.data() : nullptr;
         py::gil_scoped_release release;
         return insert_scan(lo, origin, endpoints.data(), endpoints.size(), max_range, p, hp);
       },

@@ -5,6 +5,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <sys/stat.h>
 
 #include "file_bytes.hpp"
 #include "macronav/grid.hpp"
@@ -99,6 +100,10 @@ void write_image(const std::string& path, const std::uint8_t* data, int rows, in
   if (rows <= 0 || cols <= 0) throw InvalidArgument("write_image: image must be non-empty");
   if (channels != 1 && channels != 3 && channels != 4)
     throw InvalidArgument("write_image: channels must be 1, 3 or 4, got " + std::to_string(channels));
+  // Never write into a FIFO (the write would block until someone reads), a device or a directory.
+  struct stat st {};
+  if (::stat(path.c_str(), &st) == 0 && !S_ISREG(st.st_mode))
+    fail(path, "exists and is not a regular file (directory, FIFO or device); not written");
   cv::Mat src(rows, cols, CV_8UC(channels), const_cast<std::uint8_t*>(data));
   cv::Mat img;
   if (channels == 3)

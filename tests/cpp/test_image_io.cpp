@@ -4,6 +4,8 @@
 #include <filesystem>
 #include <fstream>
 
+#include <sys/stat.h>
+
 #include "macronav/image_io.hpp"
 
 using namespace macronav;
@@ -84,4 +86,12 @@ TEST(ImageIo, RefusesNonRegularAndOversizedFiles) {
   expect_file_error(big, "more than the limit");
   std::remove(big.c_str());
   EXPECT_THROW(read_image(temp_path("missing_dir/none.png")), FileNotFound);
+  // Writing never blocks on a FIFO nor replaces a directory.
+  const std::string fifo = temp_path("fifo.png");
+  std::remove(fifo.c_str());
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  const std::uint8_t px[4] = {0, 1, 2, 3};
+  EXPECT_THROW(write_image(fifo, px, 2, 2, 1), FileError);
+  std::remove(fifo.c_str());
+  EXPECT_THROW(write_image(std::filesystem::temp_directory_path().string(), px, 2, 2, 1), FileError);
 }

@@ -264,6 +264,25 @@ expect(lambda: core.cast_rays(grid, (5.5, 5.5), 3.0, 2**31 - 1), ValueError)
     assert "16777216" in lines[7] and "16777216" in lines[8], out  # one beam limit for both
 
 
+def test_insert_scan_without_hits_scores_every_endpoint(tmp_path):
+    # hits=None used to read hit flags from a zero-length buffer: the endpoint scored a miss depending on what
+    # memory followed it (reproducibly after importing scipy).
+    out = run_py("""
+import numpy as np
+from scipy import ndimage  # noqa: F401
+from macronav.core import insert_scan
+bad = 0
+for _ in range(50):
+    junk = [np.full(64, 255, np.uint8) for _ in range(100)]
+    del junk
+    lo = np.zeros((6, 10), np.float32)
+    insert_scan(lo, (0.5, 2.5), np.array([[8.5, 2.5]]), 50.0, l_hit=1.0, l_miss=-0.25, l_min=-1.0, l_max=2.0)
+    bad += lo[2, 8] != 1.0
+print("misscored:", bad)
+""", tmp_path)
+    assert out.strip() == "misscored: 0"
+
+
 def test_field_maps_are_never_all_walls(tmp_path):
     out = run_py("""
 from macronav import core
@@ -368,6 +387,21 @@ def test_bad_map_files_through_the_cli(bad_maps, tmp_path, name):
     path, fragment = bad_maps[name]
     proc = run_cli(["maps", "show", str(path), "--out", str(tmp_path / "shown.png")], tmp_path, timeout=60)
     assert_one_error_line(proc, fragment)
+
+
+def test_outputs_never_block_on_a_fifo(tmp_path):
+    fifo = tmp_path / "out.png"
+    os.mkfifo(fifo)
+    proc = run_cli(["maps", "generate", "--out", str(tmp_path), "--count", "1", "--seed", "0", "--width", "40",
+                    "--height", "30", "--style", "field"], tmp_path, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    os.mkfifo(tmp_path / "field_1.npy")
+    proc = run_cli(["maps", "show", str(tmp_path / "field_0.png"), "--out", str(tmp_path / "shown.png")], tmp_path)
+    assert proc.returncode == 0, proc.stderr  # a generated map (no start/goal markers) can be shown
+    for args in (["maps", "show", str(tmp_path / "field_0.png"), "--out", str(fifo)],
+                 ["maps", "generate", "--out", str(tmp_path), "--seed", "1", "--width", "40", "--height", "30",
+                  "--style", "field", "--format", "npy"]):
+        assert_one_error_line(run_cli(args, tmp_path, timeout=60), "not a regular file")
 
 
 def test_bad_episode_lists(tmp_path):

@@ -42,7 +42,8 @@ constexpr long long kMaxImagePixels = 1LL << 28;
 Image8 read_image(const std::string& path);
 
 /// Writes `rows x cols x channels` bytes (channels 1, 3 = RGB or 4 = RGBA) to `path`; the extension picks the
-/// format (".png", ".pgm", ".bmp", ...). Throws FileError when the format is unknown or the write fails, and
+/// format (".png", ".pgm", ".bmp", ...). Throws FileError when the format is unknown, the path exists but is not a
+/// regular file (a FIFO would block the write) or the write fails, and
 /// InvalidArgument for a bad shape.
 void write_image(const std::string& path, const std::uint8_t* data, int rows, int cols, int channels);
 

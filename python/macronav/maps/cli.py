@@ -119,7 +119,7 @@ def _show(args) -> int:
         print(f"{ep.id}: level {ep.level}, geodesic {ep.geodesic:.1f} m, euclidean {ep.euclidean:.1f} m, "
               f"tau {ep.tortuosity:.3f}")
     elif src.suffix.lower() == ".png":
-        gm, start, goal = read_dungeon(src)
+        gm, start, goal = read_dungeon(src, require_markers=False)  # generated maps have no markers
     else:
         gm = read_map(src)
     if start is not None and goal is not None and not args.no_path:
@@ -157,8 +157,9 @@ def _stats(args) -> int:
             raise FileNotFoundError(f"{src}: no map files")
         for p in files:
             if p.suffix.lower() == ".png":
-                gm, start, goal = read_dungeon(p)
-                m = measure(gm.grid, start, goal, gm.resolution, clearance_cells(0.2, gm.resolution), DEFAULT_THRESHOLDS)
+                gm, start, goal = read_dungeon(p, require_markers=False)  # generated maps have no markers
+                m = None if start is None or goal is None else measure(
+                    gm.grid, start, goal, gm.resolution, clearance_cells(0.2, gm.resolution), DEFAULT_THRESHOLDS)
                 if m is not None:
                     taus.append(m["tortuosity"])
                     geos.append(m["geodesic"])
@@ -189,7 +190,9 @@ def _lidar(args) -> int:
     if args.source is None:
         gm = GridMap(core.generate_map(640, 480, 0))
     elif Path(args.source).suffix.lower() == ".png":
-        gm, start, goal = read_dungeon(args.source)
+        gm, start, goal = read_dungeon(args.source, require_markers=False)
+        if start is None or goal is None:
+            start = goal = None
     else:
         gm = read_map(args.source)
     grid, res = gm.grid, gm.resolution

@@ -138,13 +138,14 @@ def _write_image(path: Path, image: np.ndarray) -> None:
 # ---------------------------------------------------------------------------------------------- dungeon-nav PNG
 
 
-def read_dungeon(path) -> tuple[GridMap, np.ndarray, np.ndarray]:
+def read_dungeon(path, require_markers: bool = True) -> tuple[GridMap, np.ndarray | None, np.ndarray | None]:
     """Reads a dungeon-nav PNG.
 
     Returns ``(GridMap, start_xy, goal_xy)``: the grid keeps the image orientation (grid row = image row, 0.2 m/cell,
     origin (0, 0)); walls/outside are 100, floor and both markers 0. ``start_xy`` and ``goal_xy`` are float64 ``(2,)``
     marker-block centres in cell units. Raises MapFileError for off-palette pixels (other than the anti-aliased rim
-    of a marker), a missing or repeated marker, or an unreadable image.
+    of a marker), a missing (unless ``require_markers`` is False: that marker is then None, as in the maps
+    ``macronav maps generate`` writes) or repeated marker, or an unreadable image.
     """
     path = Path(path)
     img = _read_image(path)
@@ -167,10 +168,12 @@ def read_dungeon(path) -> tuple[GridMap, np.ndarray, np.ndarray]:
         cls[ys[near], xs[near]] = dist.argmin(axis=-1)[near]
     known = cls >= 0
 
-    def block(index: int, name: str) -> tuple[np.ndarray, tuple[int, int, int, int]]:
+    def block(index: int, name: str) -> tuple[np.ndarray | None, tuple[int, int, int, int] | None]:
         ys, xs = np.nonzero(known & (cls == index))
         if ys.size == 0:
-            raise MapFileError(f"{path}: no {name} marker (colour {tuple(palette[index])}) found")
+            if not require_markers:
+                return None, None
+            raise MapFileError(f"{path}: no {name} marker (colour {tuple(int(v) for v in palette[index])}) found")
         y0, y1, x0, x1 = int(ys.min()), int(ys.max()), int(xs.min()), int(xs.max())
         if y1 - y0 + 1 > _MARKER_MAX_SIDE or x1 - x0 + 1 > _MARKER_MAX_SIDE:
             raise MapFileError(
@@ -182,7 +185,7 @@ def read_dungeon(path) -> tuple[GridMap, np.ndarray, np.ndarray]:
     start, sbox = block(2, "start")
     goal, gbox = block(3, "goal")
     unknown = ~known
-    for y0, y1, x0, x1 in (sbox, gbox):  # anti-aliased rim of a marker counts as floor
+    for y0, y1, x0, x1 in (box for box in (sbox, gbox) if box is not None):  # a marker's anti-aliased rim is floor
         h = _MARKER_HALO
         unknown[max(0, y0 - h) : y1 + h + 1, max(0, x0 - h) : x1 + h + 1] = False
     if unknown.any():
@@ -194,7 +197,7 @@ def read_dungeon(path) -> tuple[GridMap, np.ndarray, np.ndarray]:
         )
     grid = np.where(known & (cls == 0), np.int8(100), np.int8(0)).astype(np.int8)
     for name, p in (("start", start), ("goal", goal)):
-        if grid[int(p[1]), int(p[0])] != 0:
+        if p is not None and grid[int(p[1]), int(p[0])] != 0:
             raise MapFileError(f"{path}: the {name} marker does not lie on free floor")
     return GridMap(np.ascontiguousarray(grid), DUNGEON_RESOLUTION, (0.0, 0.0)), start, goal
 
@@ -459,7 +462,7 @@ def read_map(path) -> GridMap:
     if ext in (".yaml", ".yml"):
         return read_map_server(path)
     if ext == ".png":
-        return read_dungeon(path)[0]
+        return read_dungeon(path, require_markers=False)[0]
     if ext == ".npy":
         return _read_npy(path)
     if ext == ".npz":
@@ -473,6 +476,8 @@ def write_map(gridmap: GridMap, path, **options) -> None:
     if not isinstance(gridmap, GridMap):
         raise TypeError(f"gridmap: expected a GridMap, got {type(gridmap).__name__}")
     path = Path(path)
+    if path.exists() and not path.is_file():  # a FIFO would block the write, a directory cannot take it
+        raise MapFileError(f"{path}: exists and is not a regular file; not written")
     ext = path.suffix.lower()
     if ext in (".yaml", ".yml"):
         write_map_server(gridmap, path, **options)
