@@ -22,7 +22,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "ssl-data": ("macronav.ssl.data_cli", "write context-map shards for pre-training"),
     "pretrain": ("macronav.ssl.pretrain_cli", "pre-train the context encoder (SPM, FOV, MAE)"),
     "probe": ("macronav.ssl.probe", "linear probes of frozen context tokens: map completion, dead ends"),
-    "train": ("macronav.rl.cli", "train the policy with discrete SAC"),
+    "train": ("macronav.rl.cli", "train the policy with discrete SAC, PPO or TD3 (--algo)"),
     "diagnose": ("macronav.evaluation.diagnose", "does a trained policy use its map, features and memory?"),
     "export": ("macronav.deploy.export", "export a trained policy to ONNX for the onboard planner"),
     "ros": ("macronav.deploy.ros_node", "run the planner as a ROS 2 node (needs the [ros] extra)"),

@@ -1,12 +1,13 @@
-"""``macronav train``: discrete SAC training of the navigation policy.
+"""``macronav train``: training of the navigation policy with discrete SAC (default), PPO or TD3 (``--algo``).
 
-Every ``TrainConfig`` and ``SACConfig`` field is an option (``--field-name``, help from the field's documentation);
+Every ``TrainConfig``, ``SACConfig``, ``PPOConfig`` and ``TD3Config`` field is an option (``--field-name``, help from the field's documentation);
 what is left unset comes from the preset's schedule (``macronav.rl.trainer.SCHEDULES``) or the dataclass default.
 
 Examples::
 
     macronav train --encoder none --maps procedural --out runs/rl-none --total-steps 100000
     macronav train --encoder ssl:checkpoints/encoder-small.pt --freeze-encoder --out runs/rl-ssl
+    macronav train --algo ppo --encoder none --out runs/rl-none-ppo   # PPO (or --algo td3) on the same policy
     macronav train --out runs/rl-none --resume --total-steps 200000   # continue a run (its stored settings)
     macronav train ... --backend ray --workers 2                       # Ray actors instead of local processes
 """
@@ -18,8 +19,10 @@ import json
 from pathlib import Path
 
 from macronav.config_cli import add_dataclass_options, dataclass_values
+from macronav.rl.ppo import PPOConfig
 from macronav.rl.rollout import EnvSpec
 from macronav.rl.sac import SACConfig
+from macronav.rl.td3 import TD3Config
 from macronav.rl.trainer import SCHEDULES, TrainConfig, Trainer
 
 # Procedural validation maps when no validation episode list exists (never used for training or testing).
@@ -43,9 +46,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     run = parser.add_argument_group("run (TrainConfig)")
     add_dataclass_options(run, TrainConfig, aliases={"total_steps": ["--steps"], "learner_threads": ["--threads"],
                                                     "val_episodes": ["--val-count"]})
-    sac = parser.add_argument_group("SAC (SACConfig; learning rates and batch shape default per --preset)")
+    sac = parser.add_argument_group("SAC (SACConfig; learning rates and batch shape default per --preset; the discount, "
+                                    "reward scale, gradient clip and encoder rate serve every --algo, the targets, "
+                                    "rates and window shape TD3 too)")
     add_dataclass_options(sac, SACConfig)
     sac.add_argument("--lr", type=float, help="set actor, critic and temperature learning rates at once")
+    add_dataclass_options(parser.add_argument_group("PPO (PPOConfig; --algo ppo)"), PPOConfig)
+    add_dataclass_options(parser.add_argument_group("TD3 (TD3Config; --algo td3)"), TD3Config)
 
 
 def _find_validation_list() -> Path | None:
@@ -113,7 +120,8 @@ def _new_config(args: argparse.Namespace) -> TrainConfig:
     count = given.get("val_episodes", 20)
     if val_env is not None and val_env.kind == "nav" and val_env.config.get("map_source") == "procedural":
         val_seeds = list(range(VALIDATION_SEED_BASE, VALIDATION_SEED_BASE + count))
-    return TrainConfig(**given, env=train_env, val_env=val_env, val_seeds=val_seeds, sac=sac)
+    return TrainConfig(**given, env=train_env, val_env=val_env, val_seeds=val_seeds, sac=sac,
+                       ppo=PPOConfig(**dataclass_values(args, PPOConfig)), td3=TD3Config(**dataclass_values(args, TD3Config)))
 
 
 def _replacement_validation(args: argparse.Namespace):

@@ -12,10 +12,19 @@ Backends:
 - ``ray``: the same worker class as Ray actors (``--backend ray``); weights go through the object store once per round.
 
 A worker process / actor that dies is replaced by a fresh one (its unfinished episode is lost) and training goes on.
+
+On-policy training (PPO) asks a round for its *segments* as well (``collect(..., segments=True)``): every environment's
+steps of the round, cut at episode ends, each with the LSTM state it started from and the behaviour log-probabilities
+(:class:`Segment`). TD3 asks for ``action_noise``: the deterministic action (the softmax of the scores, a point of the
+simplex over valid candidates) plus Gaussian noise, snapped to the nearest vertex, instead of a softmax sample.
+:meth:`RolloutWorker.state` / :meth:`RolloutWorker.load_state` save and restore a worker between rounds (random
+streams, LSTM states, and each unfinished episode as its reset seed and actions, replayed on restore), so that a
+resumed run continues exactly where it stopped.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import multiprocessing as mp
 import time
@@ -75,8 +84,33 @@ class EpisodeRecord:
 
 
 @dataclass
+class Segment:
+    """The steps one environment took in one round within one episode (on-policy training).
+
+    observations: field -> (L+1, ...), ``o_0..o_L``; ``o_L`` is the observation after the last step (the bootstrap
+    observation of a time-out or of a segment cut by the round's end; unused after a success). actions, log_probs,
+    rewards: (L,), ``log_probs`` those of the behaviour policy. terminated: ``o_L`` is a success (no bootstrap).
+    h0, c0: (d,) the LSTM state the policy had before ``o_0`` (zeros at an episode's start).
+    """
+
+    observations: dict[str, np.ndarray]
+    actions: np.ndarray
+    log_probs: np.ndarray
+    rewards: np.ndarray
+    terminated: bool
+    h0: np.ndarray
+    c0: np.ndarray
+    worker_id: int
+    env_index: int
+
+    @property
+    def length(self) -> int:
+        return int(len(self.actions))
+
+
+@dataclass
 class RoundResult:
-    """What one worker returns for a round."""
+    """What one worker returns for a round (``segments`` only when asked for)."""
 
     worker_id: int
     episodes: list[EpisodeRecord]
@@ -85,6 +119,7 @@ class RoundResult:
     policy_seconds: float
     wall_seconds: float
     stage_seconds: dict[str, float]
+    segments: list[Segment] = field(default_factory=list)
 
 
 class RolloutWorker:
@@ -122,35 +157,53 @@ class RolloutWorker:
         self._c = torch.zeros(1, num_envs, d)
         self._obs: list[dict[str, Any] | None] = [None] * num_envs
         self._episodes: list[dict[str, list]] = [{} for _ in range(num_envs)]
+        self._seeds: list[int | None] = [None] * num_envs  # reset seed of each unfinished episode
+        self._log_probs: list[float] = []  # behaviour log-probs of the last _act
 
-    def _start_episode(self, i: int) -> None:
-        obs, _ = self.envs[i].reset(seed=int(self.rng.integers(0, 2**31 - 1)))
+    def _start_episode(self, i: int, seed: int | None = None) -> None:
+        seed = int(self.rng.integers(0, 2**31 - 1)) if seed is None else int(seed)
+        obs, _ = self.envs[i].reset(seed=seed)
         if self.cache_tokens:
             obs = {**obs, "context_tokens": self.model.single_tokens(obs["context"])}
         self._obs[i] = obs
+        self._seeds[i] = seed
         self._h[:, i] = 0.0
         self._c[:, i] = 0.0
         self._episodes[i] = {"observations": [obs], "actions": [], "rewards": []}
 
     @torch.no_grad()
-    def _act(self, sample: bool) -> list[int]:
-        """One batched policy step over all environments (LSTM states advance)."""
+    def _act(self, sample: bool, action_noise: float = 0.0) -> list[int]:
+        """One batched policy step over all environments (LSTM states advance). Sampling draws from the masked
+        softmax; ``action_noise > 0`` takes the argmax of the softmax plus Gaussian noise on the valid entries
+        instead (TD3's exploration). The chosen actions' log-probabilities are left in ``self._log_probs``."""
         batch = obs_to_tensors({k: np.stack([np.asarray(o[k]) for o in self._obs])[:, None] for k in self.model_fields})
         logits, (self._h, self._c) = self.model(batch, (self._h, self._c))
         mask = batch["action_mask"][:, 0]
+        probs, log_probs = masked_probs_and_log_probs(logits[:, 0], mask)
         if not sample:
-            return [int(a) for a in logits[:, 0].masked_fill(~mask, float("-inf")).argmax(-1)]
-        probs, _ = masked_probs_and_log_probs(logits[:, 0], mask)
-        return [int(a) for a in torch.multinomial(probs, 1, generator=self.torch_gen)[:, 0]]
+            chosen = logits[:, 0].masked_fill(~mask, float("-inf")).argmax(-1)
+        elif action_noise > 0:
+            noise = torch.randn(probs.shape, generator=self.torch_gen) * action_noise
+            chosen = (probs + noise).masked_fill(~mask, float("-inf")).argmax(-1)
+        else:
+            chosen = torch.multinomial(probs, 1, generator=self.torch_gen)[:, 0]
+        self._log_probs = [float(x) for x in log_probs.gather(1, chosen[:, None])[:, 0]]
+        return [int(a) for a in chosen]
 
-    def collect(self, weights: dict[str, np.ndarray] | None, steps: int, random_actions: bool) -> RoundResult:
+    def collect(
+        self, weights: dict[str, np.ndarray] | None, steps: int, random_actions: bool, segments: bool = False,
+        action_noise: float = 0.0,
+    ) -> RoundResult:
         """Load ``weights`` (if given) and run ``steps`` env steps in all (rounded up to a multiple of the number of
-        environments); return the episodes finished meanwhile."""
+        environments); return the episodes finished meanwhile, and with ``segments`` every step of the round as
+        :class:`Segment` s. ``action_noise``: see :meth:`_act`."""
         start = time.perf_counter()
         if weights is not None:
             self.model.load_numpy_weights(weights)
         n = len(self.envs)
         episodes: list[EpisodeRecord] = []
+        pieces: list[dict[str, Any] | None] = [None] * n  # the open segment of each environment
+        finished: list[Segment] = []
         env_s = policy_s = 0.0
         stages: dict[str, float] = {}
         rounds = -(-steps // n)
@@ -159,12 +212,16 @@ class RolloutWorker:
             for i in range(n):
                 if self._obs[i] is None:
                     self._start_episode(i)
+                if segments and pieces[i] is None:
+                    pieces[i] = {"observations": [self._obs[i]], "actions": [], "log_probs": [], "rewards": [],
+                                 "h0": self._h[0, i].numpy().copy(), "c0": self._c[0, i].numpy().copy()}
             t1 = time.perf_counter()
             env_s += t1 - t0
             if random_actions:
                 actions = [int(self.rng.choice(np.flatnonzero(np.asarray(o["action_mask"])))) for o in self._obs]
+                self._log_probs = [-math.log(np.count_nonzero(o["action_mask"])) for o in self._obs]
             else:
-                actions = self._act(sample=True)
+                actions = self._act(sample=True, action_noise=action_noise)
             policy_s += time.perf_counter() - t1
             for i, (env, action) in enumerate(zip(self.envs, actions)):
                 t2 = time.perf_counter()
@@ -181,6 +238,15 @@ class RolloutWorker:
                 record["rewards"].append(float(reward))
                 record["observations"].append(obs)
                 self._obs[i] = obs
+                if segments:
+                    piece = pieces[i]
+                    piece["actions"].append(action)
+                    piece["log_probs"].append(self._log_probs[i])
+                    piece["rewards"].append(float(reward))
+                    piece["observations"].append(obs)
+                    if terminated or truncated:
+                        finished.append(self._segment(piece, bool(terminated), i))
+                        pieces[i] = None
                 if terminated or truncated:
                     episodes.append(
                         EpisodeRecord(
@@ -197,7 +263,70 @@ class RolloutWorker:
                         )
                     )
                     self._obs[i] = None
-        return RoundResult(self.worker_id, episodes, rounds * n, env_s, policy_s, time.perf_counter() - start, stages)
+                    self._seeds[i] = None
+        finished += [self._segment(p, False, i) for i, p in enumerate(pieces) if p is not None]  # cut by the round
+        return RoundResult(self.worker_id, episodes, rounds * n, env_s, policy_s, time.perf_counter() - start, stages,
+                           finished)
+
+    def _segment(self, piece: dict[str, Any], terminated: bool, env_index: int) -> Segment:
+        return Segment(
+            observations=stack_observations(piece["observations"], self.fields),
+            actions=np.asarray(piece["actions"], np.int64),
+            log_probs=np.asarray(piece["log_probs"], np.float32),
+            rewards=np.asarray(piece["rewards"], np.float32),
+            terminated=terminated, h0=piece["h0"], c0=piece["c0"], worker_id=self.worker_id, env_index=env_index,
+        )
+
+    # ------------------------------------------------------------------ state between rounds
+    def state(self) -> dict[str, Any]:
+        """Everything the next round depends on besides the weights, as tensors, strings and ints (safe for a
+        weights-only checkpoint): random streams, LSTM states, each unfinished episode's reset seed and actions."""
+        return {
+            "rng": json.dumps(self.rng.bit_generator.state),
+            "torch_gen": self.torch_gen.get_state(),
+            "h": self._h.clone(),
+            "c": self._c.clone(),
+            "seeds": [-1 if s is None else int(s) for s in self._seeds],
+            "actions": [[int(a) for a in ep.get("actions", [])] if s is not None else []
+                        for s, ep in zip(self._seeds, self._episodes)],
+        }
+
+    def load_state(self, state: dict[str, Any]) -> bool:
+        """Restore :meth:`state`: each unfinished episode is reset with its seed and its actions replayed. False
+        (and fresh episodes) when the state belongs to another number of environments or a replay diverges."""
+        if len(state["seeds"]) != len(self.envs) or tuple(state["h"].shape) != tuple(self._h.shape):
+            return False
+        self.rng.bit_generator.state = json.loads(state["rng"])
+        self.torch_gen.set_state(state["torch_gen"])
+        ok = True
+        for i, (seed, actions) in enumerate(zip(state["seeds"], state["actions"])):
+            self._obs[i], self._seeds[i] = None, None
+            if seed < 0:
+                continue
+            self._start_episode(i, seed)
+            record = self._episodes[i]
+            for action in actions:
+                if not np.asarray(self._obs[i]["action_mask"])[action]:
+                    ok = False
+                    break
+                obs, reward, terminated, truncated, _ = self.envs[i].step(action)
+                if self.cache_tokens:
+                    obs = {**obs, "context_tokens": self.model.single_tokens(obs["context"])}
+                record["actions"].append(action)
+                record["rewards"].append(float(reward))
+                record["observations"].append(obs)
+                self._obs[i] = obs
+                if terminated or truncated:
+                    ok = False
+                    break
+            if not ok:
+                break
+        if not ok:  # the environment did not replay the same episode: start afresh
+            self._obs = [None] * len(self.envs)
+            self._seeds = [None] * len(self.envs)
+            return False
+        self._h, self._c = state["h"].clone(), state["c"].clone()
+        return True
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -218,13 +347,23 @@ class InlineBackend:
         self.restarts = 0
         self._pending: tuple[Any, int, bool] | None = None
 
-    def start_round(self, weights: dict[str, np.ndarray], steps: int, random_actions: bool) -> None:
-        self._pending = (weights, steps, random_actions)
+    def start_round(self, weights: dict[str, np.ndarray], steps: int, random_actions: bool, segments: bool = False,
+                    action_noise: float = 0.0) -> None:
+        """``segments``, ``action_noise``: see :meth:`RolloutWorker.collect` (the same in every backend)."""
+        self._pending = (weights, steps, random_actions, segments, action_noise)
 
     def finish_round(self) -> list[RoundResult]:
-        weights, steps, random_actions = self._pending
+        payload = self._pending
         self._pending = None
-        return [w.collect(weights, steps, random_actions) for w in self.workers]
+        return [w.collect(*payload) for w in self.workers]
+
+    def worker_states(self) -> list[dict[str, Any]]:
+        """Every worker's :meth:`RolloutWorker.state`, between rounds."""
+        return [w.state() for w in self.workers]
+
+    def load_worker_states(self, states: list[dict[str, Any]]) -> bool:
+        """Restore :meth:`worker_states` (False when they do not fit these workers)."""
+        return len(states) == len(self.workers) and all([w.load_state(s) for w, s in zip(self.workers, states)])
 
     def close(self) -> None:
         pass
@@ -246,7 +385,8 @@ def _worker_process(conn, env_spec: EnvSpec, model_meta: dict[str, Any], worker_
         if command == "close":
             return
         try:
-            conn.send(("ok", worker.collect(*payload)))
+            method = {"collect": worker.collect, "state": worker.state, "load_state": worker.load_state}[command]
+            conn.send(("ok", method(*payload)))
         except Exception:
             conn.send(("error", traceback.format_exc()))
 
@@ -312,10 +452,11 @@ class LocalBackend:
         self._spawn(i)
         self._await_ready(i)
 
-    def start_round(self, weights: dict[str, np.ndarray], steps: int, random_actions: bool) -> None:
+    def start_round(self, weights: dict[str, np.ndarray], steps: int, random_actions: bool, segments: bool = False,
+                    action_noise: float = 0.0) -> None:
         for i, conn in enumerate(self.conns):
             try:
-                conn.send(("collect", (weights, steps, random_actions)))
+                conn.send(("collect", (weights, steps, random_actions, segments, action_noise)))
                 self._sent[i] = True
             except (BrokenPipeError, OSError):
                 self._sent[i] = False
@@ -344,6 +485,25 @@ class LocalBackend:
                 results.append(result)
             self._sent[i] = False
         return results
+
+    def _call_all(self, command: str, payloads: list[tuple]) -> list[Any] | None:
+        """One command to every worker between rounds; None when any of them fails (nothing is restarted here)."""
+        try:
+            for conn, payload in zip(self.conns, payloads):
+                conn.send((command, payload))
+            replies = [conn.recv() for conn in self.conns]
+        except (EOFError, OSError):
+            return None
+        return [payload for status, payload in replies] if all(s == "ok" for s, _ in replies) else None
+
+    def worker_states(self) -> list[dict[str, Any]] | None:
+        return self._call_all("state", [()] * len(self.conns))
+
+    def load_worker_states(self, states: list[dict[str, Any]]) -> bool:
+        if len(states) != len(self.conns):
+            return False
+        replies = self._call_all("load_state", [(s,) for s in states])
+        return replies is not None and all(replies)
 
     def close(self) -> None:
         for conn in self.conns:
@@ -392,9 +552,10 @@ class RayBackend:
         key = (self.seed, i, self.generation[i])
         return self.actor_cls.remote(self.env_spec, self.model_meta, i, key, self.cache_tokens, self.num_envs)
 
-    def start_round(self, weights: dict[str, np.ndarray], steps: int, random_actions: bool) -> None:
+    def start_round(self, weights: dict[str, np.ndarray], steps: int, random_actions: bool, segments: bool = False,
+                    action_noise: float = 0.0) -> None:
         ref = self.ray.put(weights)  # one copy in the object store, shared by all actors
-        self.futures = [a.collect.remote(ref, steps, random_actions) for a in self.actors]
+        self.futures = [a.collect.remote(ref, steps, random_actions, segments, action_noise) for a in self.actors]
 
     def finish_round(self) -> list[RoundResult]:
         from ray.exceptions import GetTimeoutError, RayActorError
@@ -415,6 +576,20 @@ class RayBackend:
                 self.actors[i] = self._spawn(i)
         self.futures = []
         return results
+
+    def worker_states(self) -> list[dict[str, Any]] | None:
+        try:
+            return self.ray.get([a.state.remote() for a in self.actors], timeout=self.round_timeout)
+        except Exception:  # a dead actor: its state is gone, the others resume afresh too
+            return None
+
+    def load_worker_states(self, states: list[dict[str, Any]]) -> bool:
+        if len(states) != len(self.actors):
+            return False
+        try:
+            return all(self.ray.get([a.load_state.remote(s) for a, s in zip(self.actors, states)]))
+        except Exception:
+            return False
 
     def close(self) -> None:
         for actor in self.actors:

@@ -101,6 +101,14 @@ class SACConfig:
         return cls(**data)
 
 
+def require_at_least(config: Any, names: tuple[str, ...], bound: float) -> None:
+    """ValueError naming the first of ``names`` whose value on ``config`` is below ``bound`` (or NaN)."""
+    for name in names:
+        value = getattr(config, name)
+        if not value >= bound:
+            raise ValueError(f"{name} must be >= {bound}, got {value!r}")
+
+
 def n_step_targets(
     reward: torch.Tensor, terminated: torch.Tensor, valid: torch.Tensor, value: torch.Tensor, gamma: float, n: int
 ) -> torch.Tensor:
@@ -303,6 +311,16 @@ def alpha_loss(log_alpha: torch.Tensor, entropy: torch.Tensor, target: torch.Ten
     return (log_alpha * (entropy - target).detach() * weight).sum() / weight.sum().clamp_min(1.0)
 
 
+def twin_critic_loss(
+    q1: torch.Tensor, q2: torch.Tensor, action: torch.Tensor, target: torch.Tensor, weight: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """``mean_w (Q1(s, a) - y)² + (Q2(s, a) - y)²`` over a window's transitions, and ``Q1(s, a)``. q1, q2: (B, W, K);
+    action, target, weight: (B, W-1)."""
+    q1_a = q1[:, :-1].gather(-1, action.unsqueeze(-1)).squeeze(-1)
+    q2_a = q2[:, :-1].gather(-1, action.unsqueeze(-1)).squeeze(-1)
+    return (((q1_a - target) ** 2 + (q2_a - target) ** 2) * weight).sum() / weight.sum().clamp_min(1.0), q1_a
+
+
 class SACLearner:
     """Networks, optimisers and the update step. ``policy`` (a :class:`PolicyModel`) is what workers receive."""
 
@@ -353,6 +371,29 @@ class SACLearner:
             return self.critic1(h2, z_n)
         return self.critic1(obs, tokens)[0]
 
+    def online_outputs(self, obs: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Online ``Q1, Q2`` and the actor's logits (B, W, K) on a window; the logits read detached trunk outputs
+        (shared trunk) or detached tokens (a trunk per network), so only the critic loss trains what is shared."""
+        tokens = branch_tokens(self.policy.branch, obs, self.policy.policy_config.token_pool)
+        if self.shared:
+            h2, z_n, _ = self.policy.actor.trunk(obs, tokens)
+            q1, q2 = self.critic1(h2, z_n), self.critic2(h2, z_n)
+            logits = self.policy.actor.pointer(h2.detach(), z_n.detach())
+        else:
+            q1, _ = self.critic1(obs, tokens)
+            q2, _ = self.critic2(obs, tokens)
+            logits, _ = self.policy.actor(obs, tokens.detach() if tokens is not None else None)
+        return q1, q2, logits
+
+    @torch.no_grad()
+    def target_outputs(self, obs: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor, Any]:
+        """Target ``Q'1, Q'2`` (B, W, K) on a window, and what produced them: the target trunk's ``(h2, z_N)``
+        (shared trunk) or the target encoder's tokens."""
+        target_tokens = branch_tokens(self.target_branch, obs, self.policy.policy_config.token_pool)
+        if self.shared:
+            th2, tz_n, _ = self.target_trunk(obs, target_tokens)
+            return self.target1(th2, tz_n), self.target2(th2, tz_n), (th2, tz_n)
+        return self.target1(obs, target_tokens)[0], self.target2(obs, target_tokens)[0], target_tokens
 
     def losses(self, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
         """All SAC losses for one replay batch (see ``SequenceReplay.sample``) without stepping optimisers."""
@@ -365,35 +406,18 @@ class SACLearner:
         mask = obs["action_mask"]  # (B, W, K)
 
         self.policy.train()
-        pool = self.policy.policy_config.token_pool
-        tokens = branch_tokens(self.policy.branch, obs, pool)
-        if self.shared:
-            h2, z_n, _ = self.policy.actor.trunk(obs, tokens)
-            q1, q2 = self.critic1(h2, z_n), self.critic2(h2, z_n)
-            logits = self.policy.actor.pointer(h2.detach(), z_n.detach())
-        else:
-            q1, _ = self.critic1(obs, tokens)
-            q2, _ = self.critic2(obs, tokens)
-            logits, _ = self.policy.actor(obs, tokens.detach() if tokens is not None else None)
+        q1, q2, logits = self.online_outputs(obs)
         probs, log_probs = masked_probs_and_log_probs(logits, mask)
         alpha = self.log_alpha.exp().detach()
 
         with torch.no_grad():
-            target_tokens = branch_tokens(self.target_branch, obs, pool)
-            if self.shared:
-                th2, tz_n, _ = self.target_trunk(obs, target_tokens)
-                tq1, tq2 = self.target1(th2, tz_n), self.target2(th2, tz_n)
-            else:
-                tq1, _ = self.target1(obs, target_tokens)
-                tq2, _ = self.target2(obs, target_tokens)
+            tq1, tq2, _ = self.target_outputs(obs)
             soft_v = (probs.detach() * (torch.minimum(tq1, tq2) - alpha * log_probs.detach())).sum(-1)  # (B, W)
             valid = torch.as_tensor(batch["valid"], device=self.device).bool()
             target = n_step_targets(reward * cfg.reward_scale, done.bool(), valid, soft_v, cfg.gamma, cfg.n_step)
 
         norm = weight.sum().clamp_min(1.0)
-        q1_a = q1[:, :-1].gather(-1, action.unsqueeze(-1)).squeeze(-1)
-        q2_a = q2[:, :-1].gather(-1, action.unsqueeze(-1)).squeeze(-1)
-        critic_loss = (((q1_a - target) ** 2 + (q2_a - target) ** 2) * weight).sum() / norm
+        critic_loss, q1_a = twin_critic_loss(q1, q2, action, target, weight)
 
         cur_probs, cur_log_probs = probs[:, :-1], log_probs[:, :-1]
         min_q = torch.minimum(q1, q2)[:, :-1].detach()

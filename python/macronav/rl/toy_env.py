@@ -199,3 +199,17 @@ class ToyNavEnv(gym.Env):
         grid[[0, -1], :] = -1.0
         grid[:, [0, -1]] = -1.0
         return grid[None]
+
+
+def random_success_rate(config: ToyNavConfig, episodes: int, seed: int = 0) -> float:
+    """SR of the uniformly random policy on the first ``episodes`` of ``config.episode_seeds``: the baseline a
+    training run on the toy environment must beat."""
+    env, rng, wins = ToyNavEnv(config), np.random.default_rng(seed), []
+    for i in range(episodes):
+        obs, _ = env.reset(seed=config.episode_seeds[i])
+        done = False
+        while not done:
+            obs, _, terminated, truncated, info = env.step(int(rng.choice(np.flatnonzero(obs["action_mask"]))))
+            done = terminated or truncated
+        wins.append(info["is_success"])
+    return float(np.mean(wins))

@@ -1,9 +1,13 @@
-"""The SAC training loop: rounds of parallel collection and gradient steps, periodic greedy validation, logs and
-atomic checkpoints with resume.
+"""The training loop: rounds of parallel collection and gradient steps, periodic greedy validation, logs and
+atomic checkpoints with resume. ``TrainConfig.algo`` picks the learner: SAC (``rl/sac.py``) and TD3 (``rl/td3.py``)
+share the off-policy loop (collection overlapping the updates owed, replay windows); PPO (``rl/ppo.py``) runs its own
+branch of it: collect a rollout, several epochs of minibatch updates, discard. All three train the same
+:class:`PolicyModel` and write the same checkpoints, so ``macronav eval --policy checkpoint:PATH`` reads any of them.
 
 Run folder layout (``--out RUN``):
 
-- ``last.pt``: full training state (networks, optimisers, temperature, counters, configs), written atomically.
+- ``last.pt``: full training state (networks, optimisers, temperature, counters, configs, the rollout workers'
+  random streams and unfinished episodes), written atomically; a resume continues exactly where it stopped.
 - ``replay.npz``: the replay buffer at the same moment (so a resumed run continues with its data).
 - ``best.pt``: policy-only checkpoint with the best greedy *validation* result so far (SR, then SPL); this is the
   file to evaluate (``macronav eval --policy checkpoint:RUN/best.pt``). Never chosen by replay reward.
@@ -32,9 +36,13 @@ from macronav.envs.episode import run_episode, spl_term
 from macronav.models.checkpoint import atomic_torch_save
 from macronav.models.policy import policy_config
 from macronav.models.registry import build_context_branch
+from macronav.rl.ppo import PPOConfig, PPOLearner
 from macronav.rl.replay import SequenceReplay
 from macronav.rl.rollout import EnvSpec, RoundResult, make_backend
 from macronav.rl.sac import PolicyModel, SACConfig, SACLearner
+from macronav.rl.td3 import TD3Config, TD3Learner
+
+ALGOS = ("sac", "ppo", "td3")
 
 CHECKPOINT_FORMAT = "macronav-sac-v1"
 
@@ -68,6 +76,9 @@ class TrainConfig:
     schedule (:data:`SCHEDULES`).
 
     Attributes:
+        algo: ``sac`` (discrete SAC), ``ppo`` (recurrent PPO; ignores ``learning_starts``, ``updates_per_step``,
+            ``replay_capacity`` and ``steps_per_round``, see ``PPOConfig``) or ``td3`` (TD3 on the simplex of
+            candidates, see ``rl/td3.py``).
         preset: network sizes and schedule, ``"small"`` (2 CPU cores) or ``"paper"`` (the paper's sizes).
         encoder: context encoder spec: ``none``, ``ssl:PATH``, ``vit-scratch``, ``resnet18[:PATH]``,
             ``resnet34[:PATH]`` or ``file:PATH`` (``macronav.models.registry``).
@@ -97,9 +108,13 @@ class TrainConfig:
         val_env: the validation environment (an episode list iterated by ``episode_index``) or ``None``.
         val_seeds: reset seeds for procedural validation without an episode list.
         policy_overrides: fields of ``PolicyConfig`` replacing the preset's.
-        sac: SAC hyper-parameters (``SACConfig``).
+        sac: SAC hyper-parameters (``SACConfig``); its discount, reward scale, gradient clip and encoder rate serve
+            all three algorithms, its targets, rates and window shape TD3 as well.
+        ppo: PPO hyper-parameters (``PPOConfig``).
+        td3: TD3's own hyper-parameters (``TD3Config``).
     """
 
+    algo: str = "sac"
     preset: str = "small"
     encoder: str = "none"
     freeze_encoder: bool = False
@@ -127,8 +142,12 @@ class TrainConfig:
     val_seeds: list[int] | None = None
     policy_overrides: dict[str, Any] = field(default_factory=dict)
     sac: SACConfig = field(default_factory=SACConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    td3: TD3Config = field(default_factory=TD3Config)
 
     def __post_init__(self) -> None:
+        if self.algo not in ALGOS:
+            raise ValueError(f"algo must be one of {ALGOS}, got {self.algo!r}")
         schedule = SCHEDULES.get(self.preset)
         if schedule is None:
             raise ValueError(f"preset must be one of {sorted(SCHEDULES)}, got {self.preset!r}")
@@ -162,6 +181,8 @@ class TrainConfig:
         data["env"] = EnvSpec(**data["env"])
         data["val_env"] = EnvSpec(**data["val_env"]) if data.get("val_env") else None
         data["sac"] = SACConfig.from_dict(data["sac"])
+        data["ppo"] = PPOConfig(**data.get("ppo", {}))  # runs from before PPO and TD3: their defaults
+        data["td3"] = TD3Config(**data.get("td3", {}))
         return cls(**data)
 
 
@@ -172,7 +193,7 @@ def policy_checkpoint(policy: PolicyModel, config: TrainConfig, extra: dict[str,
     can compare Q values with returns; acting never reads it."""
     label = policy.branch.label if policy.branch is not None else "none (no context encoder)"
     critic = None
-    if learner is not None:
+    if learner is not None and hasattr(learner, "critic1"):  # PPO has no Q critic
         critic = {"shared_trunk": learner.shared, "state": learner.critic1.state_dict()}
     return {
         "critic": critic,
@@ -187,6 +208,15 @@ def policy_checkpoint(policy: PolicyModel, config: TrainConfig, extra: dict[str,
         "train_config": config.to_dict(),
         **extra,
     }
+
+
+def make_learner(policy: PolicyModel, config: TrainConfig) -> SACLearner | TD3Learner | PPOLearner:
+    """The learner of ``config.algo`` for ``policy``."""
+    if config.algo == "ppo":
+        return PPOLearner(policy, config.sac, config.ppo, device=config.device, seed=config.seed)
+    if config.algo == "td3":
+        return TD3Learner(policy, config.sac, config.td3, device=config.device, seed=config.seed)
+    return SACLearner(policy, config.sac, device=config.device)
 
 
 def probe_env(spec: EnvSpec) -> dict[str, Any]:
@@ -256,6 +286,7 @@ ROUND_FIELDS = (
     "avg_updates_per_s", "worker_env_s", "worker_policy_s", "update_s", "train_sr", "train_spl", "train_return",
     "train_length", "critic_loss", "actor_loss", "alpha_loss", "alpha", "entropy", "target_entropy", "q_mean",
     "replay_transitions", "worker_restarts", "load_avg_1m", "critic_grad_norm", "critic_clip_fraction", "q_return_corr",
+    "approx_kl", "clip_fraction",
 )
 QR_EPISODES = 8  # successful episodes the Q-return correlation is measured on
 QR_EVERY_ROUNDS = 10
@@ -371,7 +402,7 @@ class Trainer:
             policy = PolicyModel.from_metadata(state["model"])
         else:
             policy = build_policy(config, sizes)
-        self.learner = SACLearner(policy, config.sac, device=config.device)
+        self.learner = make_learner(policy, config)
         obs_shapes = {
             "nodes": (sizes["max_nodes"], sizes["node_features"]),
             "node_mask": (sizes["max_nodes"],),
@@ -388,7 +419,10 @@ class Trainer:
             obs_shapes["context_tokens"] = tuple(probe.shape)
         elif policy.uses_context:
             obs_shapes["context"] = (1, sizes["context_size"], sizes["context_size"])
-        self.replay = SequenceReplay(config.replay_capacity, obs_shapes, seed=config.seed)
+        # PPO is on-policy: its rollouts are used once and never stored
+        self.replay = SequenceReplay(config.replay_capacity, obs_shapes, seed=config.seed) if config.algo != "ppo" else None
+        self.backend = None
+        self._worker_states = None  # rollout workers' state from the resumed checkpoint
         self.env_steps = 0
         self.episodes = 0
         self.best = (-1.0, -1.0)
@@ -404,9 +438,13 @@ class Trainer:
             self.last_ckpt_step = self.env_steps
             self.session = int(state.get("session", 0)) + 1
             replay_path = self.out / "replay.npz"
-            if replay_path.exists():
+            if replay_path.exists() and self.replay is not None:
                 self.replay.load(replay_path, expect_token=state.get("replay_token"))
-                self.replay.rng = np.random.default_rng([config.seed, self.session])
+                if state.get("replay_rng"):  # the sampling stream continues where it stopped
+                    self.replay.rng.bit_generator.state = json.loads(state["replay_rng"])
+                else:
+                    self.replay.rng = np.random.default_rng([config.seed, self.session])
+            self._worker_states = state.get("workers")
             torch.set_rng_state(state["torch_rng"])
             for name in ("train.csv", "validation.csv"):  # rows written after the checkpoint are redone now
                 truncate_csv(self.out / name, self.env_steps)
@@ -433,7 +471,12 @@ class Trainer:
             "session": self.session,
             "torch_rng": torch.get_rng_state(),
         }
-        if cfg.save_replay:
+        if self.backend is not None and hasattr(self.backend, "worker_states"):
+            workers = self.backend.worker_states()
+            if workers is not None:
+                state["workers"] = workers
+        if cfg.save_replay and self.replay is not None:
+            state["replay_rng"] = json.dumps(self.replay.rng.bit_generator.state)
             # last.pt names the replay file written with it, so a resume never pairs a state with other data
             state["replay_token"] = f"{self.env_steps}-{os.getpid()}-{time.time_ns()}"
             self.replay.save(self.out / "replay.npz", token=state["replay_token"])
@@ -472,6 +515,12 @@ class Trainer:
         val_log = CsvLog(self.out / "validation.csv", VAL_FIELDS)
         backend = make_backend(cfg.backend, cfg.env, self.learner.policy.metadata(), cfg.seed * 1000 + self.session,
                                cfg.workers, cfg.cache_tokens, cfg.envs_per_worker)
+        self.backend = backend
+        if self._worker_states is not None:  # continue the stored run's episodes and random streams
+            backend.load_worker_states(self._worker_states)
+            self._worker_states = None
+        on_policy = cfg.algo == "ppo"
+        action_noise = cfg.td3.action_noise if cfg.algo == "td3" else 0.0
         bar = tqdm(total=cfg.total_steps, initial=min(self.env_steps, cfg.total_steps), unit="step",
                    disable=not self.progress, dynamic_ncols=True)
         start_wall = time.perf_counter()
@@ -486,24 +535,30 @@ class Trainer:
         try:
             while self.env_steps < cfg.total_steps:
                 round_start = time.perf_counter()
-                warmup = self.env_steps < cfg.learning_starts
-                backend.start_round(self.learner.policy.numpy_weights(), cfg.steps_per_round, warmup)
-                # Gradient steps owed for the data collected so far, done while the workers collect.
-                update_s, n_updates = 0.0, 0
-                if not warmup and len(self.replay) > 0:
-                    owed = cfg.updates_per_step * (self.env_steps - cfg.learning_starts)
-                    n_updates = max(0, int(owed) - self.learner.updates)
-                    t0 = time.perf_counter()
-                    for _ in range(n_updates):
-                        batch = self.replay.sample(sac.batch_size, sac.seq_len, sac.burn_in, sac.n_step)
-                        last_stats = self.learner.update(batch)
-                        grad_norms.append(last_stats["grad_norm_critic"])
-                        clipped.append(last_stats["critic_clipped"])
-                    update_s = time.perf_counter() - t0
-                results: list[RoundResult] = backend.finish_round()
+                warmup = self.env_steps < cfg.learning_starts and not on_policy
+                if on_policy:  # collect a rollout, update on it for several epochs, discard it
+                    results, update_s, n_updates, last_stats = self._ppo_round(backend)
+                    grad_norms.append(last_stats.get("grad_norm", float("nan")))
+                else:
+                    backend.start_round(self.learner.policy.numpy_weights(), cfg.steps_per_round, warmup,
+                                        action_noise=action_noise)
+                    # Gradient steps owed for the data collected so far, done while the workers collect.
+                    update_s, n_updates = 0.0, 0
+                    if not warmup and len(self.replay) > 0:
+                        owed = cfg.updates_per_step * (self.env_steps - cfg.learning_starts)
+                        n_updates = max(0, int(owed) - self.learner.updates)
+                        t0 = time.perf_counter()
+                        for _ in range(n_updates):
+                            batch = self.replay.sample(sac.batch_size, sac.seq_len, sac.burn_in, sac.n_step)
+                            last_stats = self.learner.update(batch)
+                            grad_norms.append(last_stats["grad_norm_critic"])
+                            clipped.append(last_stats["critic_clipped"])
+                        update_s = time.perf_counter() - t0
+                    results = backend.finish_round()
                 for r in results:
                     for ep in r.episodes:
-                        self.replay.add_episode(ep.observations, ep.actions, ep.rewards, ep.terminated)
+                        if self.replay is not None:
+                            self.replay.add_episode(ep.observations, ep.actions, ep.rewards, ep.terminated)
                         recent.append(self._episode_summary(ep))
                         if ep.success:
                             successes = (successes + [ep])[-QR_EPISODES:]
@@ -526,22 +581,24 @@ class Trainer:
                     "worker_env_s": sum(r.env_seconds for r in results),
                     "worker_policy_s": sum(r.policy_seconds for r in results),
                     "update_s": update_s,
-                    "replay_transitions": len(self.replay),
+                    "replay_transitions": len(self.replay) if self.replay is not None else 0,
                     "worker_restarts": backend.restarts,
                     "load_avg_1m": os.getloadavg()[0],  # machine load: the 2 cores are shared
                 }
                 if recent:
                     row.update(self._train_metrics(recent))
-                if last_stats:
+                if last_stats:  # PPO: critic = value loss, q_mean = mean value; TD3 has no temperature
                     row.update(critic_loss=last_stats["critic"], actor_loss=last_stats["actor"],
-                               alpha_loss=last_stats["alpha_loss"], alpha=last_stats["alpha"],
-                               entropy=last_stats["entropy"], target_entropy=last_stats["target_entropy"],
-                               q_mean=last_stats["q_mean"])
+                               alpha_loss=last_stats.get("alpha_loss"), alpha=last_stats.get("alpha"),
+                               entropy=last_stats.get("entropy"), target_entropy=last_stats.get("target_entropy"),
+                               q_mean=last_stats.get("q_mean", last_stats.get("value_mean")),
+                               approx_kl=last_stats.get("approx_kl"), clip_fraction=last_stats.get("clip_fraction"))
                 if grad_norms:
-                    row.update(critic_grad_norm=float(np.mean(grad_norms)), critic_clip_fraction=float(np.mean(clipped)))
+                    row.update(critic_grad_norm=float(np.mean(grad_norms)),
+                               critic_clip_fraction=float(np.mean(clipped)) if clipped else None)
                     grad_norms, clipped = [], []
                 rounds += 1
-                if last_stats and successes and rounds % QR_EVERY_ROUNDS == 0:
+                if last_stats and successes and rounds % QR_EVERY_ROUNDS == 0 and not on_policy:
                     row["q_return_corr"] = q_return_correlation(self.learner, successes)
                 round_log.write(row)
                 self._tensorboard(writer, row)
@@ -570,6 +627,20 @@ class Trainer:
         summary["best_validation"] = {"sr": self.best[0], "spl": self.best[1]} if self.best[0] >= 0 else None
         return summary
 
+    def _ppo_round(self, backend) -> tuple[list[RoundResult], float, int, dict[str, float]]:
+        """One PPO rollout (``rollout_steps`` per worker, with segments) and its update: the results, the update's
+        seconds, its gradient steps and statistics."""
+        backend.start_round(self.learner.policy.numpy_weights(), self.config.ppo.rollout_steps, False, segments=True)
+        results = backend.finish_round()
+        segments = [s for r in results for s in r.segments if s.length > 0]
+        if not segments:  # every worker died this round
+            return results, 0.0, 0, {}
+        t0 = time.perf_counter()
+        before = self.learner.updates
+        fields = tuple(segments[0].observations)
+        stats = self.learner.update_rollout(segments, fields)
+        return results, time.perf_counter() - t0, self.learner.updates - before, stats
+
     @staticmethod
     def _episode_summary(ep: Any) -> tuple[float, float, float, float]:
         """(success, SPL term or NaN, return, length) of a training episode; the observations are not kept."""
@@ -593,6 +664,7 @@ class Trainer:
     def _tensorboard(self, writer, row: dict[str, Any]) -> None:
         step = self.env_steps
         for key, tag in (("critic_loss", "losses/critic"), ("actor_loss", "losses/actor"), ("alpha_loss", "losses/alpha"),
+                         ("approx_kl", "losses/approx_kl"), ("clip_fraction", "losses/clip_fraction"),
                          ("q_mean", "losses/q_mean"), ("critic_grad_norm", "losses/critic_grad_norm"),
                          ("critic_clip_fraction", "losses/critic_clip_fraction"), ("q_return_corr", "charts/q_return_corr"),
                          ("alpha", "charts/alpha"), ("entropy", "charts/entropy"),
