@@ -171,8 +171,9 @@ class NavConfig:
     Diagnostics
     -----------
     record_timings:
-        Put per-stage wall-clock seconds of each reset/step into ``info["timings"]``. They differ between two
-        otherwise identical runs, so switch them off where infos must compare equal (gymnasium's ``check_env``).
+        Put per-stage wall-clock seconds of each reset/step into ``info["timings"]``. Off by default: they differ
+        between two otherwise identical runs, so infos would not compare equal (gymnasium's ``check_env``);
+        ``python -m macronav.bench env`` switches them on.
     """
 
     # map source

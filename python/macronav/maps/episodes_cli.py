@@ -42,6 +42,19 @@ def resolve_dungeon_dir(spec: str) -> tuple[Path, str]:
     return folder.resolve().parent, folder.resolve().name
 
 
+def _is_dataset_split(root: Path, split: str) -> bool:
+    """True when ``root/split`` is the dungeon-nav data set's own train/ or test/ folder."""
+    from macronav.maps import dungeon_root  # noqa: PLC0415
+
+    dataset = dungeon_root()
+    if dataset is None or split not in ("train", "test") or not (dataset / split).is_dir():
+        return False
+    try:
+        return (Path(root) / split).samefile(dataset / split)
+    except OSError:
+        return False
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="action", required=True)
     mk = sub.add_parser("make", help="write a deterministic episode list")
@@ -76,9 +89,11 @@ def run(args: argparse.Namespace) -> int:
         source = "procedural"
     else:
         root, split = resolve_dungeon_dir(args.maps)
-        # A folder given by path: episodes name each map file by path (relative to the list) and sha256, so the
-        # list evaluates from anywhere and notices a changed file; dungeon:SPLIT keeps data-set references.
-        list_dir = None if args.maps.startswith("dungeon:") else Path(args.out).resolve().parent
+        # Any folder of maps: episodes name each map file by path (relative to the list) and sha256, so the list
+        # evaluates from anywhere and notices a changed or missing file. The dungeon-nav data set itself
+        # (dungeon:SPLIT, or its split folder by path, as the shipped list was made) keeps split/index references,
+        # found through MACRONAV_DUNGEON_ROOT, so the shipped list still regenerates byte for byte.
+        list_dir = None if _is_dataset_split(root, split) else Path(args.out).resolve().parent
         episodes = make_dungeon_episodes(root, split, cfg, list_dir=list_dir)
         source = "dungeon"
     write_episodes(args.out, episodes, command, cfg, source)
