@@ -449,6 +449,9 @@ def test_bad_episode_lists(tmp_path):
      "missing.pt"),
     (["eval", "--policy", "checkpoint:{tmp}/truncated.pt", "--episodes", "procedural:3", "--workers", "2"],
      "truncated.pt"),
+    (["eval", "--policy", "checkpoint:/dev/zero", "--episodes", "procedural:3"], "not a regular file"),
+    (["eval", "--policy", "checkpoint:{tmp}/fifo.pt", "--episodes", "procedural:3"], "not a regular file"),
+    (["train", "--encoder", "file:{tmp}/fifo.pt", "--out", "{tmp}/t"], "not a regular file"),
     (["demo", "--policy", "checkpoint:{tmp}/missing.pt", "--episodes", "2"], "missing.pt"),
     (["demo", "--map-size", "big"], "--map-size"),
     (["demo", "--episodes", "-3"], "--episodes"),
@@ -474,6 +477,7 @@ def test_cli_mistakes_print_one_line_and_exit_2(tmp_path, args, fragment):
     (tmp_path / "list.json").write_text("[1, 2]")
     (tmp_path / "inf.json").write_text('{"sensor_range_m": Infinity}')
     (tmp_path / "deep.json").write_text("[" * 100_000 + "]" * 100_000)
+    os.mkfifo(tmp_path / "fifo.pt")
     (tmp_path / "truncated.pt").write_bytes((REPO / "checkpoints" / "small-none.pt").read_bytes()[:5000])
     args = [a.replace("{tmp}", str(tmp_path)) for a in args]
     proc = run_cli(args, tmp_path)

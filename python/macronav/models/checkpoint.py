@@ -11,6 +11,11 @@ import torch
 from macronav._atomic import atomic_write
 
 
+# Largest checkpoint read (bytes): far above the paper-size model (~0.2 GB with optimiser state), so a stray
+# multi-gigabyte file is refused instead of being loaded whole into memory.
+MAX_CHECKPOINT_BYTES = 4 << 30
+
+
 def atomic_torch_save(obj: object, path: str | Path) -> None:
     """``torch.save`` to ``path`` atomically: a crash mid-write leaves the previous file intact."""
     with atomic_write(path) as f:
@@ -29,14 +34,28 @@ def _short_reason(err: BaseException) -> str:
     return f"{type(err).__name__}: {first[:300]}"
 
 
+def check_checkpoint_file(path: str | Path, what: str = "checkpoint") -> Path:
+    """``path`` as a Path once it is a regular file of at most MAX_CHECKPOINT_BYTES: FileNotFoundError when missing,
+    ValueError naming it for a directory, FIFO (reading would block) or device (``/dev/zero``: endless), or a file
+    too large to load."""
+    path = Path(path)
+    if not path.is_file():
+        if path.exists():
+            raise ValueError(f"{path}: not a regular file, so not a {what}")
+        raise FileNotFoundError(f"{what} not found: {path}")
+    size = path.stat().st_size
+    if size > MAX_CHECKPOINT_BYTES:
+        raise ValueError(f"{path}: {size} bytes, over the {what} limit of {MAX_CHECKPOINT_BYTES} bytes")
+    return path
+
+
 def read_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") -> dict:
     """Load a checkpoint dict with ``weights_only=True`` (no arbitrary code runs).
 
-    Raises FileNotFoundError for a missing file and ValueError naming it when it is corrupt or not a dict.
+    Raises FileNotFoundError for a missing file and ValueError naming it when it is not a regular file, is over
+    MAX_CHECKPOINT_BYTES, is corrupt, holds anything but tensors and plain data, or is not a dict.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"checkpoint not found: {path}")
+    path = check_checkpoint_file(path)
     try:
         data = torch.load(path, map_location=map_location, weights_only=True)
     except (RuntimeError, EOFError, pickle.UnpicklingError, zipfile.BadZipFile, ValueError, OSError, KeyError,

@@ -217,10 +217,9 @@ STATE_DICT_RECIPES = ("resnet", "vit-config", "vit-preset")
 
 def _load_file_module(path: str) -> tuple[nn.Module, dict[str, Any]]:
     """``file:PATH`` -> (module, recipe): a TorchScript module, or a recipe-plus-state-dict file."""
-    from macronav.models.checkpoint import read_checkpoint  # noqa: PLC0415
+    from macronav.models.checkpoint import check_checkpoint_file, read_checkpoint  # noqa: PLC0415
 
-    if not Path(path).is_file():
-        raise FileNotFoundError(f"encoder file not found: {path}")
+    check_checkpoint_file(path, "encoder file")  # regular, bounded: never a FIFO, a device or a huge file
     try:
         return torch.jit.load(path, map_location="cpu"), {"kind": "torchscript"}
     except Exception:  # not a TorchScript archive: maybe a state-dict file (read weights-only below)
