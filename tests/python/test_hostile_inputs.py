@@ -418,7 +418,9 @@ def test_bad_episode_lists(tmp_path):
     (d / "huge_map.json").write_text(json.dumps(shipped))
     shipped["episodes"][0]["map"] = {"kind": "dungeon", "split": "../../../etc", "index": 0}
     (d / "traversal.json").write_text(json.dumps(shipped))
-    for name, fragment in (("missing.json", "no such file"), ("folder.json", "folder.json"),
+    os.mkfifo(d / "fifo.json")
+    for name, fragment in (("missing.json", "no such file"), ("folder.json", "not a regular file"),
+                           ("fifo.json", "not a regular file"),
                            ("huge_map.json", "episode 0: ValueError: map: procedural map size 1000000000"),
                            ("traversal.json", "split 'train' or 'test'"),
                            ("deep.json", "RecursionError"),

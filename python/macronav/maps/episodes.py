@@ -113,6 +113,7 @@ class Episode:
 
 _SHA256_CACHE: dict[tuple[str, int, int], str] = {}
 MAX_PROCEDURAL_SIDE = 1 << 14  # as NavConfig's map_width / map_height
+MAX_LIST_BYTES = 256 << 20  # an episode list of 600 episodes is ~0.3 MB
 
 
 def file_sha256(path: Path) -> str:
@@ -216,6 +217,10 @@ def _is_finite_number(v) -> bool:
 def load_episodes(path) -> list[Episode]:
     """Reads an episode list JSON (the dict written by ``macronav episodes make``, or a bare list of episodes)."""
     path = Path(path)
+    if path.exists() and not path.is_file():  # a FIFO would block the read, a device never end it
+        raise ValueError(f"{path}: not a regular file, so not an episode list")
+    if path.is_file() and path.stat().st_size > MAX_LIST_BYTES:
+        raise ValueError(f"{path}: {path.stat().st_size} bytes, over the episode-list limit of {MAX_LIST_BYTES}")
     try:
         data = json.loads(path.read_text())
     except FileNotFoundError:
