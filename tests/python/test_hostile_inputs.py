@@ -331,6 +331,10 @@ def bad_maps(tmp_path) -> dict[str, tuple[Path, str]]:
     (d / "tag.yaml").write_text(f"image: !!python/object/apply:os.system ['touch {d}/PWNED']\nresolution: 1\n")
     fifo = d / "fifo.pgm"
     os.mkfifo(fifo)
+    huge = d / "huge.pgm"
+    with open(huge, "wb") as f:  # sparse: 300 MiB that take no disk and must never be read
+        f.write(b"P5\n100 100\n255\n")
+        f.truncate(300 << 20)
     header = d / "huge_header.pgm"
     header.write_bytes(b"P5\n1000000 1000000\n255\n" + bytes(16))
     npy = d / "huge.npy"
@@ -353,6 +357,7 @@ def bad_maps(tmp_path) -> dict[str, tuple[Path, str]]:
         "fifo": (_map_yaml(d, "fifo.yaml", str(fifo)), "not a regular file"),
         "image_dir": (_map_yaml(d, "imgdir.yaml", str(npz_dir)), "not a regular file"),
         "huge_header": (_map_yaml(d, "header.yaml", str(header)), "more than the limit"),
+        "huge_file": (_map_yaml(d, "huge.yaml", str(huge)), "exceeds the limit"),
         "digits_resolution": (_map_yaml(d, "digits.yaml", "ok.pgm", resolution=digits), "'resolution'"),
         "digits_origin": (_map_yaml(d, "digits_origin.yaml", "ok.pgm", origin=[digits, 0, 0]), "'origin'"),
         "npy_header": (npy, "more than"),
@@ -377,7 +382,7 @@ for name, path in {cases!r}.items():
     for line, (name, (path, fragment)) in zip(lines, bad_maps.items()):
         assert line.startswith("ERROR MapFileError:"), (name, line)
         assert fragment.lower() in line.lower(), (name, line)
-        assert path.name in line or name in ("dev_zero", "fifo", "image_dir", "huge_header"), (name, line)
+        assert path.name in line or name in ("dev_zero", "fifo", "image_dir", "huge_header", "huge_file"), (name, line)
         assert len(line) < 600, (name, line)
 
 
@@ -573,6 +578,22 @@ def test_atomic_write_mode_cleanup_and_stale_temps(tmp_path):
     with atomic_write(tmp_path / "a.bin") as f:
         f.write(b"z")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.bin"]
+
+
+def test_atomic_write_fsyncs_file_and_folder(tmp_path, monkeypatch):
+    import macronav._atomic as atomic
+
+    synced = []
+    real_fsync = os.fsync
+
+    def fsync(fd):
+        synced.append(stat.S_ISDIR(os.fstat(fd).st_mode))
+        real_fsync(fd)
+
+    monkeypatch.setattr(atomic.os, "fsync", fsync)
+    with atomic.atomic_write(tmp_path / "b.txt", "w") as f:
+        f.write("x")
+    assert synced == [False, True]  # the data, then the folder holding the rename
 
 
 # ------------------------------------------------------------------------------------- episode lists and the env
