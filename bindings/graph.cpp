@@ -59,7 +59,7 @@ void bind_graph(py::module_& m) {
         R"doc(kNN graph of ``points`` pruned by line of sight on ``grid``.
 
 Args:
-    points: (n, 2) float (x, y) in cell units.
+    points: (n, 2) real (x, y) in cell units, finite and within +-1e12 (ValueError otherwise).
     k: neighbours per point (>= 1; fewer when n - 1 < k).
     grid: int8 (H, W) belief; occupied and unknown cells block (``line_of_sight``).
     method: 'auto' (brute force up to 256 points, else nanoflann k-d tree), 'brute' or 'kdtree'; all identical.
@@ -69,7 +69,7 @@ Returns:
     reverse, with line of sight between the two points.)doc");
   m.def("knn_neighbours", &knn_neighbours_py, py::arg("points"), py::arg("k"), py::arg("method") = "auto",
         R"doc(The min(k, n-1) nearest other points of each point: int32 (n, min(k, n-1)), nearest first, ties to the
-smaller index.)doc");
+smaller index. ValueError for non-finite points or a coordinate beyond +-1e12 cells.)doc");
 }
 
 }  // namespace macronav::bind
