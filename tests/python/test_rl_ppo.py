@@ -163,6 +163,29 @@ def test_no_probability_or_gradient_on_invalid_nodes():
     assert torch.all(torch.isfinite(out["total"]))
 
 
+def test_detach_actor_keeps_the_policy_loss_off_the_trunk():
+    learner = make_learner(detach_actor=True)
+    worker, segments, _ = collect_segments(learner, rounds=1)
+    out = learner.losses(learner.prepare(pad_segments(segments, worker.fields)))
+    trunk = list(learner.policy.actor.trunk.parameters())
+    head = list(learner.policy.actor.query.parameters()) + list(learner.policy.actor.key.parameters())
+    grads = torch.autograd.grad(out["actor"] - 0.01 * out["entropy"], trunk + head, allow_unused=True)
+    assert all(g is None or torch.count_nonzero(g) == 0 for g in grads[: len(trunk)])
+    assert any(g is not None and torch.count_nonzero(g) > 0 for g in grads[len(trunk):])
+    value_grads = torch.autograd.grad(out["critic"], trunk, allow_unused=True)
+    assert any(g is not None and torch.count_nonzero(g) > 0 for g in value_grads)
+
+
+def test_configs_from_before_the_algo_field_are_sac():
+    stored = TrainConfig().to_dict()
+    for key in ("algo", "ppo", "td3"):
+        stored.pop(key)
+    config = TrainConfig.from_dict(stored)
+    assert config.algo == "sac" and config.ppo == PPOConfig()
+    with pytest.raises(ValueError, match="algo"):
+        TrainConfig(algo="a2c")
+
+
 def ppo_config(**changes) -> TrainConfig:
     val = ToyNavConfig(num_candidates=6, max_steps=12, context_size=16, episode_seeds=[7, 8, 9])
     base = dict(algo="ppo", env=EnvSpec("toy", TOY.to_dict()), val_env=EnvSpec("toy", val.to_dict()), val_episodes=3,

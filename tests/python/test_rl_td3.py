@@ -179,10 +179,40 @@ def test_a_tiny_run_learns_above_the_random_policy(tmp_path):
     config = td3_config(val_env=EnvSpec("toy", val.to_dict()), val_episodes=40, total_steps=1024, envs_per_worker=4,
                         steps_per_round=32, learning_starts=128, updates_per_step=0.25, replay_capacity=5000,
                         eval_every=10**9, checkpoint_every=10**9, save_replay=False,
-                        sac=SACConfig(batch_size=16, seq_len=4, burn_in=1, actor_lr=1e-3, critic_lr=1e-3, tau=0.05),
-                        td3=TD3Config(action_noise=0.2))
+                        sac=SACConfig(batch_size=16, seq_len=4, burn_in=1, actor_lr=1e-3, critic_lr=1e-3, tau=0.05,
+                                      n_step=3))
     trainer = Trainer(config, tmp_path / "learn", progress=False)
     trainer.run()
     learnt = greedy_validation(trainer.learner.policy, config.val_env, 40)
     baseline = random_success_rate(val, 40)
     assert learnt["sr"] > baseline + 0.2, (learnt, baseline)
+
+
+def test_resume_with_cached_frozen_tokens_and_the_command_line(tmp_path, capsys):
+    """Restored workers recompute the cached tokens of their replayed observations with the learner's (frozen,
+    randomly initialised) encoder, so the resumed run still equals the uninterrupted one."""
+    toy = ToyNavConfig(num_candidates=6, max_steps=10, context_size=32)  # episodes in progress at the checkpoint
+    val = ToyNavConfig(num_candidates=6, max_steps=10, context_size=32, episode_seeds=[7])
+    frozen = dict(env=EnvSpec("toy", toy.to_dict()), val_env=EnvSpec("toy", val.to_dict()), val_episodes=1,
+                  encoder="resnet18", freeze_encoder=True, cache_tokens=True)
+    whole = Trainer(td3_config(total_steps=80, **frozen), tmp_path / "whole", progress=False)
+    whole.run()
+    Trainer(td3_config(total_steps=48, **frozen), tmp_path / "split", progress=False).run()
+    resumed = Trainer(td3_config(total_steps=80, **frozen), tmp_path / "split", resume=True, progress=False)
+    assert any(seed >= 0 for w in resumed._worker_states for seed in w["seeds"])
+    resumed.run()
+    a, b = whole.learner.state_dict()["policy"], resumed.learner.state_dict()["policy"]
+    assert resumed.learner.updates == whole.learner.updates > 0
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+    from macronav.cli import main
+
+    out = tmp_path / "cli"
+    assert main(["train", "--algo", "td3", "--maps", "toy", "--out", str(out), "--steps", "64", "--workers", "0",
+                 "--learning-starts", "32", "--batch-size", "4", "--seq-len", "3", "--burn-in", "1",
+                 "--policy-delay", "3", "--eval-every", "32", "--val-count", "2", "--steps-per-round", "16",
+                 "--no-progress"]) == 0
+    assert '"env_steps": 64' in capsys.readouterr().out
+    stored = torch.load(out / "last.pt", weights_only=True)["train_config"]
+    assert stored["algo"] == "td3" and stored["td3"]["policy_delay"] == 3
+    assert load_policy(out / "best.pt").model.max_nodes == ToyNavConfig().max_nodes

@@ -291,9 +291,12 @@ class RolloutWorker:
                         for s, ep in zip(self._seeds, self._episodes)],
         }
 
-    def load_state(self, state: dict[str, Any]) -> bool:
-        """Restore :meth:`state`: each unfinished episode is reset with its seed and its actions replayed. False
-        (and fresh episodes) when the state belongs to another number of environments or a replay diverges."""
+    def load_state(self, state: dict[str, Any], weights: dict[str, np.ndarray] | None = None) -> bool:
+        """Restore :meth:`state`: each unfinished episode is reset with its seed and its actions replayed (with
+        ``weights`` loaded first, so that cached encoder tokens are the learner's). False (and fresh episodes) when
+        the state belongs to another number of environments or a replay diverges."""
+        if weights is not None:
+            self.model.load_numpy_weights(weights)
         if len(state["seeds"]) != len(self.envs) or tuple(state["h"].shape) != tuple(self._h.shape):
             return False
         self.rng.bit_generator.state = json.loads(state["rng"])
@@ -361,9 +364,10 @@ class InlineBackend:
         """Every worker's :meth:`RolloutWorker.state`, between rounds."""
         return [w.state() for w in self.workers]
 
-    def load_worker_states(self, states: list[dict[str, Any]]) -> bool:
-        """Restore :meth:`worker_states` (False when they do not fit these workers)."""
-        return len(states) == len(self.workers) and all([w.load_state(s) for w, s in zip(self.workers, states)])
+    def load_worker_states(self, states: list[dict[str, Any]], weights: dict[str, np.ndarray] | None = None) -> bool:
+        """Restore :meth:`worker_states`, the policy ``weights`` loaded first (False when they do not fit these
+        workers)."""
+        return len(states) == len(self.workers) and all([w.load_state(s, weights) for w, s in zip(self.workers, states)])
 
     def close(self) -> None:
         pass
@@ -499,10 +503,10 @@ class LocalBackend:
     def worker_states(self) -> list[dict[str, Any]] | None:
         return self._call_all("state", [()] * len(self.conns))
 
-    def load_worker_states(self, states: list[dict[str, Any]]) -> bool:
+    def load_worker_states(self, states: list[dict[str, Any]], weights: dict[str, np.ndarray] | None = None) -> bool:
         if len(states) != len(self.conns):
             return False
-        replies = self._call_all("load_state", [(s,) for s in states])
+        replies = self._call_all("load_state", [(s, weights) for s in states])
         return replies is not None and all(replies)
 
     def close(self) -> None:
@@ -583,11 +587,12 @@ class RayBackend:
         except Exception:  # a dead actor: its state is gone, the others resume afresh too
             return None
 
-    def load_worker_states(self, states: list[dict[str, Any]]) -> bool:
+    def load_worker_states(self, states: list[dict[str, Any]], weights: dict[str, np.ndarray] | None = None) -> bool:
         if len(states) != len(self.actors):
             return False
         try:
-            return all(self.ray.get([a.load_state.remote(s) for a, s in zip(self.actors, states)]))
+            ref = self.ray.put(weights)
+            return all(self.ray.get([a.load_state.remote(s, ref) for a, s in zip(self.actors, states)]))
         except Exception:
             return False
 

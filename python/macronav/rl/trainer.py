@@ -517,7 +517,7 @@ class Trainer:
                                cfg.workers, cfg.cache_tokens, cfg.envs_per_worker)
         self.backend = backend
         if self._worker_states is not None:  # continue the stored run's episodes and random streams
-            backend.load_worker_states(self._worker_states)
+            backend.load_worker_states(self._worker_states, self.learner.policy.numpy_weights())
             self._worker_states = None
         on_policy = cfg.algo == "ppo"
         action_noise = cfg.td3.action_noise if cfg.algo == "td3" else 0.0
