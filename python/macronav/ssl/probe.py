@@ -16,8 +16,8 @@ concatenation of the 3 x 3 neighbourhood of that map (9 x 64 = 576 values for th
 2. **Dead ends**: for each candidate node, is the belief geodesic through it an underestimate by more than 25 %:
    ``d(robot, node) + h_true(node) > 1.25 (d(robot, node) + h_belief(node))``, with ``h_belief`` the
    :class:`~macronav.envs.observation.OptimisticCostToGo` (unknown as free) and ``h_true`` ``NavEnv.goal_field``.
-   Features: the neighbourhood features sampled (bilinearly) at the node and at 8 m and 24 m from it toward the
-   goal, plus the goal token.
+   Features: the feature map sampled (bilinearly) at the node and at 4, 12 and 24 m from it toward the goal, plus
+   the goal token (4 x 64 + 6 inputs: the probe data has a few hundred maps, and a wider head overfits them).
 
 Heads are logistic regressions (standardised inputs, AdamW, light L2) trained on 70 % of the maps and scored on the
 other 30 %: AUC and accuracy, with 95 % intervals from a bootstrap over test maps.
@@ -41,7 +41,7 @@ from macronav.ssl import data as D
 
 PROBE_FORMAT = "macronav-probe-data"
 DEAD_END_FACTOR = 1.25
-LOOKAHEAD_M = (8.0, 24.0)
+LOOKAHEAD_M = (4.0, 12.0, 24.0)
 
 
 # ---------------------------------------------------------------- data
@@ -316,14 +316,27 @@ def completion_probe(fmap: torch.Tensor, data: dict, is_test: np.ndarray, patch:
     return summarise(logits[keep], label[test_idx].numpy()[keep] > 0.5, pix_groups[keep], seed=seed)
 
 
+def point_features(fmap: torch.Tensor, sample: np.ndarray, pix: torch.Tensor) -> torch.Tensor:
+    """``(m, C)``: the feature map sampled bilinearly at ``pix`` ((col, row) in patch units)."""
+    size = fmap.shape[-1]
+    i = torch.as_tensor(sample, dtype=torch.long)
+    out = []
+    for lo in range(0, len(i), 4096):
+        grid = (pix[lo: lo + 4096] / size * 2 - 1).float()[:, None, None, :]
+        out.append(F.grid_sample(fmap[i[lo: lo + 4096]], grid, align_corners=False)[:, :, 0, 0])
+    return torch.cat(out) if out else torch.zeros(0, fmap.shape[1])
+
+
 def node_features(fmap: torch.Tensor, data: dict, patch: int) -> torch.Tensor:
-    """Per node: neighbourhood features at the node and at ``LOOKAHEAD_M`` toward the goal, plus the goal token."""
+    """Per node: the features sampled at the node and at ``LOOKAHEAD_M`` toward the goal (one point each, so that
+    the head has few inputs for the few maps of the probe data), plus the goal token."""
     size = fmap.shape[-1] * patch
     k = data["node_sample"]
     pix = torch.from_numpy(data["node_pix"]).double()
     unit = torch.from_numpy(data["node_dir"]).double()
     ppm = float(data["px_per_m"])
-    parts = [point_rows(fmap, k, (pix + unit * dist * ppm).clamp(0, size - 1e-3), patch) for dist in (0.0, *LOOKAHEAD_M)]
+    parts = [point_features(fmap, k, (pix + unit * dist * ppm).clamp(0, size - 1e-3) / patch)
+             for dist in (0.0, *LOOKAHEAD_M)]
     parts.append(torch.from_numpy(data["node_goal"]))
     return torch.cat(parts, dim=1)
 
@@ -333,7 +346,7 @@ def dead_end_probe(fmap: torch.Tensor, data: dict, is_test: np.ndarray, patch: i
     y = torch.from_numpy(data["node_dead_end"].astype(np.float32))
     test = is_test[data["node_sample"]]
     groups = data["group"][data["node_sample"]]
-    score = fit_logistic(x[~test], y[~test], seed=seed, epochs=epochs, batch=1024, l2=1e-3)
+    score = fit_logistic(x[~test], y[~test], seed=seed, epochs=epochs, batch=1024, l2=1e-2)
     logits = score(x[test])[:, 0].numpy()
     return summarise(logits, y[test].numpy() > 0.5, groups[test], seed=seed)
 
