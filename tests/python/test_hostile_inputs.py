@@ -497,14 +497,15 @@ def test_navconfig_bounds(tmp_path):
 from macronav.envs import NavConfig
 for bad in (dict(context_size=10**5), dict(num_candidates=10**7), dict(resolution=1e-9),
             dict(sensor_range_m=float("inf")), dict(sensor_range_m=float("nan")), dict(n_beams=2**31 - 1),
-            dict(map_width=10**6), dict(knn_k=True), dict(min_goal_distance_m=float("inf"))):
+            dict(map_width=10**6), dict(knn_k=True), dict(min_goal_distance_m=float("inf")),
+            dict(map_width=40, map_height=30)):  # no goal 10 m away fits: reset would search forever
     expect(lambda: NavConfig(**bad), ValueError)
 NavConfig()  # the defaults are valid
 """, tmp_path)
     lines = errors_of(out)
-    assert len(lines) == 9, out
+    assert len(lines) == 10, out
     for line, name in zip(lines, ("context_size", "num_candidates", "resolution", "sensor_range_m", "sensor_range_m",
-                                  "n_beams", "map_width", "knn_k", "min_goal_distance_m")):
+                                  "n_beams", "map_width", "knn_k", "min_goal_distance_m", "diagonal")):
         assert name in line, (name, line)
 
 

@@ -247,6 +247,10 @@ class NavConfig:
                              f"{self.sensor_range_m!r} / {self.resolution!r}")
         if isinstance(self.min_goal_distance_m, bool) or not (0 <= self.min_goal_distance_m < math.inf):
             raise ValueError(f"min_goal_distance_m must be a finite number >= 0, got {self.min_goal_distance_m!r}")
+        diagonal_m = math.hypot(self.map_width, self.map_height) * self.resolution
+        if self.map_source == "procedural" and self.min_goal_distance_m >= diagonal_m:
+            raise ValueError(f"min_goal_distance_m {self.min_goal_distance_m!r} is beyond the {diagonal_m:.1f} m "
+                             f"diagonal of a {self.map_width} x {self.map_height} procedural map")
         if self.max_goal_distance_m is not None and self.max_goal_distance_m < self.min_goal_distance_m:
             raise ValueError("max_goal_distance_m must be >= min_goal_distance_m")
 
