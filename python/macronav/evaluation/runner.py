@@ -246,17 +246,20 @@ def _died(proc, current: int | None) -> str:
 
 def write_outputs(results: list[EpisodeResult], indices: list[int], out_dir: Path, options: EvalOptions) -> None:
     """``episodes.csv`` (one row per episode), ``summary.json`` and ``summary.md`` (per level)."""
+    from macronav._atomic import atomic_write  # noqa: PLC0415 - a killed run never leaves half a summary
+
     out_dir.mkdir(parents=True, exist_ok=True)
-    with open(out_dir / "episodes.csv", "w", newline="") as f:
+    with atomic_write(out_dir / "episodes.csv", "w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(["index", "episode_id", "level", "success", "steps", "path_length_m", "optimal_length_m", "spl"])
         for i, r in zip(indices, results):
             writer.writerow([i, r.episode_id, r.level or "", int(r.success), r.steps, f"{r.path_length:.4f}",
                              f"{r.optimal_length:.4f}", f"{r.spl:.6f}"])
     summary = summarize(results)
-    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     title = options.title or f"policy {options.policy}"
-    (out_dir / "summary.md").write_text(markdown_table(summary, title) + "\n")
+    for name, text in (("summary.json", json.dumps(summary, indent=2)), ("summary.md", markdown_table(summary, title))):
+        with atomic_write(out_dir / name, "w") as f:
+            f.write(text + "\n")
 
 
 def default_workers() -> int:
