@@ -188,3 +188,17 @@ def test_sincos_requires_dim_divisible_by_four():
     table = sincos_2d(4, 8)  # [sin(row), cos(row), sin(col), cos(col)], 2 channels each
     assert math.isclose(float(table[0, 2]), 1.0) and math.isclose(float(table[0, 0]), 0.0)
     assert math.isclose(float(table[5, 4]), math.sin(1.0), rel_tol=1e-6)  # patch 5 = row 1, col 1
+
+
+def test_previous_64px_small_encoders_still_load(tmp_path):
+    """Encoders pre-trained on the previous 64 px / 51.2 m context (P = 4) carry their config and load unchanged."""
+    from macronav.models import small_config
+
+    old = ContextEncoder(small_config(input_size=64, patch_size=4))
+    path = tmp_path / "old.pt"
+    save_encoder(old, path)
+    back = load_encoder(path)
+    assert (back.config.input_size, back.config.patch_size, back.num_tokens) == (64, 4, 256)
+    x = torch.rand(1, 1, 64, 64) * 2 - 1
+    torch.testing.assert_close(back(x), old(x))
+    assert build_encoder("small").config.input_size == 128  # the preset itself moved to the new context
