@@ -63,7 +63,8 @@ class _Parser(argparse.ArgumentParser):
         raise _UsageError(f"{self.prog}: {message} (see {self.prog} --help)")
 
 
-def _fail(message: str) -> int:
+def print_error(message: str) -> int:
+    """Prints ``macronav: error: MESSAGE`` as one line on stderr (after closing progress bars); returns 2."""
     message = " ".join(str(message).split())  # one line, however the message was built
     tqdm = sys.modules.get("tqdm")
     if tqdm is not None:  # end a progress bar's line first, so the error starts a line of its own
@@ -89,17 +90,17 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except SystemExit as exc:
         if isinstance(exc.code, str):  # raise SystemExit("message") in a subcommand: an input error
-            return _fail(exc.code)
+            return print_error(exc.code)
         raise
     except _UsageError as exc:
-        return _fail(str(exc))
+        return print_error(str(exc))
     except Exception as exc:
         if not isinstance(exc, USER_ERRORS) or os.environ.get("MACRONAV_TRACEBACK"):
             raise
         text = str(exc) or type(exc).__name__
         if isinstance(exc, OSError) and exc.filename is not None and exc.strerror:  # "[Errno 2] ...: 'x'" -> "x: ..."
             text = f"{exc.filename}: {exc.strerror}"
-        return _fail(text)
+        return print_error(text)
 
 
 def _main(argv: list[str] | None) -> int:

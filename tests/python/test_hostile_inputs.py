@@ -492,6 +492,15 @@ def test_cli_mistakes_print_one_line_and_exit_2(tmp_path, args, fragment):
     assert not (tmp_path / "m").exists() or not any((tmp_path / "m").iterdir())
 
 
+def test_report_on_bad_folders(tmp_path):
+    (tmp_path / "junk").mkdir()
+    (tmp_path / "junk" / "episodes.csv").write_text("a,b\n1,2\n")
+    for folder, fragment in (("junk", "not an episodes.csv"), ("missing", "no such file")):
+        cmd = [sys.executable, "-m", "macronav.evaluation.report", str(tmp_path / folder)]
+        proc = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=TIME_LIMIT_S, env=_env())
+        assert_one_error_line(proc, fragment)
+
+
 def test_navconfig_bounds(tmp_path):
     out = run_py(EXPECT + """
 from macronav.envs import NavConfig

@@ -23,20 +23,28 @@ from macronav.evaluation.metrics import LEVELS, EpisodeResult, summarize
 
 
 def read_results(folder: Path, levels: dict[str, str] | None = None) -> list[EpisodeResult]:
-    """The per-episode results of one ``macronav eval`` folder, optionally relabelled by episode id."""
-    with open(folder / "episodes.csv") as f:
+    """The per-episode results of one ``macronav eval`` folder, optionally relabelled by episode id.
+
+    FileNotFoundError without ``episodes.csv``; ValueError naming it when a row is malformed."""
+    path = Path(folder) / "episodes.csv"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such file (not a macronav eval --out folder)")
+    with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
-    return [
-        EpisodeResult(
-            episode_id=r["episode_id"],
-            level=(levels or {}).get(r["episode_id"], r["level"] or None),
-            success=r["success"] == "1",
-            path_length=float(r["path_length_m"]),
-            optimal_length=float(r["optimal_length_m"]),
-            steps=int(r["steps"]),
-        )
-        for r in rows
-    ]
+    try:
+        return [
+            EpisodeResult(
+                episode_id=r["episode_id"],
+                level=(levels or {}).get(r["episode_id"], r["level"] or None),
+                success=r["success"] == "1",
+                path_length=float(r["path_length_m"]),
+                optimal_length=float(r["optimal_length_m"]),
+                steps=int(r["steps"]),
+            )
+            for r in rows
+        ]
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"{path}: not an episodes.csv written by macronav eval ({type(exc).__name__}: {exc})") from None
 
 
 def _cell(row: dict) -> str:
@@ -99,6 +107,16 @@ def paired_lines(folders: list[Path], labels: list[str], levels: dict[str, str] 
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Prints the tables; a bad folder or list is one line ``macronav: error: ...`` and exit code 2."""
+    from macronav.cli import USER_ERRORS, print_error  # noqa: PLC0415
+
+    try:
+        return _main(argv)
+    except USER_ERRORS as exc:
+        return print_error(str(exc))
+
+
+def _main(argv: list[str] | None) -> int:
     parser = argparse.ArgumentParser(prog="python -m macronav.evaluation.report", description=__doc__)
     parser.add_argument("folders", nargs="+", type=Path, help="macronav eval --out folders")
     parser.add_argument("--labels", nargs="*", default=None, help="row labels (default: folder names)")
