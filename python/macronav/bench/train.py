@@ -37,7 +37,7 @@ def measure(arm: str, args: argparse.Namespace) -> dict:
     schedule = SCHEDULES[args.preset]
     env = NavConfig(context_size=schedule["context_size"], node_features=args.features)
     config = TrainConfig(
-        preset=args.preset, **ARMS[arm], arch=args.arch, node_features=args.features,
+        algo=args.algo, preset=args.preset, **ARMS[arm], arch=args.arch, node_features=args.features,
         total_steps=args.warmup + args.steps, learning_starts=args.warmup, workers=args.workers,
         envs_per_worker=args.envs_per_worker, eval_every=0, checkpoint_every=10**9, save_replay=False,
         env=EnvSpec("nav", env.to_dict()), val_env=None, device=args.device, seed=args.seed,
@@ -55,7 +55,8 @@ def measure(arm: str, args: argparse.Namespace) -> dict:
     update_s = sum(float(r["update_s"]) for r in rows)
     return {
         "arm": arm, "env_steps_per_s": steps / wall, "updates_per_s": updates / wall,
-        "learner_share": update_s / wall, "rounds": len(rows), "updates_per_step": config.updates_per_step,
+        "learner_share": update_s / wall, "rounds": len(rows),
+        "updates_per_step": updates / steps if config.algo == "ppo" else config.updates_per_step,  # PPO: measured
         "load_avg_1m": float(rows[-1]["load_avg_1m"]),
     }
 
@@ -63,6 +64,8 @@ def measure(arm: str, args: argparse.Namespace) -> dict:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m macronav.bench train", description=__doc__)
     parser.add_argument("--arms", default="none,frozen,finetuned", help=f"comma-separated, from {sorted(ARMS)}")
+    parser.add_argument("--algo", default="sac", choices=("sac", "ppo", "td3"),
+                        help="learner (PPO has no warm-up: its first --warmup steps are simply not timed)")
     parser.add_argument("--preset", default="small", choices=("small", "paper"))
     parser.add_argument("--arch", default="nodemap", choices=("nodemap", "paper"))
     parser.add_argument("--features", default="paper", choices=("paper", "extended"))
@@ -81,7 +84,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.warmup < 1 or args.steps < 1:
         parser.error("--warmup and --steps must be >= 1")
     results = []
-    print(f"preset {args.preset}, arch {args.arch}, features {args.features}, {args.workers} worker(s) x "
+    print(f"algo {args.algo}, preset {args.preset}, arch {args.arch}, features {args.features}, {args.workers} worker(s) x "
           f"{args.envs_per_worker} envs, device {args.device}, load {os.getloadavg()[0]:.1f}")
     print("| arm | env steps/s | updates/s | learner share of round | updates per env step | paper (RTX 4090) |")
     print("|---|---:|---:|---:|---:|---:|")
