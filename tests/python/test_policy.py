@@ -233,6 +233,32 @@ def test_file_encoder_round_trips_through_metadata(tmp_path):
         build_context_branch(f"file:{tmp_path / 'missing.pt'}", preset="small", context_size=16)
 
 
+def test_file_encoder_state_dict_and_legacy_module_bytes(tmp_path):
+    # a {"recipe", "state_dict"} file rebuilds the named architecture with its weights (loaded weights-only)
+    source = build_context_branch("resnet18", preset="small", context_size=32)
+    torch.save({"recipe": dict(source.recipe), "state_dict": source.encoder.state_dict()}, tmp_path / "sd.pt")
+    branch = build_context_branch(f"file:{tmp_path / 'sd.pt'}", preset="small", context_size=32)
+    assert branch.recipe == source.recipe
+    x = torch.randn(1, 1, 32, 32)
+    source.eval(), branch.eval()
+    torch.testing.assert_close(branch(x), source(x))
+    torch.save({"recipe": {"kind": "module-bytes"}, "state_dict": {}}, tmp_path / "bad.pt")
+    with pytest.raises(ValueError, match="state-dict encoder file must hold"):
+        build_context_branch(f"file:{tmp_path / 'bad.pt'}", preset="small", context_size=32)
+    torch.save(_TinyTokens(), tmp_path / "pickled.pt")  # a pickled module is refused, never unpickled
+    with pytest.raises(ValueError, match="pickled nn.Module files are refused"):
+        build_context_branch(f"file:{tmp_path / 'pickled.pt'}", preset="small", context_size=16)
+    # checkpoints written before the "torchscript" recipe stored TorchScript under "module-bytes": still loaded
+    torch.jit.save(torch.jit.script(_TinyTokens()), tmp_path / "enc.pt")
+    ts = build_context_branch(f"file:{tmp_path / 'enc.pt'}", preset="small", context_size=16)
+    meta = branch_metadata(ts)
+    legacy = {**meta, "recipe": {"kind": "module-bytes"}, "module_bytes": meta.pop("torchscript")}
+    rebuilt = rebuild_context_branch(legacy)
+    rebuilt.load_state_dict(ts.state_dict())
+    x = torch.randn(2, 1, 16, 16)
+    torch.testing.assert_close(rebuilt(x), ts(x))
+
+
 def test_frozen_branch_stays_in_eval_mode():
     branch = build_context_branch("resnet18", preset="small", context_size=32, freeze=True)
     branch.train()
