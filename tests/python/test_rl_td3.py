@@ -174,6 +174,17 @@ def test_resume_gives_the_uninterrupted_run(tmp_path):
     assert obs["action_mask"][policy.act(obs, env)] == 1
 
 
+def test_local_worker_processes_resume_exactly_too(tmp_path):
+    whole = Trainer(td3_config(backend="local", workers=1), tmp_path / "whole", progress=False)
+    whole.run()
+    Trainer(td3_config(backend="local", workers=1, total_steps=64), tmp_path / "split", progress=False).run()
+    resumed = Trainer(td3_config(backend="local", workers=1), tmp_path / "split", resume=True, progress=False)
+    assert len(resumed._worker_states) == 1
+    resumed.run()
+    a, b = whole.learner.state_dict()["policy"], resumed.learner.state_dict()["policy"]
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
 def test_a_tiny_run_learns_above_the_random_policy(tmp_path):
     val = ToyNavConfig(num_candidates=6, max_steps=12, context_size=16, episode_seeds=list(range(100, 140)))
     config = td3_config(val_env=EnvSpec("toy", val.to_dict()), val_episodes=40, total_steps=1024, envs_per_worker=4,

@@ -8,7 +8,8 @@ Run folder layout (``--out RUN``):
 
 - ``last.pt``: full training state (networks, optimisers, temperature, counters, configs, the rollout workers'
   random streams and unfinished episodes), written atomically; a resume continues exactly where it stopped.
-- ``replay.npz``: the replay buffer at the same moment (so a resumed run continues with its data).
+- ``replay.npz``: the replay buffer at the same moment (so a resumed run continues with its data); SAC and TD3
+  only, PPO keeps no data between rounds.
 - ``best.pt``: policy-only checkpoint with the best greedy *validation* result so far (SR, then SPL); this is the
   file to evaluate (``macronav eval --policy checkpoint:RUN/best.pt``). Never chosen by replay reward.
 - ``final.pt``: policy-only checkpoint of the last weights.
