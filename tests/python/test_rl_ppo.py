@@ -84,12 +84,20 @@ def test_segments_cover_every_step_and_their_lstm_states_reproduce_the_behaviour
     worker, segments, episodes = collect_segments(learner)
     assert any(np.any(s.h0 != 0) for s in segments)  # some segments continue an episode from an earlier round
     assert any(s.terminated for s in segments) or any(ep.truncated for ep in episodes)
-    # one environment's segments, in order, are its episodes cut at round ends
-    per_env = [[s for s in segments if s.env_index == i] for i in range(3)]
-    rewards = np.concatenate([s.rewards for s in per_env[0]])
-    finished = [ep for ep in episodes if ep.worker_id == 0]
-    assert np.isclose(rewards.sum(), sum(s.rewards.sum() for s in per_env[0]))
-    assert len(rewards) == 3 * 5 and len(finished) >= 1
+    # one environment's segments, in order, are its episodes cut at round ends: a segment either starts an episode
+    # (zero LSTM state) or continues the previous one from its last observation with the state it had reached
+    continued = 0
+    for i in range(3):
+        chain = [s for s in segments if s.env_index == i]
+        assert sum(s.length for s in chain) == 3 * 5
+        for prev, nxt in zip(chain, chain[1:]):
+            if np.all(nxt.h0 == 0) and np.all(nxt.c0 == 0):
+                continue
+            continued += 1
+            assert not prev.terminated
+            for key in worker.fields:
+                assert np.array_equal(nxt.observations[key][0], prev.observations[key][-1])
+    assert continued >= 3 and len(episodes) >= 1
     batch = learner.prepare(pad_segments(segments, worker.fields))
     with torch.no_grad():
         _, log_probs, _ = learner.evaluate(batch["obs"], learner._state(batch))
