@@ -210,6 +210,21 @@ torch.save(data, {str(ckpt)!r})
     assert_one_error_line(proc, fragment)
 
 
+@pytest.mark.parametrize("field, value, fragment", [("dim", 60000, "config expects"), ("depth", 10**6, "depth")])
+def test_encoder_file_config_bombs_are_refused(tmp_path, field, value, fragment):
+    enc = tmp_path / "enc.pt"
+    code = f"""
+import torch
+data = torch.load({str(REPO / 'checkpoints' / 'encoder-small.pt')!r}, weights_only=True)
+data["encoder"]["config"][{field!r}] = {value!r}
+torch.save(data, {str(enc)!r})
+"""
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=TIME_LIMIT_S, env=_env())
+    proc = run_cli(["train", "--encoder", f"ssl:{enc}", "--maps", "procedural", "--steps", "1",
+                    "--out", str(tmp_path / "run")], tmp_path, timeout=90)
+    assert_one_error_line(proc, fragment)
+
+
 def test_shipped_checkpoints_load_weights_only(tmp_path):
     out = run_py(f"""
 import glob, torch

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pickle
 import zipfile
 from pathlib import Path
+from typing import Any
 
 import torch
 
@@ -64,3 +65,27 @@ def read_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
     if not isinstance(data, dict):
         raise ValueError(f"{path}: not a MacroNav checkpoint (top level is {type(data).__name__}, not a dict)")
     return data
+
+
+# Bounds on architecture metadata, checked before anything is built: even on the meta device, a network of 10**7
+# layers takes minutes to construct. Far above any real model (the paper's ViT has depth 12, the policy 2 layers).
+MAX_META_INT = 1 << 16
+MAX_META_COUNT = 256
+_COUNT_KEYS = ("depth", "num_layers", "layers", "num_heads", "heads")
+
+
+def check_metadata_sizes(meta: Any, path: str | Path, where: str = "model", key: str = "") -> None:
+    """ValueError naming ``path`` and the field when an integer in architecture metadata is beyond any real
+    model (counts of layers and heads above MAX_META_COUNT, other sizes above MAX_META_INT)."""
+    if isinstance(meta, bool):
+        return
+    if isinstance(meta, int):
+        limit = MAX_META_COUNT if key in _COUNT_KEYS else MAX_META_INT
+        if abs(meta) > limit:
+            raise ValueError(f"{path}: {where} = {meta} is beyond any real model (limit {limit})")
+    elif isinstance(meta, dict):
+        for k, value in meta.items():
+            check_metadata_sizes(value, path, f"{where}.{k}", str(k))
+    elif isinstance(meta, (list, tuple)):
+        for i, value in enumerate(meta):
+            check_metadata_sizes(value, path, f"{where}[{i}]", key)

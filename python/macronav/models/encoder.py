@@ -340,15 +340,18 @@ def encoder_from_payload(payload: object, source: str) -> ContextEncoder:
     """Rebuild an encoder from ``{"config", "state"}``; ValueError naming ``source`` on any mismatch."""
     if not isinstance(payload, dict) or "config" not in payload or "state" not in payload:
         raise ValueError(f"{source}: checkpoint has no encoder section with 'config' and 'state'")
+    from macronav.models.checkpoint import check_metadata_sizes  # noqa: PLC0415
+
     try:
+        check_metadata_sizes(payload["config"], source, "encoder.config")
         config = EncoderConfig.from_dict(dict(payload["config"]))
     except (TypeError, ValueError) as err:
         raise ValueError(f"{source}: bad encoder config in checkpoint: {err}") from err
-    encoder = ContextEncoder(config)
     state = payload["state"]
     if not isinstance(state, dict):
         raise ValueError(f"{source}: encoder state is not a state dict")
-    expected = encoder.state_dict()
+    with torch.device("meta"):  # shapes only: a config asking for terabytes allocates nothing before the check
+        expected = ContextEncoder(config).state_dict()
     missing = sorted(set(expected) - set(state))
     unexpected = sorted(set(state) - set(expected))
     if missing or unexpected:
@@ -357,6 +360,7 @@ def encoder_from_payload(payload: object, source: str) -> ContextEncoder:
         if not isinstance(tensor, torch.Tensor) or tuple(tensor.shape) != tuple(expected[key].shape):
             got = tuple(tensor.shape) if isinstance(tensor, torch.Tensor) else type(tensor).__name__
             raise ValueError(f"{source}: encoder weight {key!r} has shape {got}, config expects {tuple(expected[key].shape)}")
+    encoder = ContextEncoder(config)
     encoder.load_state_dict(state)
     return encoder
 

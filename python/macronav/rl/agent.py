@@ -13,6 +13,7 @@ from typing import Any
 import torch
 
 from macronav.envs.config import OBSERVATION_FIELDS
+from macronav.models.checkpoint import check_metadata_sizes
 from macronav.rl.sac import PolicyModel
 
 
@@ -37,35 +38,13 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
     return data
 
 
-# Bounds on architecture metadata, checked before anything is built: even on the meta device, a network of 10**7
-# layers takes minutes to construct. Far above any real model (the paper's ViT has depth 12, the policy 2 layers).
-MAX_META_INT = 1 << 16
-MAX_META_COUNT = 256
-_COUNT_KEYS = ("depth", "num_layers", "layers", "num_heads", "heads")
-
-
-def _check_meta_sizes(meta: Any, path: str | Path, where: str = "model", key: str = "") -> None:
-    if isinstance(meta, bool):
-        return
-    if isinstance(meta, int):
-        limit = MAX_META_COUNT if key in _COUNT_KEYS else MAX_META_INT
-        if abs(meta) > limit:
-            raise ValueError(f"{path}: {where} = {meta} is beyond any real model (limit {limit})")
-    elif isinstance(meta, dict):
-        for k, value in meta.items():
-            _check_meta_sizes(value, path, f"{where}.{k}", str(k))
-    elif isinstance(meta, (list, tuple)):
-        for i, value in enumerate(meta):
-            _check_meta_sizes(value, path, f"{where}[{i}]", key)
-
-
 def check_architecture(model_meta: dict[str, Any], state: Any, path: str | Path) -> None:
     """ValueError unless the model that ``model_meta`` describes has exactly the tensors of ``state`` (names and
     shapes). The model is first built on the ``meta`` device (no memory), so metadata asking for a gigantic
     network cannot exhaust memory: the weights, which the file really holds, must match it."""
     if not isinstance(state, dict):
         raise ValueError(f"{path}: policy weights are a {type(state).__name__}, not a state dict")
-    _check_meta_sizes(model_meta, path)
+    check_metadata_sizes(model_meta, path)
     with torch.device("meta"):
         skeleton = PolicyModel.from_metadata(model_meta)
     expected = skeleton.state_dict()
