@@ -107,13 +107,13 @@ def paired_lines(folders: list[Path], labels: list[str], levels: dict[str, str] 
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Prints the tables; a bad folder or list is one line ``macronav: error: ...`` and exit code 2."""
-    from macronav.cli import USER_ERRORS, print_error  # noqa: PLC0415
-
+    """Prints the tables; a bad folder or list is one line ``macronav: error: ...`` and exit code 2 (as macronav.cli,
+    which sits a layer above and so is not imported here)."""
     try:
         return _main(argv)
-    except USER_ERRORS as exc:
-        return print_error(str(exc))
+    except (ValueError, OSError) as exc:
+        print(f"macronav: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 2
 
 
 def _main(argv: list[str] | None) -> int:
