@@ -1,4 +1,4 @@
-"""SR and SPL as SPEC §9 defines them (analytic cases), and the evaluation harness and demo end to end."""
+"""SR and SPL as docs/method.md §9 defines them (analytic cases), and the evaluation harness and demo end to end."""
 
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ def test_spl_analytic_cases():
 
 
 def test_spl_rejects_unknown_optimal_length():
-    # SPEC §9 [avoid]: an optimal length that was never computed must not silently give SPL = 0
+    # docs/method.md §12: an optimal length that was never computed must not silently give SPL = 0
     for bad in (0.0, -1.0, float("nan"), float("inf")):
         with pytest.raises(ValueError, match="optimal_length"):
             spl_term(True, bad, 5.0)

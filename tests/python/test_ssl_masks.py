@@ -82,7 +82,7 @@ def test_fov_radii_and_sets_match_the_formulas(grid):
     r_fov, r_exp = M.fov_radii(n, 0.5, 0.2)
     assert r_fov == pytest.approx(math.sqrt(0.5 * n / math.pi))
     assert r_exp == pytest.approx(math.sqrt(0.7 * n / math.pi))
-    if grid == 28:  # the paper's formula on 28 x 28 (the SPEC's [code] radii 7 / 9 do not follow it)
+    if grid == 28:  # the paper's formula on 28 x 28 (the authors' release's radii 7 / 9 do not follow it)
         assert abs(r_fov - 11.170) < 1e-3 and abs(r_exp - 13.217) < 1e-3
     rng = np.random.default_rng(2)
     for _ in range(20):

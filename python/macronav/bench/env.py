@@ -15,7 +15,7 @@ from collections import defaultdict
 
 import numpy as np
 
-# SPEC §10: one ARiADNE environment step, one HD Planner planning step without the network
+# docs/method.md §10: one ARiADNE environment step, one HD Planner planning step without the network
 PEER_STEP_MS = (100.0, 162.0)
 
 
@@ -67,8 +67,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"env step, process CPU time (one core): {n / cpu:.0f} steps/s (mean {1e3 * cpu / n:.3f} ms)")
     print(f"reset: mean {1e3 * np.mean(reset_times):.2f} ms ({len(reset_times)} resets: map, start/goal, truth field)")
     lo, hi = PEER_STEP_MS
-    print(f"peers (SPEC §10, ARiADNE / HD Planner step): {lo:.0f}-{hi:.0f} ms -> {lo * n / (1e3 * total):.0f}-"
-          f"{hi * n / (1e3 * total):.0f}x faster")
+    print(f"peers (docs/method.md §10, ARiADNE / HD Planner step): {lo:.0f}-{hi:.0f} ms -> "
+          f"{lo * n / (1e3 * total):.0f}-{hi * n / (1e3 * total):.0f}x faster")
     print("| stage | ms / step | share |")
     print("|---|---:|---:|")
     accounted = sum(stage.values())

@@ -1,4 +1,4 @@
-"""The navigation environment (SPEC §4). ``import macronav`` registers ``macronav/Nav-v0``:
+"""The navigation environment (docs/method.md §4). ``import macronav`` registers ``macronav/Nav-v0``:
 
     import gymnasium as gym, macronav
     env = gym.make("macronav/Nav-v0", config=NavConfig(...))

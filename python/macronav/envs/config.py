@@ -1,8 +1,8 @@
-"""Configuration of the navigation environment (SPEC §4, metric defaults from SPEC §2).
+"""Configuration of the navigation environment (docs/method.md §4, metric defaults from docs/method.md §2).
 
 Every length is in metres; the environment converts to cells with ``resolution``. Checkpoints store this dataclass
 (``NavConfig.to_dict`` / ``NavConfig.from_dict``) so evaluation uses the sensor range and feature normalisation the
-policy was trained with (SPEC §8 [avoid]).
+policy was trained with (docs/method.md §12).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The MacroNav navigation episode (SPEC §4) as a Gymnasium environment.
+"""The MacroNav navigation episode (docs/method.md §4) as a Gymnasium environment.
 
 At every decision step the robot drives the shortest known-free path to the chosen node, scanning along the way;
 then the belief, frontiers, candidates, kNN graph, utilities and context map are recomputed for the next choice.

@@ -1,9 +1,9 @@
-"""Success rate and SPL exactly as SPEC §9 defines them.
+"""Success rate and SPL exactly as docs/method.md §9 defines them.
 
 - SR: the fraction of episodes that reach the goal within the step limit.
 - SPL: ``(1/N) Σ S_i · L_i / max(P_i, L_i)``, ``L_i`` the ground-truth geodesic start-goal length and ``P_i`` the
   length actually driven. A failed episode contributes 0; so does an episode whose ``L_i`` is missing, which is an
-  error rather than a silent 0 (SPEC §9 [avoid]).
+  error rather than a silent 0 (docs/method.md §12).
 """
 
 from __future__ import annotations

@@ -53,7 +53,7 @@ class EvalOptions:
 
 
 def _resolve_config(policy, config: NavConfig) -> NavConfig:
-    """A checkpoint policy's training NavConfig, with this run's map source (SPEC §8 [avoid]: same sensor range and
+    """A checkpoint policy's training NavConfig, with this run's map source (docs/method.md §12: same sensor range and
     normalisation at test time as in training)."""
     trained = getattr(policy, "nav_config", None)
     if trained is None:

@@ -7,12 +7,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-DUNGEON_RESOLUTION = 0.2  # m/cell of dungeon-nav maps (SPEC §2)
+DUNGEON_RESOLUTION = 0.2  # m/cell of dungeon-nav maps (docs/method.md §2)
 
 
 @dataclass
 class GridMap:
-    """An int8 occupancy grid (SPEC §2 values) with its metric frame.
+    """An int8 occupancy grid (docs/method.md §2 values) with its metric frame.
 
     Fields:
         grid: int8 ``(H, W)``, C-contiguous; row = y, col = x in cell units (``-1`` unknown, ``0`` free,

@@ -1,4 +1,4 @@
-"""ViT context encoder over the rendered context map (paper §III-A, SPEC §5).
+"""ViT context encoder over the rendered context map (paper §III-A, docs/method.md §5).
 
 The context map ``(B, 1, S, S)`` (free +1, unknown 0, occupied -1) is cut into ``N = (S/P)^2`` non-overlapping
 ``P x P`` patches, each linearly projected to ``d`` and given a positional encoding (learnable per the paper,

@@ -1,4 +1,4 @@
-"""Context-aware navigation policy and critic (SPEC §7, paper §III-C).
+"""Context-aware navigation policy and critic (docs/method.md §7, paper §III-C).
 
 Both networks share one trunk design:
 
@@ -22,7 +22,8 @@ Two architectures (``PolicyConfig.arch``):
 
 The actor ends in a pointer attention ``softmax(q(h2)·k(z_i)/sqrt(d))`` over the valid candidates; the critic ends in
 an MLP on ``[h2, z_i]`` giving ``Q(s, i)`` for every node. Only the last layer differs, and the critic sees exactly
-the policy's observation (no privileged information, SPEC §7 [code] is not followed on purpose).
+the policy's observation (no privileged information: the authors' release is not followed on purpose,
+docs/method.md §12).
 
 Shapes: ``B`` batch, ``T`` time, ``K`` = K_max nodes, ``F`` node features, ``N`` context tokens, ``C`` token width,
 ``d`` = ``embed_dim``.

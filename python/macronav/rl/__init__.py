@@ -1,4 +1,4 @@
-"""Discrete SAC training of the context-aware navigation policy (SPEC §7-8).
+"""Discrete SAC training of the context-aware navigation policy (docs/method.md §7-8).
 
 - :mod:`macronav.rl.sac`: networks wrapper (:class:`PolicyModel`), losses and updates (:class:`SACLearner`).
 - :mod:`macronav.rl.replay`: episode replay sampled as LSTM windows with burn-in.

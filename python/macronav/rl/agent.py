@@ -2,7 +2,7 @@
 
 A checkpoint stores the environment config it was trained with. :class:`CheckpointPolicy` exposes it as
 ``env_config`` / ``nav_config`` so the evaluation builds its environment with the same sensor range and feature
-normalisation, and ``reset`` refuses an environment whose observation-defining fields differ (SPEC §8 [avoid]).
+normalisation, and ``reset`` refuses an environment whose observation-defining fields differ (docs/method.md §12).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Discrete soft actor-critic over candidate nodes (SPEC §8; Christodoulou 2019), with recurrent networks.
+"""Discrete soft actor-critic over candidate nodes (docs/method.md §8; Christodoulou 2019), with recurrent networks.
 
 - Twin critics ``Q1, Q2`` with target copies updated by Polyak averaging (``tau``) or a periodic hard copy
   (``target_copy_every``), discount ``gamma``.

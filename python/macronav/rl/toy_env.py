@@ -6,8 +6,8 @@ the context map only shows the explored disk around visited poses.
 
 Observation (``K_max = num_candidates + 2``, node 0 = robot, 1..K candidates, K+1 goal when within ``local_radius``):
 ``context`` (1, S, S) float32 in [-1, 1], ``nodes`` (K_max, 7) float32, ``node_mask``, ``action_mask`` (K_max,) int8,
-``adjacency`` (K_max, K_max) int8 (kNN, symmetric), ``robot_index`` int. Rewards follow SPEC §4 with Euclidean
-distance standing in for the geodesic one.
+``adjacency`` (K_max, K_max) int8 (kNN, symmetric), ``robot_index`` int. Rewards follow docs/method.md §4 with
+Euclidean distance standing in for the geodesic one.
 """
 
 from __future__ import annotations
@@ -26,8 +26,8 @@ class ToyNavConfig:
 
     world_size: side of the square world. num_candidates: K. local_radius: sampling radius and goal-visibility
     radius. knn_k: graph degree. success_radius, max_steps: episode end. context_size: side of the context map.
-    min_goal_distance: start-goal distance lower bound. reward_*: SPEC §4 weights. episode_seeds: a fixed list of
-    reset seeds that ``reset(options={"episode_index": i})`` picks from (validation lists); ``None`` = any.
+    min_goal_distance: start-goal distance lower bound. reward_*: docs/method.md §4 weights. episode_seeds: a fixed
+    list of reset seeds that ``reset(options={"episode_index": i})`` picks from (validation lists); ``None`` = any.
     """
 
     world_size: float = 16.0

@@ -1,1 +1,1 @@
-"""Self-supervised pre-training of the context encoder: masks, tasks, data and training (SPEC §6)."""
+"""Self-supervised pre-training of the context encoder: masks, tasks, data and training (docs/method.md §6)."""

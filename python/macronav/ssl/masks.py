@@ -1,4 +1,4 @@
-"""Mask generators of the three self-supervised tasks (paper §III-B, SPEC §6), on a row-major patch grid.
+"""Mask generators of the three self-supervised tasks (paper §III-B, docs/method.md §6), on a row-major patch grid.
 
 Patch ``i`` sits at row ``i // grid_w`` and column ``i % grid_w``. All generators take a
 ``numpy.random.Generator`` so that masks are reproducible from a seed. ``True`` means masked.

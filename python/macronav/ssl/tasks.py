@@ -1,4 +1,4 @@
-"""The three pre-training tasks around a :class:`~macronav.models.ContextEncoder` (paper §III-B, SPEC §6).
+"""The three pre-training tasks around a :class:`~macronav.models.ContextEncoder` (paper §III-B, docs/method.md §6).
 
 - **SPM**: masked patches are replaced by a learnable token ``m_SPM``, position is added once, and the full
   sequence of ``N`` tokens goes through the encoder; a linear head predicts every patch.

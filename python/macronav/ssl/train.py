@@ -1,4 +1,4 @@
-"""Multi-task self-supervised pre-training of the context encoder (paper §III-B, SPEC §6).
+"""Multi-task self-supervised pre-training of the context encoder (paper §III-B, docs/method.md §6).
 
 ``mode="sample"`` (the paper): each step draws one task uniformly from ``tasks`` and back-propagates only its loss.
 ``mode="joint"`` (the authors' release): each step sums the losses of all ``tasks``.
