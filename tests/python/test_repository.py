@@ -61,3 +61,21 @@ def test_cmake_lists_every_source(folder, pattern):
     missing = [p.name for p in sorted((ROOT / folder).glob(pattern))
                if p.relative_to(ROOT / folder).as_posix() not in listed and p.name not in listed.split()]
     assert missing == []
+
+
+DOCS = ["README.md", "checkpoints/README.md", "results/README.md", "benchmarks/results/README.md", "docs/method.md"]
+
+
+@pytest.mark.parametrize("doc", DOCS)
+def test_files_the_docs_cite_are_in_the_repository(doc):
+    """Markdown links and `results/...`, `checkpoints/...` paths in the docs name files a fresh clone has."""
+    import re
+
+    path = ROOT / doc
+    text = path.read_text()
+    cited = {m for m in re.findall(r"\]\(([^)#\s]+)[^)]*\)", text) if "://" not in m}
+    missing = [m for m in sorted(cited) if not (path.parent / m).exists()]
+    for m in re.findall(r"`((?:results|checkpoints)/[^`\s]+)`", text):
+        if not any(ch in m for ch in "*{}") and "NAME" not in m and "LIST" not in m and not (ROOT / m).exists():
+            missing.append(m)
+    assert missing == []
