@@ -89,7 +89,7 @@ def test_run_probes_and_cli(probe_data, tmp_path):
     assert [r["encoder"] for r in results] == ["none", f"ssl:{enc}"]
     assert results[0]["features"] == 9 * 64 and results[1]["features"] == 9 * 16
     for r in results:
-        for task in ("completion", "dead_end"):
+        for task in ("completion", "completion_all", "dead_end"):
             m = r[task]
             assert 0 <= m["accuracy"] <= 1 and m["n"] > 0
             assert np.isnan(m["auc"]) or 0 <= m["auc"] <= 1

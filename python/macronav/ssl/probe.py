@@ -12,7 +12,9 @@ grid (the frozen encoder's tokens; for ``none`` the raw pixels of each patch, 64
 concatenation of the 3 x 3 neighbourhood of that map (9 x 64 = 576 values for the small preset and for raw pixels).
 
 1. **Map completion**: from the features at a patch, a linear head gives one logit per pixel of the patch: is the
-   ground truth free there? Scored on the pixels the belief does not know (context 0) that lie on the map.
+   ground truth free there? Scored on the pixels the belief does not know (context 0) that lie on the map, in the
+   patches next to the explored area (a known pixel in the 3 x 3 patch neighbourhood; ``completion``) and in the
+   whole window (``completion_all``).
 2. **Dead ends**: for each candidate node, is the belief geodesic through it an underestimate by more than 25 %:
    ``d(robot, node) + h_true(node) > 1.25 (d(robot, node) + h_belief(node))``, with ``h_belief`` the
    :class:`~macronav.envs.observation.OptimisticCostToGo` (unknown as free) and ``h_true`` ``NavEnv.goal_field``.
@@ -289,17 +291,24 @@ def split_groups(groups: np.ndarray, test_share: float = 0.3, seed: int = 0) -> 
 
 
 def completion_probe(fmap: torch.Tensor, data: dict, is_test: np.ndarray, patch: int, seed: int,
-                     max_train_patches: int = 120_000, epochs: int = 30) -> dict:
-    """Map completion: per patch, free / occupied of the unknown on-map pixels from the neighbourhood features."""
+                     max_train_patches: int = 120_000, epochs: int = 30, near: bool = True) -> dict:
+    """Map completion: per patch, free / occupied of the unknown on-map pixels from the neighbourhood features.
+
+    ``near``: only patches with a known pixel in their 3 x 3 patch neighbourhood (the edge of the explored area,
+    where the map can be completed at all); else every patch of the window."""
     ctx = torch.from_numpy(data["context"].astype(np.float32) / D.SCALE)[:, None]
     tru = torch.from_numpy(data["truth"].astype(np.float32) / D.SCALE)[:, None]
     label = F.unfold((tru > 0).float(), patch, stride=patch).transpose(1, 2)  # (n, N, P*P)
-    scored = F.unfold(((ctx.abs() < 0.5 / D.SCALE) & (tru.abs() > 0.1)).float(), patch, stride=patch).transpose(1, 2)
+    unknown = ctx.abs() < 0.5 / D.SCALE
+    scored = F.unfold((unknown & (tru.abs() > 0.1)).float(), patch, stride=patch).transpose(1, 2)
     n, n_patches = label.shape[0], label.shape[1]
     label, scored = label.reshape(-1, patch * patch), scored.reshape(-1, patch * patch)
     sample = np.repeat(np.arange(n), n_patches)
     patch_index = np.tile(np.arange(n_patches), n)
     useful = (scored.sum(1) > 0).numpy()
+    if near:
+        known_patch = F.max_pool2d((~unknown).float(), patch)  # (n, 1, g, g)
+        useful &= (F.max_pool2d(known_patch, 3, stride=1, padding=1) > 0).reshape(-1).numpy()
     test_rows = is_test[sample]
     train_idx = np.flatnonzero(useful & ~test_rows)
     rng = np.random.default_rng([seed, 5])
@@ -362,7 +371,8 @@ def run_probes(spec: str, data: dict, seed: int = 0, preset: str = "small", epoc
     fmap = feature_map(encoder, data["context"], patch)
     is_test = split_groups(data["group"], seed=0)
     result = {"encoder": spec, "features": 9 * int(fmap.shape[1]),
-              "completion": completion_probe(fmap, data, is_test, patch, seed, epochs=epochs),
+              "completion": completion_probe(fmap, data, is_test, patch, seed, epochs=epochs, near=True),
+              "completion_all": completion_probe(fmap, data, is_test, patch, seed, epochs=epochs, near=False),
               "dead_end": dead_end_probe(fmap, data, is_test, patch, seed, epochs=2 * epochs)}
     result["seconds"] = round(time.perf_counter() - t0, 1)
     return result
@@ -411,7 +421,7 @@ def run(args: argparse.Namespace) -> int:
     print("| encoder | probe | AUC [95% CI] | accuracy [95% CI] | majority | n | test maps |")
     print("|---|---|---|---|---:|---:|---:|")
     for r in results:
-        for task in ("completion", "dead_end"):
+        for task in ("completion", "completion_all", "dead_end"):
             print(_row(r, task))
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
