@@ -400,6 +400,13 @@ class Trainer:
         torch.manual_seed(config.seed)
         sizes = probe_env(config.env)
         if state is not None:
+            from macronav.rl.agent import check_architecture  # noqa: PLC0415 (agent reads this module's format)
+
+            learner_state = state.get("learner")
+            if not isinstance(learner_state, dict):
+                raise ValueError(f"--resume: {last} has no learner state")
+            # the metadata must describe exactly the stored weights before anything is built from it
+            check_architecture(state["model"], learner_state.get("policy"), last)
             policy = PolicyModel.from_metadata(state["model"])
         else:
             policy = build_policy(config, sizes)
