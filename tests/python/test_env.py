@@ -348,3 +348,30 @@ def test_extended_features_are_the_optimistic_cost_to_go():
     # the paper set is the same observation minus the two extra columns
     paper_obs, _ = reset_corridor(NavEnv(NavConfig()))
     np.testing.assert_array_equal(paper_obs["nodes"], obs["nodes"][:, :-2])
+
+
+def test_context_keeps_thin_walls_and_average_is_the_area_mean():
+    from macronav.envs.observation import render_context
+
+    grid = np.zeros((64, 64), dtype=np.int8)
+    grid[:, 30] = 100  # a wall one cell thick
+    grid[:8, :8] = -1
+    centre = np.array([32.5, 32.5])
+    plain = core.render_context(grid, centre, 32, 8)  # 4 x 4 cells per pixel
+    kept = render_context(grid, centre, 32, 8, keep_obstacles=True)
+    np.testing.assert_array_equal(render_context(grid, centre, 32, 8, keep_obstacles=False), plain)
+    # the wall (column 30, pixel column (30 - 17) // 4 = 3) averages to +0.5 but is kept as -1
+    assert np.allclose(plain[:, 3], 0.5) and np.all(kept[:, 3] == -1.0)
+    others = np.ones(8, dtype=bool)
+    others[3] = False
+    np.testing.assert_array_equal(kept[:, others], plain[:, others])
+    # fractional footprints (window 30 -> 8 px) follow the same rule: any occupied cell with weight -> -1
+    frac = render_context(grid, centre, 30, 8, keep_obstacles=True)
+    plain_frac = core.render_context(grid, centre, 30, 8)
+    assert np.all(frac[plain_frac < 0.999] <= plain_frac[plain_frac < 0.999])
+    assert np.all(frac[:, plain_frac.min(axis=0) < 0.99].min(axis=0) == -1.0)
+    # the env's default renders this way; stored configs from before the option keep the area mean
+    assert NavConfig().context_obstacles == "keep"
+    assert NavConfig.from_dict({**NavConfig().to_dict(), "context_obstacles": "keep"}).context_obstacles == "keep"
+    legacy = {k: v for k, v in NavConfig().to_dict().items() if k != "context_obstacles"}
+    assert NavConfig.from_dict(legacy).context_obstacles == "average"

@@ -83,7 +83,7 @@ class Planner:
             self.nav_config = self.decider.nav_config
         elif Path(spec).is_dir():
             self.decider = OnnxDecider(spec, threads=threads)
-            self.nav_config = NavConfig(**self.decider.manifest["nav_config"])
+            self.nav_config = NavConfig.from_dict(self.decider.manifest["nav_config"])
         elif "/" not in spec and "." not in spec:
             self.decider = BaselineDecider(spec)
             self.nav_config = nav_config or NavConfig()

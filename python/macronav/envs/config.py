@@ -38,7 +38,7 @@ NODE_FEATURE_SETS: dict[str, tuple[str, ...]] = {
 # NavConfig fields that change what a policy observes: they must match between training and evaluation.
 OBSERVATION_FIELDS: tuple[str, ...] = (
     "resolution", "sensor_range_m", "n_beams", "robot_radius_m", "num_candidates", "local_radius_m", "knn_k",
-    "visited_radius_m", "context_size", "context_window_m", "node_features", "utility_norm", "goal_distance_clip_m",
+    "visited_radius_m", "context_size", "context_window_m", "context_obstacles", "node_features", "utility_norm", "goal_distance_clip_m",
 )
 # NavConfig fields that define an evaluation's episodes (maps, goals, time limit): evaluating a trained policy takes
 # these from the evaluation's config and every other field from the policy's training config.
@@ -46,6 +46,7 @@ EPISODE_FIELDS: tuple[str, ...] = (
     "map_source", "episodes", "dungeon_root", "dungeon_split", "map_width", "map_height", "map_style", "map_params",
     "procedural_seed_offset", "min_goal_distance_m", "max_goal_distance_m", "max_steps",
 )
+CONTEXT_OBSTACLES = ("keep", "average")
 # Fields of the goal token (observation ``goal``), all in [-1, 1].
 GOAL_FEATURES: tuple[str, ...] = (
     "window_x",  # goal position in the context frame, clipped to the window border: (x - robot_x) / (window / 2)
@@ -158,6 +159,12 @@ class NavConfig:
         0.2 m/px, so a 128 px map has 0.8 m pixels (4 x 4 cells). Hard episodes are >= 95 m long, so a window of
         51.2 m showed neither the goal nor most of the explored map; 102.4 m shows the whole sensor disk from any
         pose within 30 m of the robot, i.e. the last ten decisions' worth of exploration (docs/method.md).
+    context_obstacles:
+        How obstacles survive the downsampling to the context map. ``"keep"`` (default): a pixel whose footprint
+        holds any occupied cell is occupied (-1), otherwise the area mean of free (+1) and unknown (0), so 1-cell
+        walls stay visible at 0.8 m pixels (as an inflated costmap keeps them). ``"average"``: the plain area mean,
+        in which a 1-cell wall across a 4 x 4 footprint reads +0.5, nearly free (0.3 % of pixels read occupied
+        against 8 % of known cells: measured on the SSL data); checkpoints from before this field use it.
     node_features:
         ``"paper"``: the paper's node feature ``(n_i, u_i, δ_i)`` plus the position in the context frame, the goal
         distance and the robot / goal flags (``NODE_FEATURE_SETS["paper"]``); ``"extended"`` adds a classical prior,
@@ -209,6 +216,7 @@ class NavConfig:
     # observation
     context_size: int = 128
     context_window_m: float = 102.4
+    context_obstacles: str = "keep"
     node_features: str = "paper"
     utility_norm: float = 200.0
     goal_distance_clip_m: float = 100.0
@@ -222,6 +230,8 @@ class NavConfig:
             raise ValueError(f"map_source must be one of {MAP_SOURCES}, got {self.map_source!r}")
         if self.map_source == "episodes" and self.episodes is None:
             raise ValueError("map_source='episodes' needs episodes=<path of an episode list>")
+        if self.context_obstacles not in CONTEXT_OBSTACLES:
+            raise ValueError(f"context_obstacles must be one of {CONTEXT_OBSTACLES}, got {self.context_obstacles!r}")
         if self.node_features not in NODE_FEATURE_SETS:
             raise ValueError(f"node_features must be one of {sorted(NODE_FEATURE_SETS)}, got {self.node_features!r}")
         if self.dungeon_split not in ("train", "test"):
@@ -269,9 +279,12 @@ class NavConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "NavConfig":
-        """Inverse of :meth:`to_dict`; unknown keys raise ``ValueError``."""
+        """Inverse of :meth:`to_dict`; unknown keys raise ``ValueError``. A stored config from before
+        ``context_obstacles`` existed (it has ``context_size`` but not that field) keeps its area-mean context."""
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(data) - names)
         if unknown:
             raise ValueError(f"unknown NavConfig fields: {unknown}")
+        if "context_size" in data and "context_obstacles" not in data:
+            data = {**data, "context_obstacles": "average"}
         return cls(**data)

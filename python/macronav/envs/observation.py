@@ -172,6 +172,34 @@ class VisitedMask:
         return self.mask[points[:, 1].astype(np.intp), points[:, 0].astype(np.intp)]
 
 
+def render_context(belief: np.ndarray, center: np.ndarray, window: int, size: int, keep_obstacles: bool) -> np.ndarray:
+    """``core.render_context`` (area mean of free +1 / unknown 0 / occupied -1 over a ``window``-cell square around
+    ``center``, resampled to ``size`` px); with ``keep_obstacles`` every pixel whose footprint holds an occupied
+    cell is -1, so thin walls survive the downsampling. float32 (size, size)."""
+    context = core.render_context(belief, center, window, size)
+    if not keep_obstacles:
+        return context
+    h, w = belief.shape
+    row0 = int(math.floor(center[1] - 0.5 * window + 0.5))  # core's context_window_origin
+    col0 = int(math.floor(center[0] - 0.5 * window + 0.5))
+    r_lo, r_hi = max(row0, 0), min(row0 + window, h)
+    c_lo, c_hi = max(col0, 0), min(col0 + window, w)
+    if r_lo >= r_hi or c_lo >= c_hi:
+        return context
+    crop = belief[r_lo:r_hi, c_lo:c_hi]
+    if window % size == 0:  # whole-cell footprints (the default 512 cells -> 128 px): a block "any"
+        f = window // size
+        occupied = np.zeros((window, window), dtype=bool)
+        np.greater_equal(crop, core.OCCUPIED_THRESHOLD, out=occupied[r_lo - row0 : r_hi - row0, c_lo - col0 : c_hi - col0])
+        blocked = occupied.reshape(size, f, size, f).any(axis=(1, 3))
+    else:  # fractional footprints: any occupied cell with a positive area weight
+        marks = np.where(crop >= core.OCCUPIED_THRESHOLD, np.int8(100), np.int8(-1))
+        shifted = np.asarray(center, dtype=np.float64) - (c_lo, r_lo)
+        blocked = core.render_context(np.ascontiguousarray(marks), shifted, window, size) < -1e-6
+    context[blocked] = -1.0
+    return context
+
+
 def goal_token(robot: np.ndarray, goal: np.ndarray, window_cells: float, resolution: float,
                goal_distance_clip_m: float) -> np.ndarray:
     """float32 (len(GOAL_FEATURES),): the goal in the context frame, clipped to the window border when outside."""
@@ -256,7 +284,7 @@ class ObservationBuilder:
         timings["utility"] = time.perf_counter() - t
 
         t = time.perf_counter()
-        context = core.render_context(belief, robot, self.window_cells, cfg.context_size)
+        context = render_context(belief, robot, self.window_cells, cfg.context_size, cfg.context_obstacles == "keep")
         goal_row = goal_token(robot, goal, self.window_cells, self.resolution, cfg.goal_distance_clip_m)
         timings["context"] = time.perf_counter() - t
 
