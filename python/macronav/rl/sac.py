@@ -48,7 +48,10 @@ class SACConfig:
         encoder_lr: learning rate of the fine-tuned context encoder (critic optimiser).
         init_alpha: initial temperature.
         target_entropy_frac: ``H̄`` as a fraction of ``log |valid actions|``.
-        grad_clip: max global gradient norm per optimiser.
+        grad_clip: max global gradient norm per optimiser. Chosen by measurement so that clipping is the exception:
+            on two 60k-step small-preset runs (``runs/rl-none-*-s0``, reward scale 0.1) the critic's pre-clip norm,
+            averaged per round, had a median of 35, a 99th percentile of 61-77 and a maximum of 100; with the former
+            clip of 5, 87-93 % of updates were clipped.
         batch_size: windows per update.
         shared_trunk: the twin Q heads sit on the policy's trunk, trained by the critic loss only; the actor's
             pointer head reads detached trunk outputs (as SAC-AE / DrQ share an encoder). One trunk pass with
@@ -68,7 +71,7 @@ class SACConfig:
     encoder_lr: float = 1e-4
     init_alpha: float = 0.2
     target_entropy_frac: float = 0.3
-    grad_clip: float = 5.0
+    grad_clip: float = 100.0
     batch_size: int = 16
     shared_trunk: bool = True
     seq_len: int = 8
