@@ -55,7 +55,8 @@ class SACConfig:
         batch_size: windows per update.
         shared_trunk: the twin Q heads sit on the policy's trunk, trained by the critic loss only; the actor's
             pointer head reads detached trunk outputs (as SAC-AE / DrQ share an encoder). One trunk pass with
-            gradients instead of three makes an update ~2.5x cheaper. ``False`` gives each critic its own trunk.
+            gradients instead of three made an update 1.6-1.8x cheaper (small preset, batch 8, measured with and
+            without the ViT). ``False`` gives each critic its own trunk.
         seq_len: transitions with a loss per window.
         burn_in: warm-up steps of the LSTM per window (see ``SequenceReplay``).
     """
