@@ -232,11 +232,10 @@ class NavEnv(gym.Env):
         self._setup = setup
         self._res = setup.resolution
         res = self._res
-        self._range_cells = cfg.sensor_range_m / res
-        self._local_cells = cfg.local_radius_m / res
-        self._success_cells = cfg.success_radius_m / res
-        self._builder = ObservationBuilder(cfg, res)
-        self._clearance = self.clearance_cells  # per episode: the resolution may change between maps
+        # per episode: the resolution may change between maps; the builder holds the lengths in cells
+        self._builder = builder = ObservationBuilder(cfg, res)
+        self._range_cells, self._local_cells = builder.range_cells, builder.local_cells
+        self._success_cells, self._clearance = builder.success_cells, builder.clearance
         if setup.goal_field is None:
             setup.goal_field = core.geodesic_field(setup.truth, setup.goal, False, self.clearance_cells)
         self._goal_field = setup.goal_field

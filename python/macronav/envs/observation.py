@@ -24,6 +24,7 @@ import numpy as np
 
 from macronav import core
 from macronav.envs.config import GOAL_FEATURES, NODE_FEATURE_SETS, NavConfig
+from macronav.envs.sources import clearance_cells
 
 
 @dataclass(frozen=True)
@@ -230,7 +231,7 @@ class ObservationBuilder:
         self.local_cells = config.local_radius_m / resolution
         self.success_cells = config.success_radius_m / resolution
         self.window_cells = max(int(round(config.context_window_m / resolution)), 1)
-        self.clearance = config.robot_radius_m / resolution + 0.5
+        self.clearance = clearance_cells(config.robot_radius_m, resolution)
         self.cost_to_go = OptimisticCostToGo() if self.extended else None
 
     def new_episode(self) -> None:

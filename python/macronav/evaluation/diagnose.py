@@ -26,12 +26,13 @@ import numpy as np
 import torch
 
 from macronav.envs.episode import spl_term
+from macronav.models.policy import Critic, QHead
+from macronav.rl.sac import branch_tokens, obs_to_tensors
+from macronav.rl.trainer import correlation, discounted_returns
 
 
 def _batched(obs: dict[str, Any], fields: tuple[str, ...], variants: list[dict[str, np.ndarray]]) -> dict:
     """Stack ``len(variants)`` copies of ``obs`` (fields replaced per variant) as a (V, 1, ...) batch."""
-    from macronav.rl.sac import obs_to_tensors  # noqa: PLC0415
-
     return obs_to_tensors({k: np.stack([np.asarray(v.get(k, obs[k])) for v in variants])[:, None] for k in fields})
 
 
@@ -62,12 +63,8 @@ class Diagnosis:
                 values = [x for lv in pick for x in self.episodes[lv][key]]
                 row[key] = float(np.mean(values)) if values else float("nan")
             row["episodes"] = float(sum(len(self.episodes[lv]["sr"]) for lv in pick))
-            pairs = [p for lv in pick for p in self.q_pairs[lv]]
-            if len(pairs) >= 3:
-                q, g = np.asarray(pairs).T
-                row["q_return_corr"] = float(np.corrcoef(q, g)[0, 1]) if q.std() > 0 and g.std() > 0 else float("nan")
-            else:
-                row["q_return_corr"] = float("nan")
+            pairs = np.asarray([p for lv in pick for p in self.q_pairs[lv]]).reshape(-1, 2)
+            row["q_return_corr"] = correlation(pairs[:, 0], pairs[:, 1])
             out[level] = row
         return out
 
@@ -98,51 +95,45 @@ def diagnose(model, env, episodes: list[int], feature_names: tuple[str, ...], cr
     names = (["blank", "other_map"] if uses_context else []) + [f"feature:{f}" for f in feature_names] + ["lstm"]
     result = Diagnosis(names)
     rng = np.random.default_rng(seed)
-    previous_maps: list[np.ndarray] = []
+    previous: list[dict[str, Any]] = []  # the last full episode's observations (its maps serve as "other_map")
     for index in episodes:
         for blank in ([False, True] if (blank_runs and uses_context) else [False]):
             obs, info = env.reset(seed=seed + index, options={"episode_index": index})
             state = model.initial_state(1)
-            done, maps, trajectory = False, [], []
+            done, trajectory, actions, rewards = False, [], [], []
             level = str(info.get("level", "all"))
             while not done:
+                probes: list[tuple[str, dict[str, np.ndarray]]] = []  # (label, replaced fields), zero LSTM last
                 if blank:
                     obs = {**obs, "context": np.zeros_like(obs["context"])}
                 else:
-                    maps.append(np.asarray(obs["context"]))
                     trajectory.append(obs)
-                variants: list[dict[str, np.ndarray]] = [{}]
-                if not blank:
                     if uses_context:
-                        variants.append({"context": np.zeros_like(obs["context"])})
-                        if previous_maps:
-                            variants.append({"context": previous_maps[rng.integers(len(previous_maps))]})
-                    for j in range(len(feature_names)):
+                        probes.append(("blank", {"context": np.zeros_like(obs["context"])}))
+                        if previous:
+                            probes.append(("other_map", {"context": previous[rng.integers(len(previous))]["context"]}))
+                    for j, name in enumerate(feature_names):
                         nodes = np.array(obs["nodes"], copy=True)
                         nodes[:, j] = 0.0
-                        variants.append({"nodes": nodes})
-                    variants.append({})  # scored with a zero LSTM state
-                batch = _batched(obs, fields, variants)
-                v = len(variants)
+                        probes.append((f"feature:{name}", {"nodes": nodes}))
+                    probes.append(("lstm", {}))
+                batch = _batched(obs, fields, [{}] + [changes for _, changes in probes])
                 h, c = state
-                h_all, c_all = h.repeat(1, v, 1), c.repeat(1, v, 1)
-                if not blank:
+                h_all, c_all = h.repeat(1, 1 + len(probes), 1), c.repeat(1, 1 + len(probes), 1)
+                if probes:  # the "lstm" probe, last, starts from a zero state
                     h_all[:, -1] = 0.0
                     c_all[:, -1] = 0.0
                 with torch.no_grad():
                     logits, (h_new, c_new) = model(batch, (h_all, c_all))
-                actions = _greedy(logits[:, 0], batch["action_mask"][:, 0])
-                action = int(actions[0])
-                if not blank:
-                    labels = (["blank"] + (["other_map"] if previous_maps else [])) if uses_context else []
-                    labels += [f"feature:{f}" for f in feature_names] + ["lstm"]
-                    for label, a in zip(labels, actions[1:]):
-                        result.decisions[level][label] += 1
-                        result.changed[level][label] += int(a != action)
+                greedy = _greedy(logits[:, 0], batch["action_mask"][:, 0])
+                action = int(greedy[0])
+                for (label, _), a in zip(probes, greedy[1:]):
+                    result.decisions[level][label] += 1
+                    result.changed[level][label] += int(a != action)
                 state = (h_new[:, :1].contiguous(), c_new[:, :1].contiguous())
                 obs, reward, terminated, truncated, info = env.step(action)
-                if not blank:
-                    trajectory[-1] = {**trajectory[-1], "_action": action, "_reward": float(reward)}
+                actions.append(action)
+                rewards.append(float(reward))
                 done = terminated or truncated
             success = bool(info.get("is_success", terminated))
             spl = spl_term(success, float(info["optimal_length"]), float(info["path_length"]))
@@ -150,27 +141,18 @@ def diagnose(model, env, episodes: list[int], feature_names: tuple[str, ...], cr
             result.episodes[level]["sr" + suffix].append(float(success))
             result.episodes[level]["spl" + suffix].append(spl)
             if not blank:
-                previous_maps = maps
+                previous = trajectory
                 if critic is not None and success:
                     seq = {k: np.stack([np.asarray(o[k]) for o in trajectory])[None] for k in fields}
-                    from macronav.rl.sac import obs_to_tensors  # noqa: PLC0415
-
                     with torch.no_grad():
                         q = critic(obs_to_tensors(seq))[0]
-                    acts = [o["_action"] for o in trajectory]
-                    g, returns = 0.0, []
-                    for o in reversed(trajectory):
-                        g = reward_scale * o["_reward"] + gamma * g
-                        returns.append(g)
-                    returns.reverse()
-                    result.q_pairs[level] += [(float(q[t, a]), returns[t]) for t, a in enumerate(acts)]
+                    returns = discounted_returns(np.asarray(rewards), gamma, reward_scale)
+                    result.q_pairs[level] += [(float(q[t, a]), float(returns[t])) for t, a in enumerate(actions)]
     return result
 
 
 def load_critic(data: dict[str, Any], policy_model):
     """``critic(obs) -> Q (1, T, K)`` from a checkpoint's ``critic`` entry, or None when it has none."""
-    from macronav.models.policy import Critic, QHead  # noqa: PLC0415
-    from macronav.rl.sac import branch_tokens  # noqa: PLC0415
 
     entry = data.get("critic")
     if not entry:

@@ -147,15 +147,15 @@ def _replacement_validation(args: argparse.Namespace):
 
 
 def run(args: argparse.Namespace) -> int:
+    overrides = None
     if args.resume:
         # Settings come from the stored run; only the budget and run-time knobs come from the command line.
         given = {k: v for k, v in dataclass_values(args, TrainConfig).items() if k in RESUMABLE}
-        config = TrainConfig(**given)
+        config, overrides = TrainConfig(**given), set(given)
     else:
         config = _new_config(args)
     trainer = Trainer(config, args.out, resume=args.resume, progress=not args.no_progress,
-                      new_validation=_replacement_validation(args), resume_overrides=
-                      set(dataclass_values(args, TrainConfig)) & set(RESUMABLE) if args.resume else None)
+                      new_validation=_replacement_validation(args), resume_overrides=overrides)
     summary = trainer.run()
     print(json.dumps({k: summary.get(k) for k in ("env_steps", "updates", "avg_env_steps_per_s", "avg_updates_per_s",
                                                  "train_sr", "best_validation")}, default=float))

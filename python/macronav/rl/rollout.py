@@ -128,8 +128,9 @@ class RolloutWorker:
     model_meta: ``PolicyModel.metadata()``. seed_key: tuple mixed into the episode-seed stream, e.g.
     ``(seed, worker_id, generation)``, so restarted or resumed workers never repeat a stream. cache_tokens: store the
     (frozen) encoder's tokens of every observation instead of its context map, so the learner never runs the encoder.
-    The environments advance in lockstep: one batched policy call (and one batched encoder call) per step of all of
-    them, which amortises the per-call overhead of small networks.
+    The environments advance in lockstep: one batched policy call per step of all of them, which amortises the
+    per-call overhead of small networks (cached tokens are encoded per observation, so a restored worker replaying an
+    episode computes bit-identical ones).
     """
 
     def __init__(

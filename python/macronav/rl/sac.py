@@ -85,12 +85,8 @@ class SACConfig:
             raise ValueError(f"tau must be in (0, 1], got {self.tau!r}")
         if not self.reward_scale > 0:
             raise ValueError(f"reward_scale must be > 0, got {self.reward_scale!r}")
-        for name in ("n_step", "batch_size", "seq_len"):
-            if int(getattr(self, name)) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
-        for name in ("burn_in", "target_copy_every"):
-            if int(getattr(self, name)) < 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        require_at_least(self, ("n_step", "batch_size", "seq_len"), 1)
+        require_at_least(self, ("burn_in", "target_copy_every"), 0)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -265,10 +261,10 @@ class PolicyModel(nn.Module):
         device = next(self.actor.parameters()).device
         batch = obs_to_tensors({k: np.asarray(obs[k])[None, None] for k in keep}, device)
         logits, state = self.forward(batch, state)
-        probs, _ = masked_probs_and_log_probs(logits[0, 0], batch["action_mask"][0, 0])
+        mask = batch["action_mask"][0, 0]
         if greedy:
-            masked = logits[0, 0].masked_fill(~batch["action_mask"][0, 0], float("-inf"))
-            return int(torch.argmax(masked)), state
+            return int(torch.argmax(logits[0, 0].masked_fill(~mask, float("-inf")))), state
+        probs, _ = masked_probs_and_log_probs(logits[0, 0], mask)
         return int(torch.multinomial(probs, 1, generator=generator)), state
 
     def metadata(self) -> dict[str, Any]:

@@ -40,7 +40,7 @@ from macronav.models.registry import build_context_branch
 from macronav.rl.ppo import PPOConfig, PPOLearner
 from macronav.rl.replay import SequenceReplay
 from macronav.rl.rollout import EnvSpec, RoundResult, make_backend
-from macronav.rl.sac import PolicyModel, SACConfig, SACLearner
+from macronav.rl.sac import PolicyModel, SACConfig, SACLearner, obs_to_tensors, require_at_least
 from macronav.rl.td3 import TD3Config, TD3Learner
 
 ALGOS = ("sac", "ppo", "td3")
@@ -159,15 +159,10 @@ class TrainConfig:
             self.cache_tokens = bool(self.freeze_encoder and self.encoder != "none")
         if self.token_pool is None:
             self.token_pool = 1 if self.arch == "paper" else schedule["token_pool"]
-        for name in ("total_steps", "envs_per_worker", "steps_per_round", "replay_capacity", "learner_threads",
-                     "token_pool"):
-            if int(getattr(self, name)) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
-        for name in ("workers", "learning_starts", "eval_every", "checkpoint_every", "val_episodes"):
-            if int(getattr(self, name)) < 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
-        if not self.updates_per_step >= 0:
-            raise ValueError(f"updates_per_step must be >= 0, got {self.updates_per_step!r}")
+        require_at_least(self, ("total_steps", "envs_per_worker", "steps_per_round", "replay_capacity",
+                                "learner_threads", "token_pool"), 1)
+        require_at_least(self, ("workers", "learning_starts", "eval_every", "checkpoint_every", "val_episodes",
+                                "updates_per_step"), 0)
         if self.backend not in ("local", "inline", "ray"):
             raise ValueError(f"backend must be 'local', 'inline' or 'ray', got {self.backend!r}")
 
@@ -293,13 +288,29 @@ QR_EPISODES = 8  # successful episodes the Q-return correlation is measured on
 QR_EVERY_ROUNDS = 10
 
 
+def discounted_returns(rewards: np.ndarray, gamma: float, scale: float = 1.0) -> np.ndarray:
+    """``G_t = Σ_k γ^k c r_{t+k}`` to the end of a complete episode: float64 (T,) for rewards (T,)."""
+    out = np.zeros(len(rewards))
+    g = 0.0
+    for t in range(len(rewards) - 1, -1, -1):
+        g = scale * float(rewards[t]) + gamma * g
+        out[t] = g
+    return out
+
+
+def correlation(x: np.ndarray, y: np.ndarray) -> float:
+    """Pearson correlation of two equally long samples; NaN with fewer than 3 points or a constant sample."""
+    x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
+    if len(x) < 3 or x.std() == 0 or y.std() == 0:
+        return float("nan")
+    return float(np.corrcoef(x, y)[0, 1])
+
+
 @torch.no_grad()
 def q_return_correlation(learner: SACLearner, episodes: list[Any]) -> float:
     """Pearson correlation of ``Q1(s_t, a_t)`` with the scaled discounted return ``Σ_k γ^k c r_{t+k}`` over every
     step of the given complete (successful, so the return is exact) episodes; NaN when undefined. Each episode is
     unrolled from a zero LSTM state, as in acting."""
-    from macronav.rl.sac import obs_to_tensors
-
     cfg = learner.config
     qs, returns = [], []
     for ep in episodes:
@@ -307,15 +318,10 @@ def q_return_correlation(learner: SACLearner, episodes: list[Any]) -> float:
         q = learner.q1(obs)
         actions = torch.as_tensor(ep.actions, device=learner.device)
         qs.append(q[0, :-1].gather(-1, actions[:, None])[:, 0].cpu().numpy())
-        g, out = 0.0, np.zeros(len(ep.rewards))
-        for t in range(len(ep.rewards) - 1, -1, -1):
-            g = cfg.reward_scale * float(ep.rewards[t]) + cfg.gamma * g
-            out[t] = g
-        returns.append(out)
-    q_all, g_all = np.concatenate(qs), np.concatenate(returns)
-    if len(q_all) < 3 or q_all.std() == 0 or g_all.std() == 0:
-        return float("nan")
-    return float(np.corrcoef(q_all, g_all)[0, 1])
+        returns.append(discounted_returns(ep.rewards, cfg.gamma, cfg.reward_scale))
+    return correlation(np.concatenate(qs), np.concatenate(returns))
+
+
 VAL_FIELDS = ("env_steps", "updates", "wall_s", "sr", "spl", "return", "steps", "episodes", "best")
 
 
