@@ -17,8 +17,6 @@ namespace macronav {
 
 namespace {
 
-constexpr std::int64_t kLatticeOne = std::int64_t{1} << kLatticeBits;
-
 constexpr double kLatticeScale = static_cast<double>(kLatticeOne);
 
 // floor(v * 2^16) for |v| <= kMaxSegmentCoordinate; the product is exact (power of two), and a truncating cast
@@ -27,11 +25,6 @@ inline std::int64_t to_lattice(double v) {
   const double scaled = v * kLatticeScale;
   const auto truncated = static_cast<std::int64_t>(scaled);
   return truncated - (static_cast<double>(truncated) > scaled);
-}
-
-// Floor division by the lattice unit (an arithmetic shift would do on every compiler we use, but this is portable).
-inline int lattice_cell(std::int64_t v) {
-  return static_cast<int>(v >= 0 ? v / kLatticeOne : -((-v + kLatticeOne - 1) / kLatticeOne));
 }
 
 inline bool valid_segment_coordinate(double v) { return std::abs(v) <= kMaxSegmentCoordinate; }  // false for NaN
@@ -92,25 +85,7 @@ SupercoverSegment::SupercoverSegment(const Point& a, const Point& b) {
   if (!(valid_segment_coordinate(a.x()) && valid_segment_coordinate(a.y()) && valid_segment_coordinate(b.x()) &&
         valid_segment_coordinate(b.y())))
     throw_bad_segment(a, b);
-  ax_ = to_lattice(a.x());
-  ay_ = to_lattice(a.y());
-  const std::int64_t bx = to_lattice(b.x()), by = to_lattice(b.y());
-  c0_ = lattice_cell(ax_);
-  r0_ = lattice_cell(ay_);
-  const int c1 = lattice_cell(bx), r1 = lattice_cell(by);
-  sx_ = c1 >= c0_ ? 1 : -1;
-  sy_ = r1 >= r0_ ? 1 : -1;
-  nx_ = std::abs(c1 - c0_);
-  ny_ = std::abs(r1 - r0_);
-  adx_ = std::abs(bx - ax_);
-  ady_ = std::abs(by - ay_);
-  // Lattice distances from the start to the first x and y cell boundaries in the direction of travel.
-  dx0_ = sx_ > 0 ? std::int64_t{c0_ + 1} * kLatticeOne - ax_ : ax_ - std::int64_t{c0_} * kLatticeOne;
-  dy0_ = sy_ > 0 ? std::int64_t{r0_ + 1} * kLatticeOne - ay_ : ay_ - std::int64_t{r0_} * kLatticeOne;
-  // err = dx * ady - dy * adx compares the parameters dx / adx and dy / ady of the next crossings exactly.
-  err0_ = dx0_ * ady_ - dy0_ * adx_;
-  step_x_ = kLatticeOne * ady_;
-  step_y_ = kLatticeOne * adx_;
+  *this = from_lattice(to_lattice(a.x()), to_lattice(a.y()), to_lattice(b.x()), to_lattice(b.y()));
 }
 
 double SupercoverSegment::entry_param(int col, int row) const noexcept {
@@ -475,52 +450,6 @@ class BlockedSums {
   std::unique_ptr<std::int32_t[]> sums_;
 };
 
-// Whether the supercover segment from the centre of the free cell `(col, row)` to the point with lattice
-// coordinates `(px, py)` in cell `(pc, pr)` crosses only free cells. The same traversal as
-// SupercoverSegment(centre, point).walk() (same cells, same corner rule), specialised for a start at a cell centre:
-// there the distances to the first boundaries are half a cell on both axes, so the crossing-order term and its
-// steps share the factor 2^15 and are kept divided by it. Both ends lie in the map, so no border checks are needed
-// (every covered cell lies in the box of the two end cells).
-inline bool clear_from_cell_centre(const std::int8_t* data, std::ptrdiff_t cols, int col, int row, int pc, int pr,
-                                   std::int64_t px, std::int64_t py) {
-  const std::int64_t tx = std::int64_t{col} * kLatticeOne + kLatticeOne / 2;
-  const std::int64_t ty = std::int64_t{row} * kLatticeOne + kLatticeOne / 2;
-  const std::int64_t adx = px >= tx ? px - tx : tx - px, ady = py >= ty ? py - ty : ty - py;
-  const std::ptrdiff_t step_col = pc >= col ? 1 : -1, step_row = pr >= row ? cols : -cols;
-  int nx = pc >= col ? pc - col : col - pc, ny = pr >= row ? pr - row : row - pr;
-  const std::int64_t step_x = 2 * ady, step_y = 2 * adx;
-  std::int64_t err = ady - adx;
-  const auto* cell = reinterpret_cast<const std::uint8_t*>(data) + row * cols + col;  // free: not checked again
-  auto free = [](std::uint8_t v) { return v < kFreeThreshold; };  // 0 <= v < 25 for the int8 value
-  while (nx > 0 && ny > 0) {
-    if (err != 0) {
-      // The next x boundary comes first when err < 0. Masks instead of a branch: the x/y pattern of a segment
-      // is hard to predict.
-      const std::int64_t x_first = -static_cast<std::int64_t>(err < 0);  // all ones or zero
-      cell += (step_col & x_first) | (step_row & ~x_first);
-      err += (step_x & x_first) | (-step_y & ~x_first);
-      nx += static_cast<int>(x_first);
-      ny -= static_cast<int>(x_first + 1);
-    } else {  // exactly through a corner: the two side cells touch the segment as well
-      if (!free(cell[step_col]) || !free(cell[step_row])) return false;
-      cell += step_col + step_row;
-      --nx;
-      --ny;
-      err += step_x - step_y;
-    }
-    if (!free(*cell)) return false;
-  }
-  for (; nx > 0; --nx) {
-    cell += step_col;
-    if (!free(*cell)) return false;
-  }
-  for (; ny > 0; --ny) {
-    cell += step_row;
-    if (!free(*cell)) return false;
-  }
-  return true;
-}
-
 // The shared core of count_visible() and count_visible_mask(): counts for every point the target cells within
 // range and in line of sight. `raw` holds in-map target cells.
 void count_visible_cells(ConstOccupancyView grid, const Point* points, std::size_t n,
@@ -570,8 +499,14 @@ void count_visible_cells(ConstOccupancyView grid, const Point* points, std::size
           continue;
         }
         // Walk from the target: frontier targets border unknown cells, so hidden ones stop within a few
-        // steps. The covered cells do not depend on the direction (tested), so this equals line_of_sight.
-        seen += clear_from_cell_centre(data, cols, cell.col, cell.row, pc, pr, px, py);
+        // steps. The covered cells do not depend on the direction (tested), so this equals line_of_sight. Both
+        // ends lie in the map, so the walk needs no border checks.
+        const std::int64_t tx = std::int64_t{cell.col} * kLatticeOne + kLatticeOne / 2;  // the target centre
+        const std::int64_t ty = std::int64_t{cell.row} * kLatticeOne + kLatticeOne / 2;
+        seen += SupercoverSegment::from_lattice(tx, ty, px, py)
+                    .walk_unchecked(data, cols, [](const std::int8_t* v) {
+                      return static_cast<std::uint8_t>(*v) < kFreeThreshold;  // 0 <= v < 25, as is_free()
+                    });
       }
     }
     out[i] = seen;

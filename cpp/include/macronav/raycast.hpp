@@ -19,10 +19,12 @@
 /// The traversal is the grid walk of J. Amanatides and A. Woo, "A Fast Voxel Traversal Algorithm for Ray
 /// Tracing", Eurographics 1987, done in exact integer arithmetic on the lattice, with the corner rule added (which
 /// makes it the "supercover" of the segment, cf. E. Andres, "Discrete linear objects in dimension n: the standard
-/// model", Graphical Models 65, 2003).
+/// model", Graphical Models 65, 2003). Every 2-D traversal of the library goes through SupercoverSegment (walk(),
+/// walk_map(), walk_unchecked()), and those share one stepping rule, written once (step_cells()).
 #pragma once
 
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
 #include <algorithm>
 #include <cstdlib>
@@ -34,6 +36,8 @@ namespace macronav {
 
 /// Bits of the sub-cell lattice that segment endpoints are snapped to (see the file comment).
 constexpr int kLatticeBits = 16;
+/// One cell on that lattice.
+constexpr std::int64_t kLatticeOne = std::int64_t{1} << kLatticeBits;
 /// Largest coordinate magnitude, in cells, that a supercover segment accepts (keeps the integer arithmetic exact).
 constexpr double kMaxSegmentCoordinate = 536870912.0;  // 2^29 cells: lattice products stay below 2^63
 
@@ -43,42 +47,40 @@ class SupercoverSegment {
   /// Prepares `a -> b`. Throws InvalidArgument when a coordinate is not finite or exceeds kMaxSegmentCoordinate.
   SupercoverSegment(const Point& a, const Point& b);
 
+  /// Prepares the segment between two endpoints already on the lattice (`floor(coordinate * 2^kLatticeBits)`, each
+  /// of magnitude at most `kMaxSegmentCoordinate * 2^kLatticeBits`); not checked. The constructor above is this
+  /// after snapping; callers that reuse one snapped endpoint for many segments save the snapping.
+  static SupercoverSegment from_lattice(std::int64_t ax, std::int64_t ay, std::int64_t bx, std::int64_t by) noexcept {
+    SupercoverSegment s;
+    s.ax_ = ax;
+    s.ay_ = ay;
+    s.c0_ = lattice_cell(ax);
+    s.r0_ = lattice_cell(ay);
+    const int c1 = lattice_cell(bx), r1 = lattice_cell(by);
+    s.sx_ = c1 >= s.c0_ ? 1 : -1;
+    s.sy_ = r1 >= s.r0_ ? 1 : -1;
+    s.nx_ = std::abs(c1 - s.c0_);
+    s.ny_ = std::abs(r1 - s.r0_);
+    s.adx_ = std::abs(bx - ax);
+    s.ady_ = std::abs(by - ay);
+    // Lattice distances from the start to the first x and y cell boundaries in the direction of travel.
+    s.dx0_ = s.sx_ > 0 ? std::int64_t{s.c0_ + 1} * kLatticeOne - ax : ax - std::int64_t{s.c0_} * kLatticeOne;
+    s.dy0_ = s.sy_ > 0 ? std::int64_t{s.r0_ + 1} * kLatticeOne - ay : ay - std::int64_t{s.r0_} * kLatticeOne;
+    // err = dx * ady - dy * adx compares the parameters dx / adx and dy / ady of the next crossings exactly.
+    s.err0_ = s.dx0_ * s.ady_ - s.dy0_ * s.adx_;
+    s.step_x_ = kLatticeOne * s.ady_;
+    s.step_y_ = kLatticeOne * s.adx_;
+    return s;
+  }
+
   /// Calls `visit(col, row)` for each covered cell from `a`'s cell to `b`'s cell; `visit` returns false to stop.
   /// At a corner crossing the two side cells come before the diagonal cell (the `x` neighbour first).
   /// @return true when the traversal reached `b`'s cell without being stopped.
   template <class Visit>
   bool walk(Visit&& visit) const {
-    int cx = c0_, cy = r0_, nx = nx_, ny = ny_;
-    std::int64_t err = err0_;
-    if (!visit(cx, cy)) return false;
-    while (nx > 0 && ny > 0) {
-      if (err < 0) {  // the next x boundary comes first
-        cx += sx_;
-        --nx;
-        err += step_x_;
-      } else if (err > 0) {
-        cy += sy_;
-        --ny;
-        err -= step_y_;
-      } else {  // exactly through a corner: the two side cells touch the segment as well
-        if (!visit(cx + sx_, cy) || !visit(cx, cy + sy_)) return false;
-        cx += sx_;
-        cy += sy_;
-        --nx;
-        --ny;
-        err += step_x_ - step_y_;
-      }
-      if (!visit(cx, cy)) return false;
-    }
-    for (; nx > 0; --nx) {
-      cx += sx_;
-      if (!visit(cx, cy)) return false;
-    }
-    for (; ny > 0; --ny) {
-      cy += sy_;
-      if (!visit(cx, cy)) return false;
-    }
-    return true;
+    if (!visit(c0_, r0_)) return false;
+    return step_cells<Select::kBranch>(Cell{c0_, r0_, 0}, Cell{sx_, 0, 0}, Cell{0, sy_, 0},
+                      [&](const Cell& cell) { return visit(cell.col, cell.row); });
   }
 
   /// How walk_map() ended.
@@ -89,58 +91,34 @@ class SupercoverSegment {
   /// the first outside cell) is written to `*stop_col, *stop_row` when given. Same cells, same order as walk().
   template <class Visit>
   WalkEnd walk_map(int cols, int rows, Visit&& visit, int* stop_col = nullptr, int* stop_row = nullptr) const {
-    int c = c0_, r = r0_, nx = nx_, ny = ny_;
-    std::int64_t err = err0_;
-    const std::ptrdiff_t step_row = sy_ * static_cast<std::ptrdiff_t>(cols);
-    auto inside = [&](int cc, int rr) {
-      return static_cast<unsigned>(cc) < static_cast<unsigned>(cols) &&
-             static_cast<unsigned>(rr) < static_cast<unsigned>(rows);
+    WalkEnd end = WalkEnd::kReachedEnd;
+    Cell last{c0_ + sx_ * nx_, r0_ + sy_ * ny_, 0};  // b's cell, where a walk that is not stopped ends
+    auto check = [&](const Cell& cell) {
+      const bool inside = static_cast<unsigned>(cell.col) < static_cast<unsigned>(cols) &&
+                          static_cast<unsigned>(cell.row) < static_cast<unsigned>(rows);
+      if (inside && visit(cell.index)) return true;
+      end = inside ? WalkEnd::kStopped : WalkEnd::kLeftMap;
+      last = cell;
+      return false;
     };
-    auto finish = [&](WalkEnd e, int cc, int rr) {
-      if (stop_col) *stop_col = cc;
-      if (stop_row) *stop_row = rr;
-      return e;
-    };
-    if (!inside(c, r)) return finish(WalkEnd::kLeftMap, c, r);
-    std::ptrdiff_t idx = static_cast<std::ptrdiff_t>(r) * cols + c;
-    if (!visit(idx)) return finish(WalkEnd::kStopped, c, r);
-    while (nx > 0 && ny > 0) {
-      if (err == 0) {  // corner: both side cells, then the diagonal one
-        if (!inside(c + sx_, r)) return finish(WalkEnd::kLeftMap, c + sx_, r);
-        if (!visit(idx + sx_)) return finish(WalkEnd::kStopped, c + sx_, r);
-        if (!inside(c, r + sy_)) return finish(WalkEnd::kLeftMap, c, r + sy_);
-        if (!visit(idx + step_row)) return finish(WalkEnd::kStopped, c, r + sy_);
-        c += sx_;
-        r += sy_;
-        idx += sx_ + step_row;
-        --nx;
-        --ny;
-        err += step_x_ - step_y_;
-      } else {  // selects instead of branches: the x/y pattern of a beam is hard to predict
-        const bool x_first = err < 0;
-        c += x_first ? sx_ : 0;
-        r += x_first ? 0 : sy_;
-        idx += x_first ? static_cast<std::ptrdiff_t>(sx_) : step_row;
-        err += x_first ? step_x_ : -step_y_;
-        nx -= x_first;
-        ny -= !x_first;
-      }
-      if (!inside(c, r)) return finish(WalkEnd::kLeftMap, c, r);
-      if (!visit(idx)) return finish(WalkEnd::kStopped, c, r);
-    }
-    for (; nx > 0; --nx) {
-      c += sx_;
-      idx += sx_;
-      if (!inside(c, r)) return finish(WalkEnd::kLeftMap, c, r);
-      if (!visit(idx)) return finish(WalkEnd::kStopped, c, r);
-    }
-    for (; ny > 0; --ny) {
-      r += sy_;
-      idx += step_row;
-      if (!inside(c, r)) return finish(WalkEnd::kLeftMap, c, r);
-      if (!visit(idx)) return finish(WalkEnd::kStopped, c, r);
-    }
-    return finish(WalkEnd::kReachedEnd, c, r);
+    const Cell first{c0_, r0_, static_cast<std::ptrdiff_t>(r0_) * cols + c0_};
+    if (check(first))
+      step_cells<Select::kBranch>(first, Cell{sx_, 0, sx_}, Cell{0, sy_, sy_ * static_cast<std::ptrdiff_t>(cols)},
+                                  check);
+    if (stop_col) *stop_col = last.col;
+    if (stop_row) *stop_row = last.row;
+    return end;
+  }
+
+  /// walk() over a row-major map with `cols` columns starting at `data`, without border checks: calls
+  /// `visit(pointer to the cell)` for each covered cell, in walk()'s order; `visit` returns false to stop.
+  /// Precondition: `a` and `b` lie in the map (then so does every covered cell, which lies in the box of the two
+  /// end cells). @return true when the traversal reached `b`'s cell without being stopped.
+  template <class T, class Visit>
+  bool walk_unchecked(T* data, std::ptrdiff_t cols, Visit&& visit) const {
+    T* first = data + static_cast<std::ptrdiff_t>(r0_) * cols + c0_;
+    if (!visit(first)) return false;
+    return step_cells<Select::kMask>(first, static_cast<std::ptrdiff_t>(sx_), sy_ * cols, visit);
   }
 
   /// Segment parameter `t` in `[0, 1]` at which the traversal enters cell `(col, row)` (0 for the first cell).
@@ -152,6 +130,87 @@ class SupercoverSegment {
   std::int64_t dx0_, dy0_;            // lattice distances from the start to the first x and y boundaries
   int c0_, r0_, sx_, sy_, nx_, ny_;   // first cell, step directions, number of x and y steps
   std::int64_t err0_, step_x_, step_y_;
+
+  SupercoverSegment() = default;  // for from_lattice()
+
+  // A cell position (or a step) for walk() and walk_map(): column, row and row-major index (walk() leaves it 0).
+  struct Cell {
+    int col, row;
+    std::ptrdiff_t index;
+    Cell operator+(const Cell& o) const noexcept { return {col + o.col, row + o.row, index + o.index}; }
+  };
+
+  // Floor division by the lattice unit: the cell of a lattice coordinate (portable, unlike a shift of a negative).
+  static int lattice_cell(std::int64_t v) noexcept {
+    return static_cast<int>(v >= 0 ? v / kLatticeOne : -((-v + kLatticeOne - 1) / kLatticeOne));
+  }
+
+  // How step_cells() chooses between an x and a y step: by a branch (fast where the x/y pattern is regular, as
+  // along the beams of a scan) or by masks (fast for segments in all directions, whose pattern is hard to predict).
+  enum class Select { kBranch, kMask };
+
+  // `a` where `mask` is all ones, `b` where it is zero: the select of Select::kMask (a compiler may turn `?:` into
+  // a jump).
+  static std::int64_t pick(std::int64_t mask, std::int64_t a, std::int64_t b) noexcept {
+    return (a & mask) | (b & ~mask);
+  }
+
+  // The stepping rule of the traversal, the one copy behind walk(), walk_map() and walk_unchecked(). Starting at
+  // `pos` (a's cell, not visited here) it moves by `ox` (one cell along x) or `oy` (one cell along y) in the order
+  // in which the segment crosses the cell boundaries, and calls `visit(pos)` for every further covered cell; at an
+  // exact corner crossing it first visits the two side cells (`pos + ox`, then `pos + oy`), then the diagonal one.
+  // `err = dx * ady - dy * adx` compares the segment parameters of the next x and y crossings exactly (dx, dy: the
+  // lattice distances still to go to them). `Pos + Off` is the next position (a Cell, a pointer, an index).
+  template <Select kSelect, class Pos, class Off, class Visit>
+  bool step_cells(Pos pos, Off ox, Off oy, Visit&& visit) const {
+    // Locals, not members: a visit that writes memory (a map of bytes) could otherwise alias them, forcing reloads.
+    int nx = nx_, ny = ny_;
+    std::int64_t err = err0_;
+    const std::int64_t step_x = step_x_, step_y = step_y_;
+    // Exactly through a corner: the two side cells touch the segment as well.
+    auto corner = [&] {
+      if (!visit(pos + ox) || !visit(pos + oy)) return false;
+      pos = pos + ox + oy;
+      --nx;
+      --ny;
+      err += step_x - step_y;
+      return true;
+    };
+    while (nx > 0 && ny > 0) {
+      // The next x boundary comes first when err < 0, the next y boundary when err > 0.
+      if constexpr (kSelect == Select::kBranch) {
+        if (err < 0) {
+          pos = pos + ox;
+          err += step_x;
+          --nx;
+        } else if (err > 0) {
+          pos = pos + oy;
+          err -= step_y;
+          --ny;
+        } else if (!corner()) {
+          return false;
+        }
+      } else if (err != 0) {
+        const std::int64_t x_first = -static_cast<std::int64_t>(err < 0);  // all ones or zero
+        pos = pos + pick(x_first, ox, oy);
+        err += pick(x_first, step_x, -step_y);
+        nx += static_cast<int>(x_first);
+        ny -= static_cast<int>(x_first + 1);
+      } else if (!corner()) {
+        return false;
+      }
+      if (!visit(pos)) return false;
+    }
+    for (; nx > 0; --nx) {
+      pos = pos + ox;
+      if (!visit(pos)) return false;
+    }
+    for (; ny > 0; --ny) {
+      pos = pos + oy;
+      if (!visit(pos)) return false;
+    }
+    return true;
+  }
 };
 
 /// Visits the supercover cells of `a -> b` (see SupercoverSegment::walk). @return true when not stopped.
