@@ -344,3 +344,41 @@ def test_rollout_worker_caches_pooled_frozen_tokens_equal_to_a_fresh_pass():
         fresh = pool_tokens(model.branch(torch.as_tensor(obs["context"])[None]), 2)[0]
         assert obs["context_tokens"].shape == tuple(fresh.shape) == (1, 512)  # 2 x 2 tokens pooled to 1
         torch.testing.assert_close(torch.as_tensor(obs["context_tokens"]).float(), fresh, rtol=1e-2, atol=1e-2)
+
+
+@pytest.mark.parametrize("shared,context", [(True, False), (False, False), (True, True)])
+def test_tail_without_autograd_gives_the_full_unroll_losses_and_gradients(shared, context):
+    """The n-step tail of a window (no loss) runs without autograd: same losses, same gradients as one unroll."""
+    from macronav.rl.sac import loss_extent
+
+    learner = make_learner(context=context, shared_trunk=shared, n_step=3)
+    batch = make_batch(b=4, w=9, seed=5, context=context)
+    batch["loss_mask"][:, 5:] = False  # the last 3 transitions only feed the 3-step targets
+    batch["loss_mask"][0, :2] = False  # a row with a burn-in
+    assert loss_extent(batch["loss_mask"]) == 5
+    assert loss_extent(np.zeros((2, 4), bool)) is None
+    params = [p for p in learner.policy.parameters() if p.requires_grad]
+    params += list(learner.critic1.parameters()) + list(learner.critic2.parameters())
+
+    def losses_and_grads(split: bool):
+        original = learner.online_outputs
+        if not split:
+            learner.online_outputs = lambda obs, grad_steps=None: original(obs, None)
+        try:
+            out = learner.losses(batch)
+        finally:
+            learner.online_outputs = original
+        total = out["critic"] + out["actor"] + out["alpha_loss"]
+        grads = torch.autograd.grad(total, params, allow_unused=True)
+        return out, grads
+
+    full, full_grads = losses_and_grads(False)
+    split, split_grads = losses_and_grads(True)
+    for key in ("critic", "actor", "alpha_loss", "entropy", "q_mean", "target_mean"):
+        torch.testing.assert_close(split[key], full[key], rtol=1e-5, atol=1e-6)
+    assert any(g is not None and torch.count_nonzero(g) > 0 for g in full_grads)
+    for a, b in zip(split_grads, full_grads):
+        if a is None or b is None:
+            assert (a is None or torch.count_nonzero(a) == 0) and (b is None or torch.count_nonzero(b) == 0)
+        else:
+            torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-6)

@@ -125,14 +125,16 @@ def test_no_probability_or_gradient_on_invalid_nodes():
 
     def keep(h2, z_n):
         logits = pointer(h2, z_n)
-        logits.retain_grad()
-        captured.setdefault("logits", logits)  # the online actor's (the target actor has its own module)
+        if logits.requires_grad:  # the online actor's entries with a loss (the tail and the target run without)
+            logits.retain_grad()
+            captured.setdefault("logits", logits)
         return logits
 
     learner.policy.actor.pointer = keep
     learner.losses(batch)["actor"].backward()
-    grad, mask = captured["logits"].grad, torch.as_tensor(batch["obs"]["action_mask"])
-    assert torch.count_nonzero(grad[~mask]) == 0 and torch.count_nonzero(grad[:, :-1][mask[:, :-1]]) > 0
+    grad = captured["logits"].grad
+    mask = torch.as_tensor(batch["obs"]["action_mask"])[:, : grad.shape[1]]
+    assert torch.count_nonzero(grad[~mask]) == 0 and torch.count_nonzero(grad[mask]) > 0
     mu, _ = masked_probs_and_log_probs(captured["logits"].detach(), mask)
     assert torch.all(mu[~mask] == 0)
     # exploration with huge noise still picks valid candidates only

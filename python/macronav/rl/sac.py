@@ -167,6 +167,22 @@ def stack_observations(observations: list[dict[str, Any]], fields: tuple[str, ..
     return {k: np.stack([np.asarray(o[k]) for o in observations]) for k in fields}
 
 
+def time_slice(obs: dict[str, torch.Tensor], start: int, stop: int) -> dict[str, torch.Tensor]:
+    """Entries ``start:stop`` of every (B, W, ...) observation field."""
+    return {k: v[:, start:stop] for k, v in obs.items()}
+
+
+def detach_state(state: LSTMState | None) -> LSTMState | None:
+    return None if state is None else (state[0].detach(), state[1].detach())
+
+
+def loss_extent(loss_mask: np.ndarray) -> int | None:
+    """One past the last window entry (column of the (B, W-1) ``loss_mask``) that carries a loss in any row;
+    None when no entry does."""
+    cols = np.flatnonzero(np.asarray(loss_mask).any(axis=0))
+    return int(cols[-1]) + 1 if len(cols) else None
+
+
 def pool_tokens(tokens: torch.Tensor, factor: int) -> torch.Tensor:
     """Average ``factor`` x ``factor`` blocks of a row-major square token grid: (M, N, C) -> (M, N / factor², C).
     Unchanged for ``factor`` 1 or a grid that is not square or not divisible."""
@@ -371,19 +387,43 @@ class SACLearner:
             return self.critic1(h2, z_n)
         return self.critic1(obs, tokens)[0]
 
-    def online_outputs(self, obs: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def online_outputs(
+        self, obs: dict[str, torch.Tensor], grad_steps: int | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Online ``Q1, Q2`` and the actor's logits (B, W, K) on a window; the logits read detached trunk outputs
-        (shared trunk) or detached tokens (a trunk per network), so only the critic loss trains what is shared."""
+        (shared trunk) or detached tokens (a trunk per network), so only the critic loss trains what is shared.
+
+        ``grad_steps``: only the first ``grad_steps`` entries of the window carry a loss; the rest (the n-step tail,
+        read only through detached policy probabilities) is unrolled without autograd from the LSTM state reached
+        there. The values and gradients are those of one unroll with autograd over the whole window (tested); the
+        backward pass is shorter by the tail."""
+        width = obs["nodes"].shape[1]
+        # The encoder sees the whole window at once (batch-dependent layers such as BatchNorm see the same batch).
         tokens = branch_tokens(self.policy.branch, obs, self.policy.policy_config.token_pool)
+        if grad_steps is None or grad_steps >= width:
+            return self._online_segment(obs, tokens, None)[0]
+        cut = (slice(None), slice(0, grad_steps))
+        outputs, states = self._online_segment(time_slice(obs, 0, grad_steps),
+                                               tokens[cut] if tokens is not None else None, None)
+        with torch.no_grad():
+            tail, _ = self._online_segment(time_slice(obs, grad_steps, width),
+                                           tokens[:, grad_steps:] if tokens is not None else None,
+                                           tuple(detach_state(s) for s in states))
+        return tuple(torch.cat([a, b], dim=1) for a, b in zip(outputs, tail))
+
+    def _online_segment(self, obs: dict[str, torch.Tensor], tokens: torch.Tensor | None, states: tuple | None):
+        """``(Q1, Q2, logits)`` on a sequence and its tokens from LSTM ``states`` (None = zeros; one state for the
+        shared trunk, three otherwise), and the states at its end."""
         if self.shared:
-            h2, z_n, _ = self.policy.actor.trunk(obs, tokens)
+            h2, z_n, state = self.policy.actor.trunk(obs, tokens, states[0] if states else None)
             q1, q2 = self.critic1(h2, z_n), self.critic2(h2, z_n)
             logits = self.policy.actor.pointer(h2.detach(), z_n.detach())
-        else:
-            q1, _ = self.critic1(obs, tokens)
-            q2, _ = self.critic2(obs, tokens)
-            logits, _ = self.policy.actor(obs, tokens.detach() if tokens is not None else None)
-        return q1, q2, logits
+            return (q1, q2, logits), (state,)
+        s1, s2, sa = states if states else (None, None, None)
+        q1, s1 = self.critic1(obs, tokens, s1)
+        q2, s2 = self.critic2(obs, tokens, s2)
+        logits, sa = self.policy.actor(obs, tokens.detach() if tokens is not None else None, sa)
+        return (q1, q2, logits), (s1, s2, sa)
 
     @torch.no_grad()
     def target_outputs(self, obs: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor, Any]:
@@ -406,7 +446,7 @@ class SACLearner:
         mask = obs["action_mask"]  # (B, W, K)
 
         self.policy.train()
-        q1, q2, logits = self.online_outputs(obs)
+        q1, q2, logits = self.online_outputs(obs, loss_extent(batch["loss_mask"]))
         probs, log_probs = masked_probs_and_log_probs(logits, mask)
         alpha = self.log_alpha.exp().detach()
 

@@ -45,6 +45,7 @@ from macronav.rl.sac import (
     PolicyModel,
     SACConfig,
     SACLearner,
+    loss_extent,
     n_step_targets,
     obs_to_tensors,
     polyak_update,
@@ -117,7 +118,7 @@ class TD3Learner(SACLearner):
         mask = obs["action_mask"]
 
         self.policy.train()
-        q1, q2, logits = self.online_outputs(obs)
+        q1, q2, logits = self.online_outputs(obs, loss_extent(batch["loss_mask"]))
         mu, _ = masked_probs_and_log_probs(logits, mask)  # the deterministic simplex action
 
         with torch.no_grad():
