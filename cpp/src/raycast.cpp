@@ -145,7 +145,9 @@ const Point kCellCentre(0.5, 0.5);
 // Beam along `dir` from kCellCentre, of length `range` (the same end rule as cast_rays).
 SupercoverSegment centre_beam(const Point& dir, double range) { return {kCellCentre, kCellCentre + range * dir}; }
 
-std::shared_ptr<const BeamTable> build_beam_table(int n_beams, double range, int cols) {
+// The beam table for (n_beams, range, cols). Kept out of line (like scan_directly()): inlined, this cold code and
+// its traversal changed how the hot table loop of simulate_scan() was compiled (38 -> 45 us per 720-beam scan).
+[[gnu::noinline]] std::shared_ptr<const BeamTable> build_beam_table(int n_beams, double range, int cols) {
   auto table = std::make_shared<BeamTable>();
   table->n_beams = n_beams;
   table->range = range;
@@ -216,6 +218,24 @@ inline bool observe_cell(const std::int8_t* src, std::int8_t* dst, std::ptrdiff_
   return false;  // occupied ends the beam; unknown or uncertain truth ends it unobserved
 }
 
+// simulate_scan() without a beam table: the same shifted beams, traversed directly. Out of line for the reason
+// given at build_beam_table().
+[[gnu::noinline]] int scan_directly(ConstOccupancyView truth, OccupancyView belief, int c0, int r0, double range,
+                                    int n_beams) {
+  const int cols = truth.cols;
+  const unsigned ucols = static_cast<unsigned>(cols), urows = static_cast<unsigned>(truth.rows);
+  const std::ptrdiff_t origin_idx = static_cast<std::ptrdiff_t>(r0) * cols + c0;
+  const std::int8_t* const src = truth.data;
+  std::int8_t* const dst = belief.data;
+  int changed = 0;
+  for (const Point& dir : beam_directions(n_beams))
+    centre_beam(dir, range).walk([&](int dc, int dr) {
+      return static_cast<unsigned>(c0 + dc) < ucols && static_cast<unsigned>(r0 + dr) < urows &&
+             observe_cell(src, dst, origin_idx + static_cast<std::ptrdiff_t>(dr) * cols + dc, changed);
+    });
+  return changed;
+}
+
 }  // namespace
 
 int simulate_scan(ConstOccupancyView truth, OccupancyView belief, const Point& origin, double max_range,
@@ -235,14 +255,7 @@ int simulate_scan(ConstOccupancyView truth, OccupancyView belief, const Point& o
   const std::ptrdiff_t origin_idx = static_cast<std::ptrdiff_t>(r0) * cols + c0;
   int changed = 0;
   const std::shared_ptr<const BeamTable> table = beam_table(n_beams, range, cols);
-  if (!table) {  // direct traversal of the same shifted beams (huge ranges or beam counts)
-    for (const Point& dir : beam_directions(n_beams))
-      centre_beam(dir, range).walk([&](int dc, int dr) {
-        return static_cast<unsigned>(c0 + dc) < ucols && static_cast<unsigned>(r0 + dr) < urows &&
-               observe_cell(src, dst, origin_idx + static_cast<std::ptrdiff_t>(dr) * cols + dc, changed);
-      });
-    return changed;
-  }
+  if (!table) return scan_directly(truth, belief, c0, r0, range, n_beams);  // huge ranges or beam counts
   const CellOffset* const cells = table->cells.data();
   const std::int32_t* const linear = table->linear.data();
   const std::int32_t* const start = table->start.data();
