@@ -1,21 +1,32 @@
 #!/usr/bin/env bash
-# The learning runs behind docs/training.md and the README's learning table: one discrete-SAC run per
-# (arm, feature set, seed), all at the same budget. Resumable: a run folder that already holds last.pt is continued
-# (its stored settings, a larger --total-steps), so calling this again after a stop picks every run up where it was.
+# The learning runs behind docs/training.md and the README's learning table: one run per (algorithm, arm, feature
+# set, seed), all at the same budget. Resumable: a run folder that already holds last.pt is continued (its stored
+# settings, a larger --total-steps), so calling this again after a stop picks every run up where it was.
 #
-#   benchmarks/learning/run_arms.sh ARM FEATURES SEED [TOTAL_STEPS]
-#     ARM       none | ssl-frozen | ssl-finetuned | vit-scratch
+#   benchmarks/learning/run_arms.sh ARM FEATURES SEED [TOTAL_STEPS [ALGO]]
+#     ARM       none | ssl-frozen | ssl-finetuned | vit-scratch | resnet18 | resnet34
+#               (resnet18 / resnet34: random init, fine-tuned)
 #     FEATURES  paper | extended
+#     SEED      a non-negative integer
+#     TOTAL_STEPS  env steps, a positive integer (default 100000)
+#     ALGO      sac | ppo | td3 (default: $ALGO, else sac), passed as `macronav train --algo`
 #   e.g. benchmarks/learning/run_arms.sh none extended 0
+#        ALGO=td3 benchmarks/learning/run_arms.sh ssl-finetuned paper 1
 #
 # Environment: MACRONAV (the macronav executable, default: the one on PATH; use an installed copy, not an editable
 # tree, so that edits never disturb a running job), RUNS (default runs/), SSL_ENCODER (default
-# checkpoints/encoder-small.pt). Each run logs to RUNS/rl-ARM-FEATURES-sSEED.log and writes its folder beside it.
+# checkpoints/encoder-small.pt), ALGO (as the fifth argument). A SAC run logs to RUNS/rl-ARM-FEATURES-sSEED.log
+# (the name earlier runs have, so they resume) and writes its folder beside it; a PPO or TD3 run uses
+# RUNS/rl-ALGO-ARM-FEATURES-sSEED.
 set -euo pipefail
-arm=${1:?arm: none | ssl-frozen | ssl-finetuned | vit-scratch}
-features=${2:?features: paper | extended}
-seed=${3:?seed}
+usage="usage: run_arms.sh ARM FEATURES SEED [TOTAL_STEPS [ALGO]]"
+fail() { echo "run_arms.sh: $1" >&2; echo "$usage" >&2; exit 2; }
+[ $# -ge 3 ] && [ $# -le 5 ] || fail "expected 3 to 5 arguments, got $#"
+arm=$1
+features=$2
+seed=$3
 steps=${4:-100000}
+algo=${5:-${ALGO:-sac}}
 macronav=${MACRONAV:-macronav}
 runs=${RUNS:-runs}
 encoder=${SSL_ENCODER:-checkpoints/encoder-small.pt}
@@ -24,14 +35,22 @@ case "$arm" in
   ssl-frozen) flags=(--encoder "ssl:$encoder" --freeze-encoder) ;;
   ssl-finetuned) flags=(--encoder "ssl:$encoder") ;;
   vit-scratch) flags=(--encoder vit-scratch) ;;
-  *) echo "run_arms.sh: unknown arm '$arm'" >&2; exit 2 ;;
+  resnet18|resnet34) flags=(--encoder "$arm") ;;
+  *) fail "unknown arm '$arm' (none | ssl-frozen | ssl-finetuned | vit-scratch | resnet18 | resnet34)" ;;
 esac
-case "$features" in paper|extended) ;; *) echo "run_arms.sh: unknown feature set '$features'" >&2; exit 2 ;; esac
-out="$runs/rl-$arm-$features-s$seed"
+case "$features" in paper|extended) ;; *) fail "unknown feature set '$features' (paper | extended)" ;; esac
+[[ "$seed" =~ ^[0-9]+$ ]] || fail "SEED must be a non-negative integer, got '$seed'"
+[[ "$steps" =~ ^[1-9][0-9]*$ ]] || fail "TOTAL_STEPS must be a positive integer, got '$steps'"
+case "$algo" in sac|ppo|td3) ;; *) fail "unknown algorithm '$algo' (sac | ppo | td3)" ;; esac
+if [ "$algo" = sac ]; then
+  out="$runs/rl-$arm-$features-s$seed"
+else
+  out="$runs/rl-$algo-$arm-$features-s$seed"
+fi
 mkdir -p "$runs"
 export OMP_NUM_THREADS=1
 if [ -f "$out/last.pt" ]; then
   exec nice -n 5 "$macronav" train --out "$out" --resume --total-steps "$steps" --no-progress >> "$out.log" 2>&1
 fi
-exec nice -n 5 "$macronav" train "${flags[@]}" --node-features "$features" --maps procedural --out "$out" \
-  --total-steps "$steps" --seed "$seed" --no-progress >> "$out.log" 2>&1
+exec nice -n 5 "$macronav" train --algo "$algo" "${flags[@]}" --node-features "$features" --maps procedural \
+  --out "$out" --total-steps "$steps" --seed "$seed" --no-progress >> "$out.log" 2>&1
