@@ -200,8 +200,18 @@ def test_resnet_labels_are_honest_and_imagenet_file_loads(tmp_path):
     torch.save(state, path)
     branch = build_context_branch(f"resnet18:{path}", preset="small", context_size=64)
     assert "ImageNet weights" in branch.label
+    assert isinstance(branch.encoder, ResNetTokens) and branch.encoder.depth == 18
     torch.testing.assert_close(branch.encoder.conv1.weight, rgb.sum(1, keepdim=True))
     torch.testing.assert_close(branch.encoder.layer3[0].conv1.weight, donor.layer3[0].conv1.weight)
+    # The loaded encoder computes what the saved RGB network computes on the grey map given as three equal channels.
+    donor.conv1 = torch.nn.Conv2d(3, 64, 7, 2, 3, bias=False)
+    with torch.no_grad():
+        donor.conv1.weight.copy_(rgb)
+    torch.manual_seed(0)
+    x = torch.randn(2, 1, 64, 64)
+    donor.eval(), branch.eval()
+    with torch.no_grad():
+        torch.testing.assert_close(branch(x), donor(x.expand(-1, 3, -1, -1)))
     torch.save({"conv1.weight": torch.randn(64, 3, 7, 7)}, tmp_path / "partial.pth")
     with pytest.raises(ValueError, match="does not match"):
         build_context_branch(f"resnet18:{tmp_path / 'partial.pth'}", preset="small", context_size=64)
@@ -239,9 +249,12 @@ def test_file_encoder_state_dict_and_legacy_module_bytes(tmp_path):
     torch.save({"recipe": dict(source.recipe), "state_dict": source.encoder.state_dict()}, tmp_path / "sd.pt")
     branch = build_context_branch(f"file:{tmp_path / 'sd.pt'}", preset="small", context_size=32)
     assert branch.recipe == source.recipe
-    x = torch.randn(1, 1, 32, 32)
+    assert isinstance(branch.encoder, ResNetTokens) and branch.encoder.depth == 18
+    torch.manual_seed(0)
+    x = torch.randn(2, 1, 32, 32)
     source.eval(), branch.eval()
-    torch.testing.assert_close(branch(x), source(x))
+    with torch.no_grad():
+        torch.testing.assert_close(branch(x), source(x))
     torch.save({"recipe": {"kind": "module-bytes"}, "state_dict": {}}, tmp_path / "bad.pt")
     with pytest.raises(ValueError, match="state-dict encoder file must hold"):
         build_context_branch(f"file:{tmp_path / 'bad.pt'}", preset="small", context_size=32)
