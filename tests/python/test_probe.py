@@ -66,6 +66,24 @@ def test_auc_of_perfect_random_and_inverted_scores():
     assert perfect["majority_accuracy"] == pytest.approx(max(labels.mean(), 1 - labels.mean()))
 
 
+def test_paired_difference_of_the_same_and_of_a_better_scorer():
+    rng = np.random.default_rng(1)
+    labels = rng.random(6000) < 0.4
+    groups = rng.integers(0, 30, size=6000)
+    weak = rng.normal(size=6000) + 0.5 * labels
+    strong = weak + 1.5 * labels  # the same noise, a larger signal: better on every map
+    a, b = P.summarise(strong, labels, groups), P.summarise(weak, labels, groups)
+    same = P.paired_difference(b, b)
+    assert same["auc_diff"] == 0.0 and same["auc_diff_ci"] == [0.0, 0.0]
+    diff = P.paired_difference(a, b)
+    assert diff["auc_diff"] == pytest.approx(a["auc"] - b["auc"]) and 0 < diff["auc_diff_ci"][0] < diff["auc_diff"]
+    # paired: narrower than the gap between the two unpaired intervals suggests
+    assert diff["auc_diff_ci"][1] - diff["auc_diff_ci"][0] < (a["auc_ci"][1] - a["auc_ci"][0]) + (b["auc_ci"][1] - b["auc_ci"][0])
+    other = P.summarise(weak[:3000], labels[:3000], groups[:3000])
+    with pytest.raises(ValueError, match="same test set"):
+        P.paired_difference(a, other)
+
+
 def test_logistic_head_learns_a_linear_rule():
     g = torch.Generator().manual_seed(0)
     x = torch.randn(3000, 5, generator=g)
@@ -85,8 +103,15 @@ def test_run_probes_and_cli(probe_data, tmp_path):
 
     save_encoder(ContextEncoder(EncoderConfig(input_size=32, patch_size=8, dim=16, depth=1, heads=2)), enc)
     assert main(["probe", "--data", str(path), "--encoder", "none", f"ssl:{enc}", "--epochs", "2", "--out", str(out)]) == 0
-    results = json.loads(out.read_text())["results"]
+    written = json.loads(out.read_text())
+    results = written["results"]
     assert [r["encoder"] for r in results] == ["none", f"ssl:{enc}"]
+    assert [(c["encoder"], c["versus"]) for c in written["comparisons"]] == [(f"ssl:{enc}", "none")] * 3
+    for c in written["comparisons"]:
+        m = {r["encoder"]: r for r in results}
+        if not np.isnan(c["auc_diff"]):
+            assert c["auc_diff"] == pytest.approx(m[c["encoder"]][c["probe"]]["auc"] - m["none"][c["probe"]]["auc"])
+    assert all("auc_draws" not in r[task] for r in results for task in P.PROBES)
     assert results[0]["features"] == 9 * 64 and results[1]["features"] == 9 * 16
     for r in results:
         for task in ("completion", "completion_all", "dead_end"):

@@ -44,6 +44,7 @@ from macronav.ssl import data as D
 PROBE_FORMAT = "macronav-probe-data"
 DEAD_END_FACTOR = 1.25
 LOOKAHEAD_M = (4.0, 12.0, 24.0)
+PROBES = ("completion", "completion_all", "dead_end")
 
 
 # ---------------------------------------------------------------- data
@@ -260,7 +261,11 @@ def _auc_acc(hist: np.ndarray) -> tuple[float, float]:
 
 
 def summarise(scores: np.ndarray, labels: np.ndarray, groups: np.ndarray, boots: int = 200, seed: int = 0) -> dict:
-    """AUC and accuracy (logit > 0) with 95 % intervals from a bootstrap over ``groups`` (maps)."""
+    """AUC and accuracy (logit > 0) with 95 % intervals from a bootstrap over ``groups`` (maps).
+
+    ``auc_draws`` holds the AUC of every bootstrap draw. The draws depend only on the seed and the number of groups,
+    so two encoders scored on the same test maps share them, and their difference per draw is a paired bootstrap
+    (:func:`paired_difference`)."""
     uniq, inv = np.unique(groups, return_inverse=True)
     hist = _histograms(scores, labels, inv, len(uniq))
     auc, acc = _auc_acc(hist.sum(0))
@@ -279,7 +284,18 @@ def summarise(scores: np.ndarray, labels: np.ndarray, groups: np.ndarray, boots:
     positive = float(labels.mean()) if len(labels) else float("nan")
     return {"auc": auc, "auc_ci": [float(lo[0]), float(hi[0])], "accuracy": acc, "accuracy_ci": [float(lo[1]), float(hi[1])],
             "majority_accuracy": max(positive, 1 - positive), "positive_rate": positive, "n": int(len(labels)),
-            "maps": int(len(uniq))}
+            "maps": int(len(uniq)), "auc_draws": draws[:, 0].tolist()}
+
+
+def paired_difference(a: dict, b: dict) -> dict:
+    """AUC of ``a`` minus AUC of ``b`` (two :func:`summarise` results on the same test maps and seed) with a 95 %
+    interval from their shared bootstrap draws."""
+    if a["maps"] != b["maps"] or a["n"] != b["n"] or len(a["auc_draws"]) != len(b["auc_draws"]):
+        raise ValueError("paired_difference: the two results were not scored on the same test set")
+    diff = np.asarray(a["auc_draws"], dtype=np.float64) - np.asarray(b["auc_draws"], dtype=np.float64)
+    diff = diff[np.isfinite(diff)]
+    lo, hi = (np.percentile(diff, [2.5, 97.5]) if len(diff) else (float("nan"), float("nan")))
+    return {"auc_diff": float(a["auc"] - b["auc"]), "auc_diff_ci": [float(lo), float(hi)]}
 
 
 def split_groups(groups: np.ndarray, test_share: float = 0.3, seed: int = 0) -> np.ndarray:
@@ -421,9 +437,26 @@ def run(args: argparse.Namespace) -> int:
     print("| encoder | probe | AUC [95% CI] | accuracy [95% CI] | majority | n | test maps |")
     print("|---|---|---|---|---:|---:|---:|")
     for r in results:
-        for task in ("completion", "completion_all", "dead_end"):
+        for task in PROBES:
             print(_row(r, task))
+    # Every later encoder against every earlier one (list the baselines first), paired over the same test maps.
+    comparisons = []
+    for i, a in enumerate(results):
+        for b in results[:i]:
+            for task in PROBES:
+                comparisons.append({"encoder": a["encoder"], "versus": b["encoder"], "probe": task,
+                                    **paired_difference(a[task], b[task])})
+    if comparisons:
+        print("\n| encoder | versus | probe | AUC difference [95% CI, paired bootstrap over test maps] |")
+        print("|---|---|---|---|")
+        for c in comparisons:
+            print(f"| {c['encoder']} | {c['versus']} | {c['probe']} | {c['auc_diff']:+.3f} "
+                  f"[{c['auc_diff_ci'][0]:+.3f}, {c['auc_diff_ci'][1]:+.3f}] |")
+    for r in results:
+        for task in PROBES:
+            r[task].pop("auc_draws")
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps({"data": str(args.data), "seed": args.seed, "results": results}, indent=2))
+        args.out.write_text(json.dumps({"data": str(args.data), "seed": args.seed, "results": results,
+                                        "comparisons": comparisons}, indent=2))
     return 0
