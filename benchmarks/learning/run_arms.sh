@@ -4,8 +4,9 @@
 # settings, a larger --total-steps), so calling this again after a stop picks every run up where it was.
 #
 #   benchmarks/learning/run_arms.sh ARM FEATURES SEED [TOTAL_STEPS [ALGO]]
-#     ARM       none | ssl-frozen | ssl-finetuned | vit-scratch | resnet18 | resnet34
-#               (resnet18 / resnet34: random init, fine-tuned)
+#     ARM       none | ssl-frozen | ssl-finetuned | vit-scratch | vit-scratch-frozen | resnet18 | resnet34
+#               (vit-scratch-frozen: the SSL encoder's architecture, random init, frozen: the control of ssl-frozen;
+#               resnet18 / resnet34: random init, fine-tuned)
 #     FEATURES  paper | extended
 #     SEED      a non-negative integer
 #     TOTAL_STEPS  env steps, a positive integer (default 100000)
@@ -35,8 +36,9 @@ case "$arm" in
   ssl-frozen) flags=(--encoder "ssl:$encoder" --freeze-encoder) ;;
   ssl-finetuned) flags=(--encoder "ssl:$encoder") ;;
   vit-scratch) flags=(--encoder vit-scratch) ;;
+  vit-scratch-frozen) flags=(--encoder vit-scratch --freeze-encoder) ;;
   resnet18|resnet34) flags=(--encoder "$arm") ;;
-  *) fail "unknown arm '$arm' (none | ssl-frozen | ssl-finetuned | vit-scratch | resnet18 | resnet34)" ;;
+  *) fail "unknown arm '$arm' (none | ssl-frozen | ssl-finetuned | vit-scratch | vit-scratch-frozen | resnet18 | resnet34)" ;;
 esac
 case "$features" in paper|extended) ;; *) fail "unknown feature set '$features' (paper | extended)" ;; esac
 [[ "$seed" =~ ^[0-9]+$ ]] || fail "SEED must be a non-negative integer, got '$seed'"
