@@ -111,7 +111,30 @@ def test_run_probes_and_cli(probe_data, tmp_path):
         m = {r["encoder"]: r for r in results}
         if not np.isnan(c["auc_diff"]):
             assert c["auc_diff"] == pytest.approx(m[c["encoder"]][c["probe"]]["auc"] - m["none"][c["probe"]]["auc"])
-    assert all("auc_draws" not in r[task] for r in results for task in P.PROBES)
+    assert all(len(r[task]["auc_draws"]) == 200 for r in results for task in P.PROBES)
+    # --reuse: stored encoders are not probed again (same spec and file contents), new ones are, and the paired
+    # comparisons span both
+    enc2 = tmp_path / "enc2.pt"
+    save_encoder(ContextEncoder(EncoderConfig(input_size=32, patch_size=8, dim=8, depth=1, heads=2)), enc2)
+    out2 = tmp_path / "probe2.json"
+    calls = []
+    original = P.run_probes
+    P.run_probes = lambda spec, *a, **k: calls.append(spec) or original(spec, *a, **k)
+    try:
+        assert main(["probe", "--data", str(path), "--encoder", "none", f"ssl:{enc}", f"ssl:{enc2}", "--epochs", "2",
+                     "--reuse", str(out), "--out", str(out2)]) == 0
+    finally:
+        P.run_probes = original
+    assert calls == [f"ssl:{enc2}"]
+    again = json.loads(out2.read_text())
+    assert again["results"][:2] == results and len(again["comparisons"]) == 3 * 3
+    with pytest.raises(ValueError, match="other data, seed"):
+        P.reusable_results(out2, again["data_sha256"], 1, "small", 2)
+    with pytest.raises(ValueError, match="not a regular file"):
+        P.reusable_results(tmp_path, again["data_sha256"], 0, "small", 2)
+    (tmp_path / "bad.json").write_text("{")
+    with pytest.raises(ValueError, match="not a `macronav probe --out` file"):
+        P.reusable_results(tmp_path / "bad.json", again["data_sha256"], 0, "small", 2)
     assert results[0]["features"] == 9 * 64 and results[1]["features"] == 9 * 16
     for r in results:
         for task in ("completion", "completion_all", "dead_end"):

@@ -25,7 +25,10 @@ Heads are logistic regressions (standardised inputs, AdamW, light L2) trained on
 other 30 %: AUC and accuracy, with 95 % intervals from a bootstrap over test maps.
 
 Encoders: ``ssl:PATH`` (a ``macronav pretrain`` run's ``encoder.pt`` or ``last.pt``), ``vit-scratch`` (the same
-preset, random init), ``none`` (raw pixels).
+preset, random init), ``none`` (raw pixels). Every later encoder is compared with every earlier one by the AUC
+difference on the same test maps, with a paired bootstrap interval. ``--reuse OUT.json`` takes the encoders of an
+earlier run on the same data file, seed, preset and epochs (an ``ssl:PATH`` only if the file is unchanged), so a new
+encoder is probed against stored baselines without probing them again.
 """
 
 from __future__ import annotations
@@ -409,6 +412,49 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--epochs", type=int, default=30, help="passes of the completion head (dead-end head: 2x)")
     parser.add_argument("--out", type=Path, default=None, help="write the results as JSON here")
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--reuse", type=Path, default=None, metavar="JSON",
+                        help="an earlier --out of the same data, seed, preset and epochs: encoders found there "
+                             "(same spec; for ssl:PATH the same file contents) are not probed again")
+
+
+MAX_REUSE_BYTES = 16 << 20
+
+
+def file_sha256(path: str | Path) -> str:
+    import hashlib  # noqa: PLC0415
+
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def encoder_fingerprint(spec: str) -> str | None:
+    """sha256 of the encoder file behind ``ssl:PATH`` (None for ``none`` and ``vit-scratch``)."""
+    return file_sha256(spec.split(":", 1)[1]) if spec.startswith("ssl:") else None
+
+
+def reusable_results(path: Path, data_sha256: str, seed: int, preset: str, epochs: int) -> dict[str, dict]:
+    """spec -> result of an earlier ``--out`` file that was probed under the same settings (ValueError otherwise)."""
+    if not path.is_file():
+        raise ValueError(f"--reuse {path}: not a regular file")
+    if path.stat().st_size > MAX_REUSE_BYTES:
+        raise ValueError(f"--reuse {path}: larger than {MAX_REUSE_BYTES >> 20} MiB, not a probe result")
+    try:
+        stored = json.loads(path.read_text())
+        same = (stored["data_sha256"], stored["seed"], stored["preset"], stored["epochs"]) == (
+            data_sha256, seed, preset, epochs)
+        results = {r["encoder"]: r for r in stored["results"]}
+        for r in results.values():
+            for task in PROBES:
+                if not isinstance(r[task]["auc_draws"], list):
+                    raise TypeError("auc_draws")
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError) as exc:
+        raise ValueError(f"--reuse {path}: not a `macronav probe --out` file of this version ({exc})") from None
+    if not same:
+        raise ValueError(f"--reuse {path}: probed with other data, seed, preset or epochs")
+    return results
 
 
 def _row(r: dict, task: str) -> str:
@@ -433,7 +479,17 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {args.data}: {len(data['context'])} snapshots from {len(np.unique(data['group']))} maps, "
               f"{len(data['node_sample'])} nodes ({data['node_dead_end'].mean():.1%} dead ends)")
     data = load_probe_data(args.data)
-    results = [run_probes(spec, data, args.seed, args.preset, args.epochs) for spec in args.encoder]
+    data_sha256 = file_sha256(args.data)
+    stored = reusable_results(args.reuse, data_sha256, args.seed, args.preset, args.epochs) if args.reuse else {}
+    results = []
+    for spec in args.encoder:
+        fingerprint = encoder_fingerprint(spec)
+        old = stored.get(spec)
+        if old is not None and old.get("encoder_sha256") == fingerprint:
+            print(f"{spec}: reused from {args.reuse}")
+            results.append(old)
+            continue
+        results.append({**run_probes(spec, data, args.seed, args.preset, args.epochs), "encoder_sha256": fingerprint})
     print("| encoder | probe | AUC [95% CI] | accuracy [95% CI] | majority | n | test maps |")
     print("|---|---|---|---|---:|---:|---:|")
     for r in results:
@@ -452,11 +508,9 @@ def run(args: argparse.Namespace) -> int:
         for c in comparisons:
             print(f"| {c['encoder']} | {c['versus']} | {c['probe']} | {c['auc_diff']:+.3f} "
                   f"[{c['auc_diff_ci'][0]:+.3f}, {c['auc_diff_ci'][1]:+.3f}] |")
-    for r in results:
-        for task in PROBES:
-            r[task].pop("auc_draws")
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps({"data": str(args.data), "seed": args.seed, "results": results,
+        args.out.write_text(json.dumps({"data": str(args.data), "data_sha256": data_sha256, "seed": args.seed,
+                                        "preset": args.preset, "epochs": args.epochs, "results": results,
                                         "comparisons": comparisons}, indent=2))
     return 0
