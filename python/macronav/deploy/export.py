@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import hashlib
 import io
 import json
 import logging
@@ -38,14 +37,6 @@ STATE_INPUTS = ("state_h", "state_c")
 STATE_OUTPUTS = ("state_h_out", "state_c_out")
 # NavConfig fields the observation builder reads beyond macronav.envs.config.OBSERVATION_FIELDS.
 EXTRA_OBSERVATION_FIELDS = ("success_radius_m",)
-
-
-def sha256_file(path: str | Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            digest.update(chunk)
-    return digest.hexdigest()
 
 
 def observation_field_names() -> tuple[str, ...]:
@@ -137,6 +128,7 @@ def export_model(model: Any, nav_config: Any, out_dir: str | Path, *, encoder_la
     import torch  # noqa: PLC0415
 
     from macronav.envs.config import GOAL_FEATURES, NODE_FEATURE_SETS  # noqa: PLC0415
+    from macronav.models.checkpoint import sha256_file  # noqa: PLC0415
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -42,6 +42,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from macronav.models.checkpoint import sha256_file
 from macronav.ssl import data as D
 
 PROBE_FORMAT = "macronav-probe-data"
@@ -420,19 +421,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 MAX_REUSE_BYTES = 16 << 20
 
 
-def file_sha256(path: str | Path) -> str:
-    import hashlib  # noqa: PLC0415
-
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 def encoder_fingerprint(spec: str) -> str | None:
     """sha256 of the encoder file behind ``ssl:PATH`` (None for ``none`` and ``vit-scratch``)."""
-    return file_sha256(spec.split(":", 1)[1]) if spec.startswith("ssl:") else None
+    return sha256_file(spec.split(":", 1)[1]) if spec.startswith("ssl:") else None
 
 
 def reusable_results(path: Path, data_sha256: str, seed: int, preset: str, epochs: int) -> dict[str, dict]:
@@ -479,7 +470,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {args.data}: {len(data['context'])} snapshots from {len(np.unique(data['group']))} maps, "
               f"{len(data['node_sample'])} nodes ({data['node_dead_end'].mean():.1%} dead ends)")
     data = load_probe_data(args.data)
-    data_sha256 = file_sha256(args.data)
+    data_sha256 = sha256_file(args.data)
     stored = reusable_results(args.reuse, data_sha256, args.seed, args.preset, args.epochs) if args.reuse else {}
     results = []
     for spec in args.encoder:
