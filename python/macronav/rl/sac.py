@@ -402,12 +402,10 @@ class SACLearner:
         tokens = branch_tokens(self.policy.branch, obs, self.policy.policy_config.token_pool)
         if grad_steps is None or grad_steps >= width:
             return self._online_segment(obs, tokens, None)[0]
-        cut = (slice(None), slice(0, grad_steps))
-        outputs, states = self._online_segment(time_slice(obs, 0, grad_steps),
-                                               tokens[cut] if tokens is not None else None, None)
+        head_tokens, tail_tokens = (None, None) if tokens is None else (tokens[:, :grad_steps], tokens[:, grad_steps:])
+        outputs, states = self._online_segment(time_slice(obs, 0, grad_steps), head_tokens, None)
         with torch.no_grad():
-            tail, _ = self._online_segment(time_slice(obs, grad_steps, width),
-                                           tokens[:, grad_steps:] if tokens is not None else None,
+            tail, _ = self._online_segment(time_slice(obs, grad_steps, width), tail_tokens,
                                            tuple(detach_state(s) for s in states))
         return tuple(torch.cat([a, b], dim=1) for a, b in zip(outputs, tail))
 
