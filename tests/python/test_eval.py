@@ -190,3 +190,59 @@ def test_paired_difference_matches_hand_computed_means():
     assert same["sr"] == {"diff": 0.0, "lo": 0.0, "hi": 0.0}
     with pytest.raises(ValueError, match="no episode id"):
         paired_difference(a, [result(7, True, 10.0)])
+
+
+def test_t_quantiles_and_seed_intervals_match_scipy():
+    scipy_stats = pytest.importorskip("scipy.stats")
+    import numpy as np
+
+    from macronav.evaluation.report import seed_interval, t975, welch_difference
+
+    for df in range(1, 31):
+        assert t975(df) == pytest.approx(scipy_stats.t.ppf(0.975, df), abs=6e-4)
+    assert t975(2.7) == t975(2) and t975(200) == 1.960
+    with pytest.raises(ValueError, match="degrees of freedom"):
+        t975(0.5)
+    x = [81.7, 84.0, 79.1]
+    got = seed_interval(x)
+    lo, hi = scipy_stats.t.interval(0.95, len(x) - 1, loc=np.mean(x), scale=scipy_stats.sem(x))
+    assert got["n"] == 3 and got["mean"] == pytest.approx(np.mean(x))
+    assert (got["lo"], got["hi"]) == (pytest.approx(lo, abs=1e-3), pytest.approx(hi, abs=1e-3))
+    assert seed_interval([90.0]) == {"mean": 90.0, "lo": None, "hi": None, "n": 1}
+    a, b = [90.0, 92.5, 88.0, 91.0], [85.0, 80.0, 86.5]
+    d = welch_difference(a, b)
+    va, vb = np.var(a, ddof=1) / 4, np.var(b, ddof=1) / 3
+    df = (va + vb) ** 2 / (va**2 / 3 + vb**2 / 2)
+    half = scipy_stats.t.ppf(0.975, int(df)) * np.sqrt(va + vb)
+    assert d["diff"] == pytest.approx(np.mean(a) - np.mean(b))
+    assert (d["lo"], d["hi"]) == (pytest.approx(d["diff"] - half, abs=2e-3), pytest.approx(d["diff"] + half, abs=2e-3))
+    assert welch_difference([1.0], b)["lo"] is None
+
+
+def _write_episodes_csv(folder, rows):
+    folder.mkdir(parents=True)
+    with open(folder / "episodes.csv", "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(["episode_id", "level", "success", "path_length_m", "optimal_length_m", "steps"])
+        writer.writerows(rows)
+
+
+def test_seed_table_groups_folders_by_label(tmp_path, capsys):
+    from macronav.evaluation import report
+
+    # arm A: two seeds with hard SR 100 and 50; arm B: one seed with hard SR 0
+    _write_episodes_csv(tmp_path / "a0", [["h1", "hard", 1, 10.0, 10.0, 3], ["h2", "hard", 1, 20.0, 10.0, 3]])
+    _write_episodes_csv(tmp_path / "a1", [["h1", "hard", 1, 10.0, 10.0, 3], ["h2", "hard", 0, 20.0, 10.0, 3]])
+    _write_episodes_csv(tmp_path / "b0", [["h1", "hard", 0, 10.0, 10.0, 3], ["h2", "hard", 0, 20.0, 10.0, 3]])
+    folders = [tmp_path / n for n in ("a0", "a1", "b0")]
+    table = report.seed_table(folders, ["A", "A", "B"], paired=True)
+    rows = {line.split(" | ")[0]: line for line in table.splitlines() if line.startswith("| ")}
+    # A hard: SR mean 75, half-width t(1) * 35.36 / sqrt(2) = 12.706 * 25 = 317.65; SPL per seed 75 and 50
+    assert "| 2 | – | – | 75.0 [-242.6, 392.6] / 62.5 [-96.3, 221.3] |" in rows["| A"]
+    assert "| 1 | – | – | 0.0 / 0.0 |" in rows["| B"]
+    assert "| B − A | – | – | -75.0 / -62.5 |" in table  # one seed of B: no interval
+    assert report.main([str(f) for f in folders] + ["--labels", "A", "A", "B", "--seeds"]) == 0
+    assert "| A | 2 |" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        report.main([str(f) for f in folders] + ["--seeds"])
+    assert "--seeds needs --labels" in capsys.readouterr().err

@@ -10,6 +10,13 @@ an episode list, matched by episode id (episodes it does not list keep their own
 
 ``--paired`` adds, for each folder after the first, the SR and SPL difference to the first folder on the episodes
 both ran, with a 95 % paired-bootstrap interval (episodes resampled together, so map difficulty cancels).
+
+    python -m macronav.evaluation.report runs/rl-{none,ssl-frozen}-extended-s{0,1,2}/eval-best-dungeon_test \
+        --labels none none none ssl ssl ssl --seeds
+
+``--seeds`` treats folders that share a label as seeds of one arm (one training run each): per level, the mean SR /
+SPL over the seeds with a 95 % Student-t interval over them (the seed is the unit, not the episode), and with
+``--paired`` each arm's difference to the first arm with a Welch interval over the seeds.
 """
 
 from __future__ import annotations
@@ -106,6 +113,104 @@ def paired_lines(folders: list[Path], labels: list[str], levels: dict[str, str] 
     return "\n".join(lines)
 
 
+# Two-sided 95 % quantiles of Student's t, t_{0.975}(df) for df = 1..30 (beyond: the normal 1.960).
+_T975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131,
+         2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042)
+
+
+def t975(df: float) -> float:
+    """The 0.975 quantile of Student's t with ``df`` degrees of freedom; a fractional df is rounded down
+    (conservative). ValueError for df < 1."""
+    if not df >= 1:
+        raise ValueError(f"degrees of freedom must be >= 1, got {df}")
+    k = int(df)
+    return _T975[k - 1] if k <= len(_T975) else 1.960
+
+
+def seed_interval(values: list[float]) -> dict[str, float | int | None]:
+    """Mean of per-seed values with a 95 % Student-t interval over the seeds: ``{"mean", "lo", "hi", "n"}``;
+    ``lo = hi = None`` with a single seed (no spread to estimate)."""
+    import numpy as np  # noqa: PLC0415
+
+    x = np.asarray(values, dtype=float)
+    if x.size == 0:
+        raise ValueError("no seeds")
+    mean = float(x.mean())
+    if x.size == 1:
+        return {"mean": mean, "lo": None, "hi": None, "n": 1}
+    half = t975(x.size - 1) * float(x.std(ddof=1)) / np.sqrt(x.size)
+    return {"mean": mean, "lo": mean - half, "hi": mean + half, "n": int(x.size)}
+
+
+def welch_difference(a: list[float], b: list[float]) -> dict[str, float | None]:
+    """mean(a) − mean(b) with a 95 % Welch interval over the seeds (Welch–Satterthwaite df, rounded down);
+    ``lo = hi = None`` unless both sides have at least two seeds."""
+    import numpy as np  # noqa: PLC0415
+
+    x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if x.size == 0 or y.size == 0:
+        raise ValueError("no seeds")
+    diff = float(x.mean() - y.mean())
+    if x.size < 2 or y.size < 2:
+        return {"diff": diff, "lo": None, "hi": None}
+    vx, vy = x.var(ddof=1) / x.size, y.var(ddof=1) / y.size
+    se = float(np.sqrt(vx + vy))
+    if se == 0.0:
+        return {"diff": diff, "lo": diff, "hi": diff}
+    df = (vx + vy) ** 2 / (vx**2 / (x.size - 1) + vy**2 / (y.size - 1))
+    half = t975(df) * se
+    return {"diff": diff, "lo": diff - half, "hi": diff + half}
+
+
+def _interval_cell(sr: dict, spl: dict) -> str:
+    def one(d: dict) -> str:
+        text = f"{d['mean']:.1f}"
+        return text if d["lo"] is None else f"{text} [{d['lo']:.1f}, {d['hi']:.1f}]"
+
+    return f"{one(sr)} / {one(spl)}"
+
+
+def seed_table(folders: list[Path], labels: list[str], levels: dict[str, str] | None = None,
+               paired: bool = False) -> str:
+    """One row per arm (folders sharing a label are its seeds): per level, mean SR / SPL in % over the seeds with a
+    95 % t-interval over them; with ``paired``, each later arm minus the first with a Welch interval."""
+    arms: dict[str, list[dict]] = {}
+    for folder, label in zip(folders, labels):
+        arms.setdefault(label, []).append(summarize(read_results(folder, levels)))
+    names = (*LEVELS, "all")
+    lines = ["Mean over seeds, SR / SPL in %, with a 95 % t-interval over the seeds (none with one seed)", "",
+             "| arm | seeds | " + " | ".join(names) + " |", "|---|---:|" + "---|" * len(names)]
+
+    def per_seed(summaries: list[dict], level: str, key: str) -> list[float]:
+        return [100 * s[level][key] for s in summaries if s.get(level, {}).get("n", 0)]
+
+    for label, summaries in arms.items():
+        cells = []
+        for level in names:
+            sr, spl = per_seed(summaries, level, "sr"), per_seed(summaries, level, "spl")
+            cells.append(_interval_cell(seed_interval(sr), seed_interval(spl)) if sr else "–")
+        lines.append(f"| {label} | {len(summaries)} | " + " | ".join(cells) + " |")
+    if paired and len(arms) > 1:
+        base_label, base = next(iter(arms.items()))
+        lines += ["", f"Differences to {base_label}, percentage points, 95 % Welch interval over the seeds:", "",
+                  "| arm | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+        for label, summaries in list(arms.items())[1:]:
+            cells = []
+            for level in names:
+                parts = []
+                for key in ("sr", "spl"):
+                    a, b = per_seed(summaries, level, key), per_seed(base, level, key)
+                    if not a or not b:
+                        parts.append("–")
+                        continue
+                    d = welch_difference(a, b)
+                    parts.append(f"{d['diff']:+.1f}" if d["lo"] is None
+                                 else f"{d['diff']:+.1f} [{d['lo']:+.1f}, {d['hi']:+.1f}]")
+                cells.append("–" if parts == ["–", "–"] else " / ".join(parts))
+            lines.append(f"| {label} − {base_label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Prints the tables; a bad folder or list is one line ``macronav: error: ...`` and exit code 2 (as macronav.cli,
     which sits a layer above and so is not imported here)."""
@@ -122,7 +227,9 @@ def _main(argv: list[str] | None) -> int:
     parser.add_argument("--labels", nargs="*", default=None, help="row labels (default: folder names)")
     parser.add_argument("--levels-from", type=Path, default=None, help="episode list whose levels (by id) to use")
     parser.add_argument("--paired", action="store_true",
-                        help="also print SR / SPL differences to the first folder with paired-bootstrap intervals")
+                        help="also print SR / SPL differences to the first folder (or, with --seeds, the first arm)")
+    parser.add_argument("--seeds", action="store_true",
+                        help="folders sharing a label are seeds of one arm: mean and 95 %% t-interval over seeds")
     args = parser.parse_args(argv)
     if args.labels and len(args.labels) != len(args.folders):
         parser.error("--labels needs one label per folder")
@@ -132,6 +239,11 @@ def _main(argv: list[str] | None) -> int:
 
         levels = {ep.id: ep.level for ep in load_episodes(args.levels_from)}
     labels = args.labels or [f.name for f in args.folders]
+    if args.seeds:
+        if not args.labels:
+            parser.error("--seeds needs --labels (folders sharing a label are one arm's seeds)")
+        print(seed_table(args.folders, labels, levels, paired=args.paired))
+        return 0
     print(combined_table(args.folders, labels, levels))
     if args.paired and len(args.folders) > 1:
         print(paired_lines(args.folders, labels, levels))
