@@ -7,7 +7,8 @@
 #     ARM       none | ssl-frozen | ssl-finetuned | vit-scratch | vit-scratch-frozen | resnet18 | resnet34
 #               (vit-scratch-frozen: the SSL encoder's architecture, random init, frozen: the control of ssl-frozen;
 #               resnet18 / resnet34: random init, fine-tuned)
-#     FEATURES  paper | extended
+#     FEATURES  paper | extended | extended-prior (extended features and the classical prior in the actor's
+#               logits, --prior-weight $PRIOR_WEIGHT, default 10)
 #     SEED      a non-negative integer
 #     TOTAL_STEPS  env steps, a positive integer (default 100000)
 #     ALGO      sac | ppo | td3 (default: $ALGO, else sac), passed as `macronav train --algo`
@@ -16,7 +17,7 @@
 #
 # Environment: MACRONAV (the macronav executable, default: the one on PATH; use an installed copy, not an editable
 # tree, so that edits never disturb a running job), RUNS (default runs/), SSL_ENCODER (default
-# checkpoints/encoder-small.pt), ALGO (as the fifth argument). A SAC run logs to RUNS/rl-ARM-FEATURES-sSEED.log
+# checkpoints/encoder-small.pt), ALGO (as the fifth argument), PRIOR_WEIGHT (extended-prior only, default 10). A SAC run logs to RUNS/rl-ARM-FEATURES-sSEED.log
 # (the name earlier runs have, so they resume) and writes its folder beside it; a PPO or TD3 run uses
 # RUNS/rl-ALGO-ARM-FEATURES-sSEED.
 set -euo pipefail
@@ -40,7 +41,11 @@ case "$arm" in
   resnet18|resnet34) flags=(--encoder "$arm") ;;
   *) fail "unknown arm '$arm' (none | ssl-frozen | ssl-finetuned | vit-scratch | vit-scratch-frozen | resnet18 | resnet34)" ;;
 esac
-case "$features" in paper|extended) ;; *) fail "unknown feature set '$features' (paper | extended)" ;; esac
+case "$features" in
+  paper|extended) feature_flags=(--node-features "$features") ;;
+  extended-prior) feature_flags=(--node-features extended --prior-weight "${PRIOR_WEIGHT:-10}") ;;
+  *) fail "unknown feature set '$features' (paper | extended | extended-prior)" ;;
+esac
 [[ "$seed" =~ ^[0-9]+$ ]] || fail "SEED must be a non-negative integer, got '$seed'"
 [[ "$steps" =~ ^[1-9][0-9]*$ ]] || fail "TOTAL_STEPS must be a positive integer, got '$steps'"
 case "$algo" in sac|ppo|td3) ;; *) fail "unknown algorithm '$algo' (sac | ppo | td3)" ;; esac
@@ -54,5 +59,5 @@ export OMP_NUM_THREADS=1
 if [ -f "$out/last.pt" ]; then
   exec nice -n 5 "$macronav" train --out "$out" --resume --total-steps "$steps" --no-progress >> "$out.log" 2>&1
 fi
-exec nice -n 5 "$macronav" train --algo "$algo" "${flags[@]}" --node-features "$features" --maps procedural \
+exec nice -n 5 "$macronav" train --algo "$algo" "${flags[@]}" "${feature_flags[@]}" --maps procedural \
   --out "$out" --total-steps "$steps" --seed "$seed" --no-progress >> "$out.log" 2>&1

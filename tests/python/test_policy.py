@@ -367,3 +367,35 @@ def test_nodemap_logits_are_equivariant_to_node_order():
         a, _ = actor(obs_to_tensors(obs), tokens)
         b, _ = actor(obs_to_tensors(permuted), tokens)
     torch.testing.assert_close(a[..., perm], b, rtol=1e-4, atol=1e-5)
+
+
+def test_classical_prior_adds_beta_times_belief_progress_to_the_logits():
+    from macronav.envs.config import NODE_FEATURE_SETS
+
+    f_ext = len(NODE_FEATURE_SETS["extended"])
+    progress = NODE_FEATURE_SETS["extended"].index("belief_progress")
+    obs = obs_to_tensors(random_obs(2, 3, f=f_ext, seed=4))
+    torch.manual_seed(0)
+    plain = Actor(policy_config("small", num_layers=1), f_ext, None)
+    torch.manual_seed(0)
+    with_prior = Actor(policy_config("small", num_layers=1, prior_weight=4.0), f_ext, None)
+    base, _ = plain(obs, None)
+    logits, _ = with_prior(obs, None)
+    torch.testing.assert_close(logits, base + 4.0 * obs["nodes"][..., progress])
+    # the weight is learnt (through log β) and is one of the head's parameters, with the pointer's query and key
+    assert any(p is with_prior.log_prior_weight for p in with_prior.head_parameters())
+    assert len(with_prior.head_parameters()) == len(plain.head_parameters()) + 1
+    logits.sum().backward()
+    assert with_prior.log_prior_weight.grad is not None and with_prior.log_prior_weight.grad.abs() > 0
+    # a large β makes the untrained greedy choice the valid node of greatest belief progress
+    strong = Actor(policy_config("small", num_layers=1, prior_weight=100.0), f_ext, None)
+    greedy = masked_log_softmax(strong(obs, None)[0], obs["action_mask"]).argmax(-1)
+    best = obs["nodes"][..., progress].masked_fill(~obs["action_mask"], -torch.inf).argmax(-1)
+    assert torch.equal(greedy, best)
+    with pytest.raises(ValueError, match="extended node features"):
+        Actor(policy_config("small", prior_weight=1.0), F, None)
+    for bad in (-1.0, float("nan"), 1e3, True, "3"):
+        with pytest.raises(ValueError, match="prior_weight"):
+            PolicyConfig(prior_weight=bad)
+    assert PolicyConfig.from_dict({k: v for k, v in PolicyConfig().to_dict().items() if k != "prior_weight"}) \
+        .prior_weight == 0.0  # checkpoints from before the field: no prior

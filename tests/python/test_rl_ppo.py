@@ -154,8 +154,8 @@ def test_no_probability_or_gradient_on_invalid_nodes():
     captured = {}
     pointer = learner.policy.actor.pointer
 
-    def keep(h2, z_n):
-        logits = pointer(h2, z_n)
+    def keep(h2, z_n, nodes):
+        logits = pointer(h2, z_n, nodes)
         logits.retain_grad()
         captured["logits"] = logits
         return logits
@@ -176,7 +176,7 @@ def test_detach_actor_keeps_the_policy_loss_off_the_trunk():
     worker, segments, _ = collect_segments(learner, rounds=1)
     out = learner.losses(learner.prepare(pad_segments(segments, worker.fields)))
     trunk = list(learner.policy.actor.trunk.parameters())
-    head = list(learner.policy.actor.query.parameters()) + list(learner.policy.actor.key.parameters())
+    head = learner.policy.actor.head_parameters()
     grads = torch.autograd.grad(out["actor"] - 0.01 * out["entropy"], trunk + head, allow_unused=True)
     assert all(g is None or torch.count_nonzero(g) == 0 for g in grads[: len(trunk)])
     assert any(g is not None and torch.count_nonzero(g) > 0 for g in grads[len(trunk):])

@@ -308,7 +308,7 @@ def test_shared_trunk_critic_trains_the_trunk_and_the_actor_only_its_head():
     batch = make_batch(seed=11)
     out = learner.losses(batch)
     trunk = list(learner.policy.actor.trunk.parameters())
-    head = list(learner.policy.actor.query.parameters()) + list(learner.policy.actor.key.parameters())
+    head = learner.policy.actor.head_parameters()
     grads = torch.autograd.grad(out["actor"], trunk + head, allow_unused=True)
     assert all(g is None or torch.count_nonzero(g) == 0 for g in grads[: len(trunk)])  # detached trunk outputs
     assert any(g is not None and torch.count_nonzero(g) > 0 for g in grads[len(trunk):])
@@ -382,3 +382,27 @@ def test_tail_without_autograd_gives_the_full_unroll_losses_and_gradients(shared
             assert (a is None or torch.count_nonzero(a) == 0) and (b is None or torch.count_nonzero(b) == 0)
         else:
             torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-6)
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+@pytest.mark.parametrize("shared", [True, False])
+def test_the_classical_prior_weight_is_trained_with_the_actor(algo, shared):
+    from macronav.envs.config import NODE_FEATURE_SETS
+    from macronav.rl.td3 import TD3Config, TD3Learner
+
+    f_ext = len(NODE_FEATURE_SETS["extended"])
+    torch.manual_seed(0)
+    pc = policy_config("small", embed_dim=16, num_layers=1, num_heads=2, prior_weight=5.0)
+    config = SACConfig(n_step=1, reward_scale=1.0, shared_trunk=shared)
+    model = PolicyModel(pc, f_ext, K, 32, None)
+    learner = TD3Learner(model, config, TD3Config(policy_delay=1)) if algo == "td3" else SACLearner(model, config)
+    weight = learner.policy.actor.log_prior_weight
+    assert any(p is weight for p in learner.actor_params)
+    rng = np.random.default_rng(3)
+    batch = make_batch(seed=3)
+    batch["obs"]["nodes"] = rng.uniform(-0.5, 0.5, (3, 4, K, f_ext)).astype(np.float32)
+    before = float(weight.detach())
+    assert before == pytest.approx(np.log(5.0))
+    for _ in range(3):
+        learner.update(batch)
+    assert float(weight.detach()) != before

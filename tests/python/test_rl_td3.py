@@ -97,7 +97,7 @@ def test_critic_target_is_clipped_double_q_at_the_target_actor_action_and_actor_
 def test_delayed_actor_and_target_updates(shared):
     learner = make_learner(shared=shared, sac={"tau": 0.5}, policy_delay=2)
     batch = make_batch(seed=3)
-    head = list(learner.policy.actor.query.parameters()) + list(learner.policy.actor.key.parameters())
+    head = learner.policy.actor.head_parameters()
     snapshot = lambda params: [p.detach().clone() for p in params]  # noqa: E731
     changed = lambda before, params: any(not torch.equal(a, p) for a, p in zip(before, params))  # noqa: E731
     actor0, critic0 = snapshot(head), snapshot(learner.critic1.parameters())
@@ -123,8 +123,8 @@ def test_no_probability_or_gradient_on_invalid_nodes():
     captured = {}
     pointer = learner.policy.actor.pointer
 
-    def keep(h2, z_n):
-        logits = pointer(h2, z_n)
+    def keep(h2, z_n, nodes):
+        logits = pointer(h2, z_n, nodes)
         if logits.requires_grad:  # the online actor's entries with a loss (the tail and the target run without)
             logits.retain_grad()
             captured.setdefault("logits", logits)

@@ -39,6 +39,8 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from macronav.envs.config import NODE_FEATURE_SETS
+
 LSTMState = tuple[torch.Tensor, torch.Tensor]
 
 
@@ -71,6 +73,13 @@ class PolicyConfig:
         (1 = all tokens). The small preset pools its 16 x 16 grid to 8 x 8 tokens of 12.8 m: the learner's cost is
         dominated by projecting and attending to tokens (five trunk passes per update), and 4x fewer tokens make
         training with a ViT fast enough for 2 CPU cores.
+    prior_weight:
+        Initial weight ``β`` of a classical prior added to the actor's pointer logits: ``logit_i += β · p_i`` with
+        ``p_i`` the node feature ``belief_progress`` (the decrease of the belief cost-to-go, unknown as free, from
+        the robot to node ``i``; ``--node-features extended`` only). ``β = exp(log β)`` is learnt with the actor.
+        0 (default) leaves the paper's pointer unchanged. With ``β`` of a few units, the untrained actor's greedy
+        choice is the node of greatest belief progress, the choice of the classical ``optimistic`` planner, and RL
+        learns the residual: where the map or the history says that the free-space assumption is wrong.
     """
 
     embed_dim: int = 128
@@ -83,6 +92,7 @@ class PolicyConfig:
     node_map_layers: int = 1
     position_frequencies: int = 6
     token_pool: int = 1
+    prior_weight: float = 0.0
 
     def __post_init__(self) -> None:
         if self.arch not in ARCHS:
@@ -94,6 +104,9 @@ class PolicyConfig:
                 raise ValueError(f"{name} must be a positive int, got {value!r}")
         if self.embed_dim % self.num_heads:
             raise ValueError(f"num_heads ({self.num_heads}) must divide embed_dim ({self.embed_dim})")
+        if isinstance(self.prior_weight, bool) or not isinstance(self.prior_weight, (int, float)) \
+                or not 0.0 <= self.prior_weight <= 100.0:
+            raise ValueError(f"prior_weight must be a number in [0, 100], got {self.prior_weight!r}")
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -366,7 +379,7 @@ class NavTrunk(nn.Module):
 
 
 class Actor(nn.Module):
-    """Policy ``π(a | o)`` over node indices: trunk + pointer attention."""
+    """Policy ``π(a | o)`` over node indices: trunk + pointer attention (+ the classical prior, ``prior_weight``)."""
 
     def __init__(self, config: PolicyConfig, node_features: int, context_dim: int | None) -> None:
         super().__init__()
@@ -375,17 +388,35 @@ class Actor(nn.Module):
         self.query = nn.Linear(d, d)
         self.key = nn.Linear(d, d)
         self.scale = 1.0 / math.sqrt(d)
+        self.prior_index: int | None = None
+        self.log_prior_weight: nn.Parameter | None = None
+        if config.prior_weight > 0:
+            extended = NODE_FEATURE_SETS["extended"]
+            if node_features != len(extended):
+                raise ValueError(f"prior_weight > 0 needs the extended node features ({len(extended)} per node, "
+                                 f"with belief_progress), got {node_features}: train with --node-features extended")
+            self.prior_index = extended.index("belief_progress")
+            self.log_prior_weight = nn.Parameter(torch.tensor(math.log(config.prior_weight)))
 
-    def pointer(self, h2: torch.Tensor, z_n: torch.Tensor) -> torch.Tensor:
-        """Pointer logits ``q(h2)·k(z_i)/sqrt(d)``: h2 (B, T, d), z_n (B, T, K, d) -> (B, T, K)."""
-        return torch.einsum("btd,btkd->btk", self.query(h2), self.key(z_n)) * self.scale
+    def head_parameters(self) -> list[nn.Parameter]:
+        """The parameters after the trunk: the pointer's query and key, and the prior's log weight."""
+        params = [*self.query.parameters(), *self.key.parameters()]
+        return params + ([self.log_prior_weight] if self.log_prior_weight is not None else [])
+
+    def pointer(self, h2: torch.Tensor, z_n: torch.Tensor, nodes: torch.Tensor) -> torch.Tensor:
+        """Pointer logits ``q(h2)·k(z_i)/sqrt(d)`` (+ ``β · belief_progress_i``): h2 (B, T, d), z_n (B, T, K, d),
+        nodes (B, T, K, F) the node features -> (B, T, K)."""
+        logits = torch.einsum("btd,btkd->btk", self.query(h2), self.key(z_n)) * self.scale
+        if self.log_prior_weight is not None:
+            logits = logits + self.log_prior_weight.exp() * nodes[..., self.prior_index]
+        return logits
 
     def forward(
         self, obs: dict[str, torch.Tensor], context_tokens: torch.Tensor | None, state: LSTMState | None = None
     ) -> tuple[torch.Tensor, LSTMState | None]:
         """Logits (B, T, K), unmasked; apply :func:`masked_log_softmax` with ``obs["action_mask"]``."""
         h2, z_n, state = self.trunk(obs, context_tokens, state)
-        return self.pointer(h2, z_n), state
+        return self.pointer(h2, z_n, obs["nodes"]), state
 
 
 class QHead(nn.Module):

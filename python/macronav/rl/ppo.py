@@ -185,7 +185,7 @@ class PPOLearner:
         values = self.value_head(h2)
         if self.config.detach_actor:
             h2, z_n = h2.detach(), z_n.detach()
-        logits = self.policy.actor.pointer(h2, z_n)
+        logits = self.policy.actor.pointer(h2, z_n, obs["nodes"])
         return logits, masked_probs_and_log_probs(logits, obs["action_mask"])[1], values
 
     def prepare(self, data: dict[str, Any]) -> dict[str, torch.Tensor]:

@@ -352,7 +352,7 @@ class SACLearner:
             self.critic2 = QHead(pc.embed_dim).to(self.device)
             self.target_trunk = copy.deepcopy(actor.trunk).requires_grad_(False)
             trunk_params = list(actor.trunk.parameters())
-            actor_params = list(actor.query.parameters()) + list(actor.key.parameters())
+            actor_params = actor.head_parameters()
         else:
             self.critic1 = Critic(pc, nf, policy.context_dim).to(self.device)
             self.critic2 = Critic(pc, nf, policy.context_dim).to(self.device)
@@ -415,7 +415,7 @@ class SACLearner:
         if self.shared:
             h2, z_n, state = self.policy.actor.trunk(obs, tokens, states[0] if states else None)
             q1, q2 = self.critic1(h2, z_n), self.critic2(h2, z_n)
-            logits = self.policy.actor.pointer(h2.detach(), z_n.detach())
+            logits = self.policy.actor.pointer(h2.detach(), z_n.detach(), obs["nodes"])
             return (q1, q2, logits), (state,)
         s1, s2, sa = states if states else (None, None, None)
         q1, s1 = self.critic1(obs, tokens, s1)

@@ -124,7 +124,7 @@ class TD3Learner(SACLearner):
         with torch.no_grad():
             tq1, tq2, features = self.target_outputs(obs)
             if self.shared:
-                target_logits = self.target_actor.pointer(*features)
+                target_logits = self.target_actor.pointer(*features, obs["nodes"])
             else:
                 target_logits = self.target_actor(obs, features)[0]
             target_mu, _ = masked_probs_and_log_probs(target_logits, mask)

@@ -88,6 +88,8 @@ class TrainConfig:
             of context maps, so the learner never runs the encoder; ``None`` = on exactly when frozen.
         arch: policy trunk: ``nodemap`` (goal token, node-to-map attention) or ``paper`` (the paper's trunk).
         node_features: node feature set, ``paper`` or ``extended`` (adds the belief cost-to-go prior).
+        prior_weight: initial weight of the classical prior in the actor's logits, ``β · belief_progress`` (needs
+            ``extended`` features; ``PolicyConfig.prior_weight``); 0 = off, the paper's pointer.
         token_pool: pool the encoder's token grid by this factor before the policy (``None`` = the preset's; the
             ``paper`` arch defaults to 1).
         total_steps: stop after this many environment steps.
@@ -122,6 +124,7 @@ class TrainConfig:
     cache_tokens: bool | None = None
     arch: str = "nodemap"
     node_features: str = "paper"
+    prior_weight: float = 0.0
     token_pool: int | None = None
     total_steps: int = 100_000
     backend: str = "local"
@@ -165,6 +168,9 @@ class TrainConfig:
                                 "updates_per_step"), 0)
         if self.backend not in ("local", "inline", "ray"):
             raise ValueError(f"backend must be 'local', 'inline' or 'ray', got {self.backend!r}")
+        if self.prior_weight and self.node_features != "extended":
+            raise ValueError(f"prior_weight {self.prior_weight} needs node_features 'extended' (the prior is the "
+                             f"belief_progress feature), got {self.node_features!r}")
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -231,7 +237,8 @@ def probe_env(spec: EnvSpec) -> dict[str, Any]:
 
 
 def build_policy(config: TrainConfig, sizes: dict[str, Any]) -> PolicyModel:
-    overrides = {"arch": config.arch, "token_pool": config.token_pool, **config.policy_overrides}
+    overrides = {"arch": config.arch, "token_pool": config.token_pool, "prior_weight": config.prior_weight,
+                 **config.policy_overrides}
     pc = policy_config(config.preset, **overrides)
     branch = build_context_branch(
         config.encoder, preset=config.preset, context_size=sizes["context_size"], freeze=config.freeze_encoder
