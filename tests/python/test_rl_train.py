@@ -298,3 +298,24 @@ def test_resume_can_switch_the_validation_set(tmp_path):
     summary = trainer.run()
     assert summary["best_validation"] is not None
     assert json.loads((out / "config.json").read_text())["val_env"]["config"]["episode_seeds"] == [101, 102]
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["none", "extended"], "expected 3 to 5 arguments"),
+    (["ssl", "extended", "0"], "unknown arm 'ssl'"),
+    (["none", "prior", "0"], "unknown feature set 'prior'"),
+    (["none", "extended-prior", "-1"], "SEED must be a non-negative integer"),
+    (["none", "extended", "0", "1e5"], "TOTAL_STEPS must be a positive integer"),
+    (["none", "extended", "0", "100", "dqn"], "unknown algorithm 'dqn'"),
+])
+def test_run_arms_script_refuses_bad_arguments_with_one_error(tmp_path, args, message):
+    import subprocess
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[2] / "benchmarks" / "learning" / "run_arms.sh"
+    done = subprocess.run(["bash", str(script), *args], capture_output=True, text=True, timeout=30,
+                          env={"PATH": "/usr/bin:/bin", "RUNS": str(tmp_path / "runs"), "MACRONAV": "false"})
+    assert done.returncode == 2
+    first = done.stderr.splitlines()[0]
+    assert first.startswith("run_arms.sh: ") and message in first
+    assert not (tmp_path / "runs").exists()  # nothing started
