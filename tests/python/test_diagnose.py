@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 
 from macronav.evaluation.diagnose import diagnose
@@ -59,6 +60,7 @@ def test_policy_that_ignores_the_map_has_zero_map_sensitivity():
     row = result.summary()["all"]
     assert row["sens_blank"] == 0.0 and row["sens_other_map"] == 0.0 and row["sens_lstm"] == 0.0
     assert row["sr"] == row["sr_blank"] and row["spl"] == row["spl_blank"]
+    assert (row["spl_blank_cost"], row["spl_blank_cost_lo"], row["spl_blank_cost_hi"]) == (0.0, 0.0, 0.0)
     changed, total = expected_feature_changes(env, episodes, lambda o: o["nodes"][:, 0])
     assert row["sens_feature:goal_dir_x"] == changed / total
     assert changed > 0
@@ -87,3 +89,11 @@ def test_policy_that_reads_the_map_is_caught_by_blanking():
     assert changed > 0
     assert row["sens_blank"] == changed / total
     assert row["sens_lstm"] == 0.0
+    # what blanking costs: the per-episode paired difference, with its bootstrap interval around it
+    for key in ("sr", "spl"):
+        seen = [x for level in sorted(result.episodes) for x in result.episodes[level][key]]
+        blank = [x for level in sorted(result.episodes) for x in result.episodes[level][key + "_blank"]]
+        assert len(seen) == len(blank) == len(episodes)
+        assert row[f"{key}_blank_cost"] == pytest.approx(np.mean(np.subtract(seen, blank)))
+        assert row[f"{key}_blank_cost_lo"] <= row[f"{key}_blank_cost"] <= row[f"{key}_blank_cost_hi"]
+    assert "SPL − SPL blank [95 %]" in result.table().splitlines()[0]

@@ -9,7 +9,8 @@ also scored with one input perturbed, in one batched forward pass:
 - ``lstm``: the carried LSTM state replaced by zeros.
 
 A perturbation's *sensitivity* is the share of decisions whose greedy action changes. Then the same episodes run
-again with the map blanked throughout (SR / SPL without the map), and, when the checkpoint carries its critic, the
+again with the map blanked throughout (SR / SPL without the map, and what blanking costs: the paired per-episode
+difference with a 95 % bootstrap interval, ``Δ SPL blank`` in the table), and, when the checkpoint carries its critic, the
 Pearson correlation of ``Q(s_t, a_t)`` with the discounted return of the successful episodes. Everything is reported
 per difficulty level. A policy that ignores its map shows ~0 % blank sensitivity and the same SR / SPL blanked.
 """
@@ -26,6 +27,7 @@ import numpy as np
 import torch
 
 from macronav.envs.episode import spl_term
+from macronav.evaluation.metrics import paired_bootstrap
 from macronav.models.policy import Critic, QHead
 from macronav.rl.sac import branch_tokens, obs_to_tensors
 from macronav.rl.trainer import correlation, discounted_returns
@@ -62,6 +64,13 @@ class Diagnosis:
             for key in ("sr", "spl", "sr_blank", "spl_blank"):
                 values = [x for lv in pick for x in self.episodes[lv][key]]
                 row[key] = float(np.mean(values)) if values else float("nan")
+            for key in ("sr", "spl"):  # what the map is worth: each episode with its map minus the same one blanked
+                seen = [x for lv in pick for x in self.episodes[lv][key]]
+                blank = [x for lv in pick for x in self.episodes[lv][key + "_blank"]]
+                if blank and len(blank) == len(seen):
+                    cost = paired_bootstrap(np.subtract(seen, blank))
+                    row.update({f"{key}_blank_cost": cost["diff"], f"{key}_blank_cost_lo": cost["lo"],
+                                f"{key}_blank_cost_hi": cost["hi"]})
             row["episodes"] = float(sum(len(self.episodes[lv]["sr"]) for lv in pick))
             pairs = np.asarray([p for lv in pick for p in self.q_pairs[lv]]).reshape(-1, 2)
             row["q_return_corr"] = correlation(pairs[:, 0], pairs[:, 1])
@@ -70,15 +79,19 @@ class Diagnosis:
 
     def table(self) -> str:
         summary = self.summary()
-        cols = ["episodes", "sr", "spl", "sr_blank", "spl_blank", "sens_blank", "sens_other_map", "sens_lstm",
-                "q_return_corr"] + [f"sens_{n}" for n in self.names if n.startswith("feature:")]
+        cols = ["episodes", "sr", "spl", "sr_blank", "spl_blank", "spl_blank_cost", "sens_blank", "sens_other_map",
+                "sens_lstm", "q_return_corr"] + [f"sens_{n}" for n in self.names if n.startswith("feature:")]
         cols = [c for c in cols if c in summary["all"]]
-        lines = ["| level | " + " | ".join(c.replace("sens_", "Δ ") for c in cols) + " |",
+        header = {"spl_blank_cost": "SPL − SPL blank [95 %]"}
+        lines = ["| level | " + " | ".join(header.get(c, c.replace("sens_", "Δ ")) for c in cols) + " |",
                  "|---|" + "---:|" * len(cols)]
         for level, row in summary.items():
             cells = []
             for c in cols:
-                v = row[c]
+                v = row.get(c, float("nan"))
+                if c == "spl_blank_cost" and v == v:
+                    cells.append(f"{100 * v:+.1f} [{100 * row[c + '_lo']:+.1f}, {100 * row[c + '_hi']:+.1f}]")
+                    continue
                 cells.append("–" if v != v else (f"{v:.0f}" if c == "episodes" else
                                                  f"{v:.2f}" if c == "q_return_corr" else f"{100 * v:.1f}"))
             lines.append(f"| {level} | " + " | ".join(cells) + " |")

@@ -54,6 +54,19 @@ def summarize(results: Iterable[EpisodeResult]) -> dict[str, dict[str, float | i
     return out
 
 
+def paired_bootstrap(delta: Sequence[float], samples: int = 10_000, seed: int = 0) -> dict[str, float]:
+    """Mean of per-episode paired differences with a 95 % bootstrap interval (the pairs resampled together):
+    ``{"diff", "lo", "hi"}``. ValueError when ``delta`` is empty."""
+    import numpy as np  # noqa: PLC0415
+
+    d = np.asarray(delta, dtype=float)
+    if d.size == 0:
+        raise ValueError("no paired differences")
+    picks = np.random.default_rng(seed).integers(0, d.size, size=(samples, d.size))
+    boot = d[picks].mean(axis=1)
+    return {"diff": float(d.mean()), "lo": float(np.percentile(boot, 2.5)), "hi": float(np.percentile(boot, 97.5))}
+
+
 def markdown_table(summary: dict[str, dict[str, float | int]], title: str | None = None, skip_empty: bool = False) -> str:
     """One row per level (and "all"): SR and SPL in percent, and the episode count; ``skip_empty`` leaves out
     levels without episodes."""

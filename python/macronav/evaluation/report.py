@@ -26,7 +26,7 @@ import csv
 import sys
 from pathlib import Path
 
-from macronav.evaluation.metrics import LEVELS, EpisodeResult, summarize
+from macronav.evaluation.metrics import LEVELS, EpisodeResult, paired_bootstrap, summarize
 
 
 def read_results(folder: Path, levels: dict[str, str] | None = None) -> list[EpisodeResult]:
@@ -83,20 +83,13 @@ def paired_difference(
 
     Returns ``{"sr": {"diff", "lo", "hi"}, "spl": {...}, "n": n}``. Raises ``ValueError`` without common episodes.
     """
-    import numpy as np  # noqa: PLC0415
-
     by_id = {r.episode_id: r for r in b}
     pairs = [(r, by_id[r.episode_id]) for r in a if r.episode_id in by_id]
     if not pairs:
         raise ValueError("the two result sets share no episode id")
-    rng = np.random.default_rng(seed)
-    picks = rng.integers(0, len(pairs), size=(samples, len(pairs)))
     out: dict[str, dict[str, float]] = {}
     for key, value in (("sr", lambda r: float(r.success)), ("spl", lambda r: r.spl)):
-        delta = np.array([value(x) - value(y) for x, y in pairs]) * 100.0
-        boot = delta[picks].mean(axis=1)
-        out[key] = {"diff": float(delta.mean()), "lo": float(np.percentile(boot, 2.5)),
-                    "hi": float(np.percentile(boot, 97.5))}
+        out[key] = paired_bootstrap([100.0 * (value(x) - value(y)) for x, y in pairs], samples, seed)
     out["n"] = len(pairs)
     return out
 
