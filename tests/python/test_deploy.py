@@ -68,6 +68,7 @@ CASES = [
     pytest.param("vit-scratch", {}, "paper", id="vit-default-arch"),
     pytest.param("none", {"arch": "paper"}, "paper", id="none-paper-arch"),
     pytest.param("none", {}, "extended", id="none-extended-features"),
+    pytest.param("vit-scratch", {"prior_weight": 10.0}, "extended", id="vit-extended-prior"),
 ]
 
 
