@@ -406,3 +406,30 @@ def test_the_classical_prior_weight_is_trained_with_the_actor(algo, shared):
     for _ in range(3):
         learner.update(batch)
     assert float(weight.detach()) != before
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_actor_starts_trains_the_critic_alone_first(algo):
+    from macronav.rl.td3 import TD3Config, TD3Learner
+
+    torch.manual_seed(0)
+    pc = policy_config("small", embed_dim=16, num_layers=1, num_heads=2)
+    config = SACConfig(n_step=1, reward_scale=1.0, shared_trunk=False, actor_starts=3)
+    model = PolicyModel(pc, F, K, 32, None)
+    learner = TD3Learner(model, config, TD3Config(policy_delay=1)) if algo == "td3" else SACLearner(model, config)
+    batch = make_batch(seed=5)
+    actor = [p.detach().clone() for p in learner.actor_params]
+    critic = [p.detach().clone() for p in learner.critic1.parameters()]
+    target = [p.detach().clone() for p in learner.target1.parameters()]
+    alpha = learner.alpha
+    for _ in range(3):
+        stats = learner.update(batch)
+        assert stats["actor_step"] == 0.0
+    assert all(torch.equal(a, b) for a, b in zip(actor, learner.actor_params))
+    assert learner.alpha == alpha
+    assert not all(torch.equal(a, b) for a, b in zip(critic, learner.critic1.parameters()))
+    assert not all(torch.equal(a, b) for a, b in zip(target, learner.target1.parameters()))  # targets follow
+    assert learner.update(batch)["actor_step"] == 1.0
+    assert not all(torch.equal(a, b) for a, b in zip(actor, learner.actor_params))
+    with pytest.raises(ValueError, match="actor_starts"):
+        SACConfig(actor_starts=-1)

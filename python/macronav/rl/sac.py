@@ -59,6 +59,11 @@ class SACConfig:
             without the ViT). ``False`` gives each critic its own trunk.
         seq_len: transitions with a loss per window.
         burn_in: warm-up steps of the LSTM per window (see ``SequenceReplay``).
+        actor_starts: updates of the critic alone before the actor (and SAC's temperature) are first updated:
+            policy evaluation of the initial actor before policy improvement. With ``--prior-weight`` the initial
+            actor is the classical planner, and an actor that follows a critic still near its initialisation
+            drifts away from it; 0 (default) updates both from the first step. With a shared trunk the trunk
+            still trains, so the actor's residual logits change during the warm-up while its head stays fixed.
     """
 
     gamma: float = 0.99
@@ -77,6 +82,7 @@ class SACConfig:
     shared_trunk: bool = True
     seq_len: int = 8
     burn_in: int = 4
+    actor_starts: int = 0
 
     def __post_init__(self) -> None:
         if not 0.0 < self.gamma <= 1.0:
@@ -86,7 +92,7 @@ class SACConfig:
         if not self.reward_scale > 0:
             raise ValueError(f"reward_scale must be > 0, got {self.reward_scale!r}")
         require_at_least(self, ("n_step", "batch_size", "seq_len"), 1)
-        require_at_least(self, ("burn_in", "target_copy_every"), 0)
+        require_at_least(self, ("burn_in", "target_copy_every", "actor_starts"), 0)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -486,8 +492,10 @@ class SACLearner:
         grad_critic = nn.utils.clip_grad_norm_(critic_params, cfg.grad_clip)
         grad_actor = nn.utils.clip_grad_norm_(self.actor_params, cfg.grad_clip)
         self.critic_opt.step()
-        self.actor_opt.step()
-        self.alpha_opt.step()
+        actor_step = self.updates >= cfg.actor_starts
+        if actor_step:
+            self.actor_opt.step()
+            self.alpha_opt.step()
         self.updates += 1
         if cfg.target_copy_every > 0:
             rate = 1.0 if self.updates % cfg.target_copy_every == 0 else 0.0
@@ -502,7 +510,7 @@ class SACLearner:
                 polyak_update(self.target_branch, self.policy.branch, rate)
         stats = {k: float(v.detach()) for k, v in out.items()}
         stats.update(alpha=self.alpha, grad_norm_critic=float(grad_critic), grad_norm_actor=float(grad_actor),
-                     critic_clipped=float(float(grad_critic) > cfg.grad_clip))
+                     critic_clipped=float(float(grad_critic) > cfg.grad_clip), actor_step=float(actor_step))
         return stats
 
     # ------------------------------------------------------------------ persistence

@@ -144,9 +144,11 @@ class TD3Learner(SACLearner):
         }
 
     def update(self, batch: dict[str, Any]) -> dict[str, float]:
-        """One critic step; every ``policy_delay``-th update also an actor step and the target update."""
+        """One critic step; every ``policy_delay``-th update also the target update and, once ``actor_starts``
+        updates are done, an actor step."""
         cfg = self.config
-        actor_step = (self.updates + 1) % self.td3.policy_delay == 0
+        target_step = (self.updates + 1) % self.td3.policy_delay == 0
+        actor_step = target_step and self.updates >= cfg.actor_starts
         out = self.losses(batch)
         self.critic_opt.zero_grad(set_to_none=True)
         self.actor_opt.zero_grad(set_to_none=True)
@@ -162,7 +164,7 @@ class TD3Learner(SACLearner):
         if cfg.target_copy_every > 0:
             rate = 1.0 if self.updates % cfg.target_copy_every == 0 else 0.0
         else:
-            rate = cfg.tau if actor_step else 0.0
+            rate = cfg.tau if target_step else 0.0
         if rate > 0:
             polyak_update(self.target1, self.critic1, rate)
             polyak_update(self.target2, self.critic2, rate)
