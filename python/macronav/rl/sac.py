@@ -64,6 +64,7 @@ class SACConfig:
             actor is the classical planner, and an actor that follows a critic still near its initialisation
             drifts away from it; 0 (default) updates both from the first step. With a shared trunk the trunk
             still trains, so the actor's residual logits change during the warm-up while its head stays fixed.
+            SAC and TD3 only (PPO has no separate critic phase).
     """
 
     gamma: float = 0.99
