@@ -17,7 +17,8 @@
 #
 # Environment: MACRONAV (the macronav executable, default: the one on PATH; use an installed copy, not an editable
 # tree, so that edits never disturb a running job), RUNS (default runs/), SSL_ENCODER (default
-# checkpoints/encoder-small.pt), ALGO (as the fifth argument), PRIOR_WEIGHT (extended-prior only, default 10). A SAC run logs to RUNS/rl-ARM-FEATURES-sSEED.log
+# checkpoints/encoder-small.pt), ALGO (as the fifth argument), PRIOR_WEIGHT (extended-prior only, default 10),
+# ACTOR_STARTS (critic-only updates before the actor's first, --actor-starts; default: the CLI's 0). A SAC run logs to RUNS/rl-ARM-FEATURES-sSEED.log
 # (the name earlier runs have, so they resume) and writes its folder beside it; a PPO or TD3 run uses
 # RUNS/rl-ALGO-ARM-FEATURES-sSEED.
 set -euo pipefail
@@ -49,6 +50,10 @@ esac
 [[ "$seed" =~ ^[0-9]+$ ]] || fail "SEED must be a non-negative integer, got '$seed'"
 [[ "$steps" =~ ^[1-9][0-9]*$ ]] || fail "TOTAL_STEPS must be a positive integer, got '$steps'"
 case "$algo" in sac|ppo|td3) ;; *) fail "unknown algorithm '$algo' (sac | ppo | td3)" ;; esac
+if [ -n "${ACTOR_STARTS:-}" ]; then
+  [[ "$ACTOR_STARTS" =~ ^[0-9]+$ ]] || fail "ACTOR_STARTS must be a non-negative integer, got '$ACTOR_STARTS'"
+  feature_flags+=(--actor-starts "$ACTOR_STARTS")
+fi
 if [ "$algo" = sac ]; then
   out="$runs/rl-$arm-$features-s$seed"
 else

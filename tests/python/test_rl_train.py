@@ -307,14 +307,17 @@ def test_resume_can_switch_the_validation_set(tmp_path):
     (["none", "extended-prior", "-1"], "SEED must be a non-negative integer"),
     (["none", "extended", "0", "1e5"], "TOTAL_STEPS must be a positive integer"),
     (["none", "extended", "0", "100", "dqn"], "unknown algorithm 'dqn'"),
+    (["none", "extended", "0", "100", "sac", "ACTOR_STARTS=x"], "ACTOR_STARTS must be a non-negative integer"),
 ])
 def test_run_arms_script_refuses_bad_arguments_with_one_error(tmp_path, args, message):
     import subprocess
     from pathlib import Path
 
     script = Path(__file__).resolve().parents[2] / "benchmarks" / "learning" / "run_arms.sh"
-    done = subprocess.run(["bash", str(script), *args], capture_output=True, text=True, timeout=30,
-                          env={"PATH": "/usr/bin:/bin", "RUNS": str(tmp_path / "runs"), "MACRONAV": "false"})
+    env = {"PATH": "/usr/bin:/bin", "RUNS": str(tmp_path / "runs"), "MACRONAV": "false"}
+    env.update(a.split("=", 1) for a in args if "=" in a)
+    done = subprocess.run(["bash", str(script), *(a for a in args if "=" not in a)], capture_output=True, text=True,
+                          timeout=30, env=env)
     assert done.returncode == 2
     first = done.stderr.splitlines()[0]
     assert first.startswith("run_arms.sh: ") and message in first
