@@ -18,9 +18,9 @@
 # Environment: MACRONAV (the macronav executable, default: the one on PATH; use an installed copy, not an editable
 # tree, so that edits never disturb a running job), RUNS (default runs/), SSL_ENCODER (default
 # checkpoints/encoder-small.pt), ALGO (as the fifth argument), PRIOR_WEIGHT (extended-prior only, default 10),
-# ACTOR_STARTS (critic-only updates before the actor's first, --actor-starts; default: the CLI's 0). A SAC run logs to RUNS/rl-ARM-FEATURES-sSEED.log
-# (the name earlier runs have, so they resume) and writes its folder beside it; a PPO or TD3 run uses
-# RUNS/rl-ALGO-ARM-FEATURES-sSEED.
+# ACTOR_STARTS (critic-only updates before the actor's first, --actor-starts; default: the CLI's 0). A SAC run
+# logs to RUNS/rl-ARM-FEATURES-sSEED.log (the name earlier runs have, so they resume) and writes its folder beside
+# it; a PPO or TD3 run uses RUNS/rl-ALGO-ARM-FEATURES-sSEED.
 set -euo pipefail
 usage="usage: run_arms.sh ARM FEATURES SEED [TOTAL_STEPS [ALGO]]"
 fail() { echo "run_arms.sh: $1" >&2; echo "$usage" >&2; exit 2; }
@@ -43,8 +43,8 @@ case "$arm" in
   *) fail "unknown arm '$arm' (none | ssl-frozen | ssl-finetuned | vit-scratch | vit-scratch-frozen | resnet18 | resnet34)" ;;
 esac
 case "$features" in
-  paper|extended) feature_flags=(--node-features "$features") ;;
-  extended-prior) feature_flags=(--node-features extended --prior-weight "${PRIOR_WEIGHT:-10}") ;;
+  paper|extended) recipe_flags=(--node-features "$features") ;;
+  extended-prior) recipe_flags=(--node-features extended --prior-weight "${PRIOR_WEIGHT:-10}") ;;
   *) fail "unknown feature set '$features' (paper | extended | extended-prior)" ;;
 esac
 [[ "$seed" =~ ^[0-9]+$ ]] || fail "SEED must be a non-negative integer, got '$seed'"
@@ -52,7 +52,7 @@ esac
 case "$algo" in sac|ppo|td3) ;; *) fail "unknown algorithm '$algo' (sac | ppo | td3)" ;; esac
 if [ -n "${ACTOR_STARTS:-}" ]; then
   [[ "$ACTOR_STARTS" =~ ^[0-9]+$ ]] || fail "ACTOR_STARTS must be a non-negative integer, got '$ACTOR_STARTS'"
-  feature_flags+=(--actor-starts "$ACTOR_STARTS")
+  recipe_flags+=(--actor-starts "$ACTOR_STARTS")
 fi
 if [ "$algo" = sac ]; then
   out="$runs/rl-$arm-$features-s$seed"
@@ -64,5 +64,5 @@ export OMP_NUM_THREADS=1
 if [ -f "$out/last.pt" ]; then
   exec nice -n 5 "$macronav" train --out "$out" --resume --total-steps "$steps" --no-progress >> "$out.log" 2>&1
 fi
-exec nice -n 5 "$macronav" train --algo "$algo" "${flags[@]}" "${feature_flags[@]}" --maps procedural \
+exec nice -n 5 "$macronav" train --algo "$algo" "${flags[@]}" "${recipe_flags[@]}" --maps procedural \
   --out "$out" --total-steps "$steps" --seed "$seed" --no-progress >> "$out.log" 2>&1

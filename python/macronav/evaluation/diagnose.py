@@ -10,7 +10,7 @@ also scored with one input perturbed, in one batched forward pass:
 
 A perturbation's *sensitivity* is the share of decisions whose greedy action changes. Then the same episodes run
 again with the map blanked throughout (SR / SPL without the map, and what blanking costs: the paired per-episode
-difference with a 95 % bootstrap interval, ``Δ SPL blank`` in the table), and, when the checkpoint carries its critic, the
+difference with a 95 % bootstrap interval, ``SPL − SPL blank`` in the table), and, when the checkpoint carries its critic, the
 Pearson correlation of ``Q(s_t, a_t)`` with the discounted return of the successful episodes. Everything is reported
 per difficulty level. A policy that ignores its map shows ~0 % blank sensitivity and the same SR / SPL blanked.
 """
@@ -61,12 +61,12 @@ class Diagnosis:
             for name in self.names:
                 n = sum(self.decisions[lv][name] for lv in pick)
                 row[f"sens_{name}"] = sum(self.changed[lv][name] for lv in pick) / n if n else float("nan")
-            for key in ("sr", "spl", "sr_blank", "spl_blank"):
-                values = [x for lv in pick for x in self.episodes[lv][key]]
-                row[key] = float(np.mean(values)) if values else float("nan")
+            values = {key: [x for lv in pick for x in self.episodes[lv][key]]
+                      for key in ("sr", "spl", "sr_blank", "spl_blank")}
+            for key, v in values.items():
+                row[key] = float(np.mean(v)) if v else float("nan")
             for key in ("sr", "spl"):  # what the map is worth: each episode with its map minus the same one blanked
-                seen = [x for lv in pick for x in self.episodes[lv][key]]
-                blank = [x for lv in pick for x in self.episodes[lv][key + "_blank"]]
+                seen, blank = values[key], values[key + "_blank"]
                 if blank and len(blank) == len(seen):
                     cost = paired_bootstrap(np.subtract(seen, blank))
                     row.update({f"{key}_blank_cost": cost["diff"], f"{key}_blank_cost_lo": cost["lo"],

@@ -100,9 +100,8 @@ def paired_lines(folders: list[Path], labels: list[str], levels: dict[str, str] 
     lines = ["", f"Paired differences to {labels[0]} (95 % bootstrap interval, percentage points):", ""]
     for folder, label in zip(folders[1:], labels[1:]):
         d = paired_difference(read_results(folder, levels), base)
-        lines.append(f"- {label} - {labels[0]} (n = {d['n']}): SR {d['sr']['diff']:+.1f} "
-                     f"[{d['sr']['lo']:+.1f}, {d['sr']['hi']:+.1f}], SPL {d['spl']['diff']:+.1f} "
-                     f"[{d['spl']['lo']:+.1f}, {d['spl']['hi']:+.1f}]")
+        sr, spl = (_with_interval(d[k]["diff"], d[k]["lo"], d[k]["hi"], "+") for k in ("sr", "spl"))
+        lines.append(f"- {label} - {labels[0]} (n = {d['n']}): SR {sr}, SPL {spl}")
     return "\n".join(lines)
 
 
@@ -155,12 +154,10 @@ def welch_difference(a: list[float], b: list[float]) -> dict[str, float | None]:
     return {"diff": diff, "lo": diff - half, "hi": diff + half}
 
 
-def _interval_cell(sr: dict, spl: dict) -> str:
-    def one(d: dict) -> str:
-        text = f"{d['mean']:.1f}"
-        return text if d["lo"] is None else f"{text} [{d['lo']:.1f}, {d['hi']:.1f}]"
-
-    return f"{one(sr)} / {one(spl)}"
+def _with_interval(value: float, lo: float | None, hi: float | None, sign: str = "") -> str:
+    """``value [lo, hi]`` to one decimal (``sign="+"`` for differences); the bare value without an interval."""
+    text = f"{value:{sign}.1f}"
+    return text if lo is None else f"{text} [{lo:{sign}.1f}, {hi:{sign}.1f}]"
 
 
 def seed_table(folders: list[Path], labels: list[str], levels: dict[str, str] | None = None,
@@ -181,7 +178,8 @@ def seed_table(folders: list[Path], labels: list[str], levels: dict[str, str] | 
         cells = []
         for level in names:
             sr, spl = per_seed(summaries, level, "sr"), per_seed(summaries, level, "spl")
-            cells.append(_interval_cell(seed_interval(sr), seed_interval(spl)) if sr else "–")
+            cells.append(" / ".join(_with_interval(d["mean"], d["lo"], d["hi"]) for d in map(seed_interval, (sr, spl)))
+                         if sr else "–")
         lines.append(f"| {label} | {len(summaries)} | " + " | ".join(cells) + " |")
     if paired and len(arms) > 1:
         base_label, base = next(iter(arms.items()))
@@ -197,8 +195,7 @@ def seed_table(folders: list[Path], labels: list[str], levels: dict[str, str] | 
                         parts.append("–")
                         continue
                     d = welch_difference(a, b)
-                    parts.append(f"{d['diff']:+.1f}" if d["lo"] is None
-                                 else f"{d['diff']:+.1f} [{d['lo']:+.1f}, {d['hi']:+.1f}]")
+                    parts.append(_with_interval(d["diff"], d["lo"], d["hi"], "+"))
                 cells.append("–" if parts == ["–", "–"] else " / ".join(parts))
             lines.append(f"| {label} − {base_label} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
