@@ -1,7 +1,8 @@
 """Greedy validation of *untrained* policies with the classical prior in the actor (``--prior-weight``): where RL
 starts from. Uses a committed run's settings (default: the graph-only seed 0 of the final recipe).
 
-    python benchmarks/learning/prior_start.py --weights 0 10 30 [--config results/learning/rl-none-extended-s0/config.json]
+    python benchmarks/learning/prior_start.py --weights 0 10 30 [--kind progress|optimistic]
+        [--config results/learning/rl-none-extended-s0/config.json]
 
 Prints SR / SPL on the run's validation episodes (``procedural_val.json``, 20 episodes) per weight.
 """
@@ -23,6 +24,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--weights", type=float, nargs="+", default=[0.0, 10.0])
     parser.add_argument("--config", type=Path, default=Path("results/learning/rl-none-extended-s0/config.json"))
+    parser.add_argument("--kind", choices=("progress", "optimistic"), default="progress",
+                        help="the prior's score (TrainConfig.prior_kind)")
     parser.add_argument("--episodes", type=int, default=20, help="validation episodes, spread over the list")
     parser.add_argument("--val-list", type=Path, default=Path("benchmarks/episodes/procedural_val.json"),
                         help="the validation episode list (replaces the run's stored absolute path)")
@@ -39,14 +42,15 @@ def main(argv: list[str] | None = None) -> int:
     data["val_env"]["config"]["episodes"] = str(args.val_list.resolve())
     for weight in args.weights:
         try:
-            config = TrainConfig.from_dict({**data, "node_features": "extended", "prior_weight": weight})
+            config = TrainConfig.from_dict({**data, "node_features": "extended", "prior_weight": weight,
+                                          "prior_kind": args.kind})
         except ValueError as exc:
             parser.error(f"--weights {weight}: {exc}")
         torch.manual_seed(args.seed)
         policy = build_policy(config, probe_env(config.env))
         start = time.perf_counter()
         result = greedy_validation(policy, config.val_env, args.episodes)
-        print(f"prior_weight {weight:g}: SR {result['sr']:.3f} SPL {result['spl']:.3f} mean steps {result['steps']:.1f} "
+        print(f"prior {args.kind} weight {weight:g}: SR {result['sr']:.3f} SPL {result['spl']:.3f} mean steps {result['steps']:.1f} "
               f"({result['episodes']} episodes, {time.perf_counter() - start:.0f} s)", flush=True)
     return 0
 

@@ -8,7 +8,9 @@
 #               (vit-scratch-frozen: the SSL encoder's architecture, random init, frozen: the control of ssl-frozen;
 #               resnet18 / resnet34: random init, fine-tuned)
 #     FEATURES  paper | extended | extended-prior (extended features and the classical prior in the actor's
-#               logits, --prior-weight $PRIOR_WEIGHT, default 10)
+#               logits, --prior-weight $PRIOR_WEIGHT, default 10) | extended-planner (as extended-prior, but the
+#               prior is the optimistic planner's criterion, --prior-kind optimistic, and the actor is held near
+#               it by --prior-kl $PRIOR_KL, default 0.5)
 #     SEED      a non-negative integer
 #     TOTAL_STEPS  env steps, a positive integer (default 100000)
 #     ALGO      sac | ppo | td3 (default: $ALGO, else sac), passed as `macronav train --algo`
@@ -17,7 +19,8 @@
 #
 # Environment: MACRONAV (the macronav executable, default: the one on PATH; use an installed copy, not an editable
 # tree, so that edits never disturb a running job), RUNS (default runs/), SSL_ENCODER (default
-# checkpoints/encoder-small.pt), ALGO (as the fifth argument), PRIOR_WEIGHT (extended-prior only, default 10),
+# checkpoints/encoder-small.pt), ALGO (as the fifth argument), PRIOR_WEIGHT (the prior feature sets, default 10),
+# PRIOR_KL (extended-planner only, default 0.5),
 # ACTOR_STARTS (critic-only updates before the actor's first, --actor-starts; default: the CLI's 0). A SAC run
 # logs to RUNS/rl-ARM-FEATURES-sSEED.log (the name earlier runs have, so they resume) and writes its folder beside
 # it; a PPO or TD3 run uses RUNS/rl-ALGO-ARM-FEATURES-sSEED.
@@ -45,7 +48,9 @@ esac
 case "$features" in
   paper|extended) recipe_flags=(--node-features "$features") ;;
   extended-prior) recipe_flags=(--node-features extended --prior-weight "${PRIOR_WEIGHT:-10}") ;;
-  *) fail "unknown feature set '$features' (paper | extended | extended-prior)" ;;
+  extended-planner) recipe_flags=(--node-features extended --prior-weight "${PRIOR_WEIGHT:-10}"
+                                  --prior-kind optimistic --prior-kl "${PRIOR_KL:-0.5}") ;;
+  *) fail "unknown feature set '$features' (paper | extended | extended-prior | extended-planner)" ;;
 esac
 [[ "$seed" =~ ^[0-9]+$ ]] || fail "SEED must be a non-negative integer, got '$seed'"
 [[ "$steps" =~ ^[1-9][0-9]*$ ]] || fail "TOTAL_STEPS must be a positive integer, got '$steps'"
@@ -53,6 +58,9 @@ case "$algo" in sac|ppo|td3) ;; *) fail "unknown algorithm '$algo' (sac | ppo | 
 if [ -n "${ACTOR_STARTS:-}" ]; then
   [[ "$ACTOR_STARTS" =~ ^[0-9]+$ ]] || fail "ACTOR_STARTS must be a non-negative integer, got '$ACTOR_STARTS'"
   recipe_flags+=(--actor-starts "$ACTOR_STARTS")
+fi
+if [ -n "${PRIOR_KL:-}" ]; then
+  [[ "$PRIOR_KL" =~ ^[0-9]+([.][0-9]+)?$ ]] || fail "PRIOR_KL must be a non-negative number, got '$PRIOR_KL'"
 fi
 if [ "$algo" = sac ]; then
   out="$runs/rl-$arm-$features-s$seed"

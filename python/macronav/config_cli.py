@@ -22,25 +22,27 @@ _SCALARS = (bool, int, float, str)
 
 
 def field_docs(cls: type) -> dict[str, str]:
-    """``{field: help}`` from the ``Attributes:`` section of ``cls.__doc__`` (``name: text`` lines, continuation
-    lines indented deeper)."""
+    """``{field: help}`` from the ``Attributes:`` section of ``cls.__doc__`` (``name: text`` or ``a, b: text``
+    lines, continuation lines indented deeper)."""
     doc = cls.__doc__ or ""
     if "Attributes:" not in doc:
         return {}
     docs: dict[str, str] = {}
-    current = None
+    current: list[str] = []
     base_indent = None
     for line in doc.split("Attributes:", 1)[1].splitlines():
         if not line.strip():
             continue
         indent = len(line) - len(line.lstrip())
-        match = re.match(r"\s*([a-z_][a-z0-9_]*)\s*:\s*(.*)", line)
+        match = re.match(r"\s*([a-z_][a-z0-9_]*(?:\s*,\s*[a-z_][a-z0-9_]*)*)\s*:\s*(.*)", line)
         if match and (base_indent is None or indent <= base_indent):
             base_indent = indent
-            current = match.group(1)
-            docs[current] = match.group(2).strip()
-        elif current is not None and base_indent is not None and indent > base_indent:
-            docs[current] += " " + line.strip()
+            current = [name.strip() for name in match.group(1).split(",")]
+            for name in current:
+                docs[name] = match.group(2).strip()
+        elif current and base_indent is not None and indent > base_indent:
+            for name in current:
+                docs[name] += " " + line.strip()
         else:
             break
     return {k: v.replace("%", "%%") for k, v in docs.items()}

@@ -69,6 +69,8 @@ CASES = [
     pytest.param("none", {"arch": "paper"}, "paper", id="none-paper-arch"),
     pytest.param("none", {}, "extended", id="none-extended-features"),
     pytest.param("vit-scratch", {"prior_weight": 10.0}, "extended", id="vit-extended-prior"),
+    pytest.param("none", {"prior_weight": 10.0, "prior_kind": "optimistic", "prior_step_scale": 8.5}, "extended",
+                 id="none-extended-planner-prior"),
 ]
 
 

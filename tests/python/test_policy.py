@@ -399,3 +399,52 @@ def test_classical_prior_adds_beta_times_belief_progress_to_the_logits():
             PolicyConfig(prior_weight=bad)
     assert PolicyConfig.from_dict({k: v for k, v in PolicyConfig().to_dict().items() if k != "prior_weight"}) \
         .prior_weight == 0.0  # checkpoints from before the field: no prior
+
+
+def test_optimistic_prior_scores_the_planners_detour_with_its_tie_break():
+    from macronav.envs.config import NODE_FEATURE_SETS
+    from macronav.models.policy import PRIOR_TIE
+
+    names = NODE_FEATURE_SETS["extended"]
+    f_ext = len(names)
+    scale = 8.0
+    torch.manual_seed(0)
+    actor = Actor(policy_config("small", num_layers=1, prior_weight=50.0, prior_kind="optimistic",
+                                prior_step_scale=scale), f_ext, None)
+    # Four nodes, in belief_progress units (2 local radii): the robot (no step, no progress); one on the shortest
+    # path (step 0.5, progress 0.5: no detour); one further along it (0.8, 0.8); one off the path with more
+    # progress than the first but a detour of 0.3 (step 0.9, progress 0.6).
+    step = np.array([0.0, 0.5, 0.8, 0.9])
+    progress = np.array([0.0, 0.5, 0.8, 0.6])
+    nodes = torch.zeros(1, 1, 4, f_ext)
+    nodes[..., names.index("context_x")] = torch.tensor(step / scale * 0.6, dtype=torch.float32)
+    nodes[..., names.index("context_y")] = torch.tensor(-step / scale * 0.8, dtype=torch.float32)
+    nodes[..., names.index("belief_progress")] = torch.tensor(progress, dtype=torch.float32)
+    score = actor.prior_score(nodes)[0, 0]
+    torch.testing.assert_close(score, torch.tensor((1 + PRIOR_TIE) * progress - step, dtype=torch.float32),
+                               rtol=1e-5, atol=1e-5)
+    # on-path nodes tie on the detour and the one furthest along wins; the robot node and the detour lose
+    assert int(score.argmax()) == 2 and score[3] < score[1] and score[0] < score[1]
+    # the progress prior would take the off-path node over the first on-path one
+    plain = Actor(policy_config("small", num_layers=1, prior_weight=50.0), f_ext, None)
+    assert plain.prior_score(nodes)[0, 0, 3] > plain.prior_score(nodes)[0, 0, 1]
+    # the logits add β · score; the reference policy of prior_kl uses the initial, fixed β
+    obs = obs_to_tensors(random_obs(1, 2, f=f_ext, seed=9))
+    torch.manual_seed(1)
+    base = Actor(policy_config("small", num_layers=1), f_ext, None)
+    torch.manual_seed(1)
+    planner = Actor(policy_config("small", num_layers=1, prior_weight=3.0, prior_kind="optimistic",
+                                  prior_step_scale=scale), f_ext, None)
+    torch.testing.assert_close(planner(obs, None)[0], base(obs, None)[0] + 3.0 * planner.prior_score(obs["nodes"]))
+    with torch.no_grad():
+        planner.log_prior_weight.fill_(0.0)
+    torch.testing.assert_close(planner.initial_prior_logits(obs["nodes"]), 3.0 * planner.prior_score(obs["nodes"]))
+    with pytest.raises(ValueError, match="prior_kind"):
+        PolicyConfig(prior_kind="astar")
+    with pytest.raises(ValueError, match="prior_step_scale"):
+        PolicyConfig(prior_weight=1.0, prior_kind="optimistic")
+    for bad in (-1.0, float("nan"), True):
+        with pytest.raises(ValueError, match="prior_step_scale"):
+            PolicyConfig(prior_step_scale=bad)
+    old = {k: v for k, v in PolicyConfig(prior_weight=2.0).to_dict().items() if not k.startswith("prior_")}
+    assert PolicyConfig.from_dict(old).prior_kind == "progress"  # checkpoints from before the field

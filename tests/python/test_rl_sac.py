@@ -433,3 +433,48 @@ def test_actor_starts_trains_the_critic_alone_first(algo):
     assert not all(torch.equal(a, b) for a, b in zip(actor, learner.actor_params))
     with pytest.raises(ValueError, match="actor_starts"):
         SACConfig(actor_starts=-1)
+
+
+def test_prior_kl_adds_the_kl_to_the_fixed_prior_to_the_actor_loss():
+    from macronav.envs.config import NODE_FEATURE_SETS
+    from macronav.models.policy import masked_log_softmax
+
+    f_ext = len(NODE_FEATURE_SETS["extended"])
+    batch = make_batch(seed=11)
+    batch["obs"]["nodes"] = np.random.default_rng(11).uniform(-0.5, 0.5, (3, 4, K, f_ext)).astype(np.float32)
+    pc = policy_config("small", embed_dim=16, num_layers=1, num_heads=2, prior_weight=4.0, prior_kind="optimistic",
+                       prior_step_scale=8.0)
+
+    def learner_with(kl: float) -> SACLearner:
+        torch.manual_seed(0)
+        return SACLearner(PolicyModel(pc, f_ext, K, 32, None), SACConfig(n_step=1, reward_scale=1.0, prior_kl=kl))
+
+    plain, regularised = learner_with(0.0).losses(batch), learner_with(0.7).losses(batch)
+    assert "prior_kl" not in plain
+    learner = learner_with(0.7)
+    obs = obs_to_tensors(batch["obs"])
+    mask = obs["action_mask"][:, :-1]
+    with torch.no_grad():
+        logits, _ = learner.policy(obs)
+    log_pi = masked_log_softmax(logits[:, :-1], mask)
+    log_prior = masked_log_softmax(4.0 * learner.policy.actor.prior_score(obs["nodes"][:, :-1]), mask)
+    kl = torch.where(mask, log_pi.exp() * (log_pi - log_prior), torch.zeros(())).sum(-1)  # by hand, valid nodes
+    torch.testing.assert_close(regularised["prior_kl"], kl.mean(), rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(regularised["actor"], plain["actor"] + 0.7 * kl.mean(), rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(regularised["critic"], plain["critic"])
+    # KL(π0 || π0) = 0, and the gradient never reaches invalid nodes' logits
+    probs, log_probs = log_prior.exp(), log_prior.masked_fill(~mask, 0.0)
+    zero = learner.prior_kl_divergence(obs["nodes"][:, :-1], mask, probs, log_probs)
+    torch.testing.assert_close(zero, torch.zeros_like(zero), rtol=0, atol=1e-6)
+    raw = logits[:, :-1].clone().requires_grad_(True)
+    p = masked_log_softmax(raw, mask)
+    learner.prior_kl_divergence(obs["nodes"][:, :-1], mask, p.exp(), p.masked_fill(~mask, 0.0)).sum().backward()
+    assert torch.count_nonzero(raw.grad[~mask]) == 0 and torch.count_nonzero(raw.grad[mask]) > 0
+    # a few updates on a strong KL pull the actor toward the prior
+    strong = learner_with(50.0)
+    first = float(strong.losses(batch)["prior_kl"])
+    for _ in range(20):
+        strong.update(batch)
+    assert float(strong.losses(batch)["prior_kl"]) < first
+    with pytest.raises(ValueError, match="prior_kl"):
+        SACConfig(prior_kl=-0.1)

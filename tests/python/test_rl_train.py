@@ -308,6 +308,7 @@ def test_resume_can_switch_the_validation_set(tmp_path):
     (["none", "extended", "0", "1e5"], "TOTAL_STEPS must be a positive integer"),
     (["none", "extended", "0", "100", "dqn"], "unknown algorithm 'dqn'"),
     (["none", "extended", "0", "100", "sac", "ACTOR_STARTS=x"], "ACTOR_STARTS must be a non-negative integer"),
+    (["none", "extended-planner", "0", "100", "sac", "PRIOR_KL=-1"], "PRIOR_KL must be a non-negative number"),
 ])
 def test_run_arms_script_refuses_bad_arguments_with_one_error(tmp_path, args, message):
     import subprocess
@@ -322,3 +323,36 @@ def test_run_arms_script_refuses_bad_arguments_with_one_error(tmp_path, args, me
     first = done.stderr.splitlines()[0]
     assert first.startswith("run_arms.sh: ") and message in first
     assert not (tmp_path / "runs").exists()  # nothing started
+
+
+def test_planner_prior_settings_are_checked_and_scaled_from_the_environment():
+    from macronav.envs import NavConfig
+    from macronav.rl.trainer import prior_step_scale
+
+    nav = NavConfig()
+    assert prior_step_scale(EnvSpec("nav", nav.to_dict())) == pytest.approx(
+        nav.context_window_m / 2 / (2 * nav.local_radius_m))
+    assert prior_step_scale(EnvSpec("toy", {})) == 0.0
+    with pytest.raises(ValueError, match="prior_kl .* needs prior_weight"):
+        TrainConfig(node_features="extended", sac=SACConfig(prior_kl=0.5))
+    with pytest.raises(ValueError, match="prior_kl is a SAC actor term"):
+        TrainConfig(algo="td3", node_features="extended", prior_weight=10.0, sac=SACConfig(prior_kl=0.5))
+    with pytest.raises(ValueError, match="prior_kind"):
+        TrainConfig(node_features="extended", prior_weight=10.0, prior_kind="astar")
+
+
+def test_every_training_option_has_its_fields_documentation_as_help():
+    import dataclasses
+
+    from macronav.config_cli import field_docs
+    from macronav.rl.ppo import PPOConfig
+    from macronav.rl.td3 import TD3Config
+
+    for cls in (TrainConfig, SACConfig, PPOConfig, TD3Config):
+        docs = field_docs(cls)
+        missing = [f.name for f in dataclasses.fields(cls) if not docs.get(f.name)]
+        assert not missing, f"{cls.__name__}: no help for {missing}"
+    # "a, b: text" documents several fields at once, continuation lines included
+    sac = field_docs(SACConfig)
+    assert sac["actor_lr"] == sac["critic_lr"] == sac["alpha_lr"] and "Adam learning rates" in sac["alpha_lr"]
+    assert "behaviour-regularised" in sac["prior_kl"]

@@ -80,6 +80,18 @@ class PolicyConfig:
         0 (default) leaves the paper's pointer unchanged. With ``β`` of a few units, the untrained actor's greedy
         choice is the node of greatest belief progress, the choice of the classical ``optimistic`` planner, and RL
         learns the residual: where the map or the history says that the free-space assumption is wrong.
+    prior_kind:
+        What the prior scores (``prior_weight > 0`` only). ``"progress"``: ``p_i = belief_progress_i``, the node
+        that gets furthest along the belief cost-to-go. ``"optimistic"``: the ``optimistic`` planner's criterion,
+        ``p_i = -(s·|c_i| - belief_progress_i) + PRIOR_TIE · belief_progress_i``, minus the detour of going
+        through node ``i`` (straight step to the node plus its cost-to-go, against the robot's own cost-to-go,
+        both in units of ``2 local_radius_m``) with the planner's tie-break toward the node furthest along.
+        ``"progress"`` ignores the step and so prefers off-path nodes of a little more progress; on the 20
+        validation episodes it started RL at SPL 0.835 against the planner's 0.899.
+    prior_step_scale:
+        ``s``: converts the node features ``(context_x, context_y)`` into the unit of ``belief_progress``,
+        ``(context_window_m / 2) / (2 local_radius_m)``. Set from the environment by the trainer; needed by
+        ``prior_kind="optimistic"``.
     """
 
     embed_dim: int = 128
@@ -93,6 +105,8 @@ class PolicyConfig:
     position_frequencies: int = 6
     token_pool: int = 1
     prior_weight: float = 0.0
+    prior_kind: str = "progress"
+    prior_step_scale: float = 0.0
 
     def __post_init__(self) -> None:
         if self.arch not in ARCHS:
@@ -107,6 +121,14 @@ class PolicyConfig:
         if isinstance(self.prior_weight, bool) or not isinstance(self.prior_weight, (int, float)) \
                 or not 0.0 <= self.prior_weight <= 100.0:
             raise ValueError(f"prior_weight must be a number in [0, 100], got {self.prior_weight!r}")
+        if self.prior_kind not in PRIOR_KINDS:
+            raise ValueError(f"prior_kind must be one of {PRIOR_KINDS}, got {self.prior_kind!r}")
+        if isinstance(self.prior_step_scale, bool) or not isinstance(self.prior_step_scale, (int, float)) \
+                or not 0.0 <= self.prior_step_scale <= 1e4:
+            raise ValueError(f"prior_step_scale must be a number in [0, 1e4], got {self.prior_step_scale!r}")
+        if self.prior_weight > 0 and self.prior_kind == "optimistic" and self.prior_step_scale <= 0:
+            raise ValueError("prior_kind 'optimistic' needs prior_step_scale > 0 (context_window_m / 2 over "
+                             "2 local_radius_m; the trainer sets it from the environment)")
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -119,6 +141,10 @@ class PolicyConfig:
 
 
 ARCHS = ("nodemap", "paper")
+PRIOR_KINDS = ("progress", "optimistic")
+# Weight of belief progress among nodes of equal detour in the "optimistic" prior: nodes on one shortest path tie
+# on the detour, and the planner takes the one furthest along (the robot node, which makes no progress, loses).
+PRIOR_TIE = 0.1
 
 POLICY_PRESETS: dict[str, PolicyConfig] = {
     # The paper's sizes.
@@ -396,6 +422,10 @@ class Actor(nn.Module):
                 raise ValueError(f"prior_weight > 0 needs the extended node features ({len(extended)} per node, "
                                  f"with belief_progress), got {node_features}: train with --node-features extended")
             self.prior_index = extended.index("belief_progress")
+            self.position_index = (extended.index("context_x"), extended.index("context_y"))
+            self.prior_kind = config.prior_kind
+            self.prior_step_scale = float(config.prior_step_scale)
+            self.initial_prior_weight = float(config.prior_weight)
             self.log_prior_weight = nn.Parameter(torch.tensor(math.log(config.prior_weight)))
 
     def head_parameters(self) -> list[nn.Parameter]:
@@ -403,12 +433,30 @@ class Actor(nn.Module):
         params = [*self.query.parameters(), *self.key.parameters()]
         return params + ([self.log_prior_weight] if self.log_prior_weight is not None else [])
 
+    @property
+    def has_prior(self) -> bool:
+        return self.log_prior_weight is not None
+
+    def prior_score(self, nodes: torch.Tensor) -> torch.Tensor:
+        """The prior's score ``p_i`` of every node (``PolicyConfig.prior_kind``): nodes (..., K, F) -> (..., K)."""
+        progress = nodes[..., self.prior_index]
+        if self.prior_kind == "progress":
+            return progress
+        x, y = nodes[..., self.position_index[0]], nodes[..., self.position_index[1]]
+        step = torch.sqrt((x * x + y * y).clamp_min(1e-12)) * self.prior_step_scale
+        return (1.0 + PRIOR_TIE) * progress - step
+
+    def initial_prior_logits(self, nodes: torch.Tensor) -> torch.Tensor:
+        """``β₀ · p_i`` with the initial, fixed weight: the logits of the classical prior as a policy of its own
+        (the reference of ``SACConfig.prior_kl``). nodes (..., K, F) -> (..., K)."""
+        return self.initial_prior_weight * self.prior_score(nodes)
+
     def pointer(self, h2: torch.Tensor, z_n: torch.Tensor, nodes: torch.Tensor) -> torch.Tensor:
-        """Pointer logits ``q(h2)·k(z_i)/sqrt(d)`` (+ ``β · belief_progress_i``): h2 (B, T, d), z_n (B, T, K, d),
+        """Pointer logits ``q(h2)·k(z_i)/sqrt(d)`` (+ ``β · p_i``, the prior): h2 (B, T, d), z_n (B, T, K, d),
         nodes (B, T, K, F) the node features -> (B, T, K)."""
         logits = torch.einsum("btd,btkd->btk", self.query(h2), self.key(z_n)) * self.scale
         if self.log_prior_weight is not None:
-            logits = logits + self.log_prior_weight.exp() * nodes[..., self.prior_index]
+            logits = logits + self.log_prior_weight.exp() * self.prior_score(nodes)
         return logits
 
     def forward(

@@ -29,7 +29,9 @@ import numpy as np
 import torch
 from torch import nn
 
-from macronav.models.policy import Actor, Critic, LSTMState, PolicyConfig, QHead, masked_probs_and_log_probs
+from macronav.models.policy import (
+    Actor, Critic, LSTMState, PolicyConfig, QHead, masked_log_softmax, masked_probs_and_log_probs,
+)
 from macronav.models.registry import ContextBranch, branch_metadata, rebuild_context_branch
 
 
@@ -65,6 +67,10 @@ class SACConfig:
             drifts away from it; 0 (default) updates both from the first step. With a shared trunk the trunk
             still trains, so the actor's residual logits change during the warm-up while its head stays fixed.
             SAC and TD3 only (PPO has no separate critic phase).
+        prior_kl: weight ``λ`` of ``KL(π || π₀)`` in the actor loss, ``π₀ = softmax(β₀ · p)`` the classical prior
+            as a policy (``--prior-weight β₀``, fixed at its initial weight). It keeps the actor near the planner
+            where the critic's differences between candidates are still noise, and lets it move where they are
+            consistent: behaviour-regularised policy improvement. 0 (default) = off. SAC only.
     """
 
     gamma: float = 0.99
@@ -84,6 +90,7 @@ class SACConfig:
     seq_len: int = 8
     burn_in: int = 4
     actor_starts: int = 0
+    prior_kl: float = 0.0
 
     def __post_init__(self) -> None:
         if not 0.0 < self.gamma <= 1.0:
@@ -93,7 +100,7 @@ class SACConfig:
         if not self.reward_scale > 0:
             raise ValueError(f"reward_scale must be > 0, got {self.reward_scale!r}")
         require_at_least(self, ("n_step", "batch_size", "seq_len"), 1)
-        require_at_least(self, ("burn_in", "target_copy_every", "actor_starts"), 0)
+        require_at_least(self, ("burn_in", "target_copy_every", "actor_starts", "prior_kl"), 0)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -467,6 +474,11 @@ class SACLearner:
         cur_probs, cur_log_probs = probs[:, :-1], log_probs[:, :-1]
         min_q = torch.minimum(q1, q2)[:, :-1].detach()
         actor_loss = ((cur_probs * (alpha * cur_log_probs - min_q)).sum(-1) * weight).sum() / norm
+        stats = {}
+        if cfg.prior_kl > 0:
+            kl = self.prior_kl_divergence(obs["nodes"][:, :-1], mask[:, :-1], cur_probs, cur_log_probs)
+            actor_loss = actor_loss + cfg.prior_kl * (kl * weight).sum() / norm
+            stats["prior_kl"] = ((kl * weight).sum() / norm).detach()
         entropy = -(cur_probs * cur_log_probs).sum(-1)
         h_target = target_entropy(mask[:, :-1], cfg.target_entropy_frac)
         temp_loss = alpha_loss(self.log_alpha, entropy, h_target, weight)
@@ -478,7 +490,15 @@ class SACLearner:
             "target_entropy": ((h_target * weight).sum() / norm).detach(),
             "q_mean": ((q1_a.detach() * weight).sum() / norm),
             "target_mean": ((target * weight).sum() / norm),
+            **stats,
         }
+
+    def prior_kl_divergence(self, nodes: torch.Tensor, mask: torch.Tensor, probs: torch.Tensor,
+                            log_probs: torch.Tensor) -> torch.Tensor:
+        """``KL(π || π₀)`` per step over the valid nodes, ``π₀`` the prior at its initial weight: nodes (B, T, K, F),
+        mask (B, T, K), probs / log_probs (B, T, K) of ``π`` (0 on invalid nodes) -> (B, T)."""
+        prior_log_probs = masked_log_softmax(self.policy.actor.initial_prior_logits(nodes), mask)
+        return (probs * (log_probs - prior_log_probs.masked_fill(~mask, 0.0))).sum(-1)
 
     def update(self, batch: dict[str, Any]) -> dict[str, float]:
         """One gradient step on critics (+ encoder), actor and temperature, then the target update."""
@@ -510,6 +530,8 @@ class SACLearner:
             if self.encoder_trained:
                 polyak_update(self.target_branch, self.policy.branch, rate)
         stats = {k: float(v.detach()) for k, v in out.items()}
+        if self.policy.actor.has_prior:
+            stats["prior_weight"] = float(self.policy.actor.log_prior_weight.detach().exp())
         stats.update(alpha=self.alpha, grad_norm_critic=float(grad_critic), grad_norm_actor=float(grad_actor),
                      critic_clipped=float(float(grad_critic) > cfg.grad_clip), actor_step=float(actor_step))
         return stats

@@ -35,7 +35,7 @@ import torch
 from macronav._atomic import atomic_write
 from macronav.envs.episode import run_episode, spl_term
 from macronav.models.checkpoint import atomic_torch_save
-from macronav.models.policy import policy_config
+from macronav.models.policy import PRIOR_KINDS, policy_config
 from macronav.models.registry import build_context_branch
 from macronav.rl.ppo import PPOConfig, PPOLearner
 from macronav.rl.replay import SequenceReplay
@@ -90,6 +90,8 @@ class TrainConfig:
         node_features: node feature set, ``paper`` or ``extended`` (adds the belief cost-to-go prior).
         prior_weight: initial weight of the classical prior in the actor's logits, ``β · belief_progress`` (needs
             ``extended`` features; ``PolicyConfig.prior_weight``); 0 = off, the paper's pointer.
+        prior_kind: what the prior scores, ``progress`` (belief progress) or ``optimistic`` (the ``optimistic``
+            planner's detour criterion; ``PolicyConfig.prior_kind``).
         token_pool: pool the encoder's token grid by this factor before the policy (``None`` = the preset's; the
             ``paper`` arch defaults to 1).
         total_steps: stop after this many environment steps.
@@ -125,6 +127,7 @@ class TrainConfig:
     arch: str = "nodemap"
     node_features: str = "paper"
     prior_weight: float = 0.0
+    prior_kind: str = "progress"
     token_pool: int | None = None
     total_steps: int = 100_000
     backend: str = "local"
@@ -171,6 +174,12 @@ class TrainConfig:
         if self.prior_weight and self.node_features != "extended":
             raise ValueError(f"prior_weight {self.prior_weight} needs node_features 'extended' (the prior is the "
                              f"belief_progress feature), got {self.node_features!r}")
+        if self.prior_kind not in PRIOR_KINDS:
+            raise ValueError(f"prior_kind must be one of {PRIOR_KINDS}, got {self.prior_kind!r}")
+        if self.sac.prior_kl and not self.prior_weight:
+            raise ValueError(f"prior_kl {self.sac.prior_kl} needs prior_weight > 0 (it is the KL to the prior)")
+        if self.sac.prior_kl and self.algo != "sac":
+            raise ValueError(f"prior_kl is a SAC actor term; algo {self.algo!r} does not use it")
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -236,8 +245,20 @@ def probe_env(spec: EnvSpec) -> dict[str, Any]:
     }
 
 
+def prior_step_scale(spec: EnvSpec) -> float:
+    """``PolicyConfig.prior_step_scale`` of a NavEnv: context-frame units over ``belief_progress`` units, i.e.
+    ``(context_window_m / 2) / (2 local_radius_m)``; 0 for other environments."""
+    if spec.kind != "nav":
+        return 0.0
+    from macronav.envs import NavConfig  # noqa: PLC0415
+
+    nav = NavConfig.from_dict(spec.config)
+    return (nav.context_window_m / 2.0) / (2.0 * nav.local_radius_m)
+
+
 def build_policy(config: TrainConfig, sizes: dict[str, Any]) -> PolicyModel:
     overrides = {"arch": config.arch, "token_pool": config.token_pool, "prior_weight": config.prior_weight,
+                 "prior_kind": config.prior_kind, "prior_step_scale": prior_step_scale(config.env),
                  **config.policy_overrides}
     pc = policy_config(config.preset, **overrides)
     branch = build_context_branch(
@@ -289,7 +310,7 @@ ROUND_FIELDS = (
     "avg_updates_per_s", "worker_env_s", "worker_policy_s", "update_s", "train_sr", "train_spl", "train_return",
     "train_length", "critic_loss", "actor_loss", "alpha_loss", "alpha", "entropy", "target_entropy", "q_mean",
     "replay_transitions", "worker_restarts", "load_avg_1m", "critic_grad_norm", "critic_clip_fraction", "q_return_corr",
-    "approx_kl", "clip_fraction",
+    "approx_kl", "clip_fraction", "prior_kl", "prior_weight",
 )
 QR_EPISODES = 8  # successful episodes the Q-return correlation is measured on
 QR_EVERY_ROUNDS = 10
@@ -613,7 +634,8 @@ class Trainer:
                                alpha_loss=last_stats.get("alpha_loss"), alpha=last_stats.get("alpha"),
                                entropy=last_stats.get("entropy"), target_entropy=last_stats.get("target_entropy"),
                                q_mean=last_stats.get("q_mean", last_stats.get("value_mean")),
-                               approx_kl=last_stats.get("approx_kl"), clip_fraction=last_stats.get("clip_fraction"))
+                               approx_kl=last_stats.get("approx_kl"), clip_fraction=last_stats.get("clip_fraction"),
+                               prior_kl=last_stats.get("prior_kl"), prior_weight=last_stats.get("prior_weight"))
                 if grad_norms:
                     row.update(critic_grad_norm=float(np.mean(grad_norms)),
                                critic_clip_fraction=float(np.mean(clipped)) if clipped else None)
@@ -688,7 +710,8 @@ class Trainer:
                          ("approx_kl", "losses/approx_kl"), ("clip_fraction", "losses/clip_fraction"),
                          ("q_mean", "losses/q_mean"), ("critic_grad_norm", "losses/critic_grad_norm"),
                          ("critic_clip_fraction", "losses/critic_clip_fraction"), ("q_return_corr", "charts/q_return_corr"),
-                         ("alpha", "charts/alpha"), ("entropy", "charts/entropy"),
+                         ("alpha", "charts/alpha"), ("entropy", "charts/entropy"), ("prior_kl", "losses/prior_kl"),
+                         ("prior_weight", "charts/prior_weight"),
                          ("target_entropy", "charts/target_entropy"), ("train_sr", "charts/SR"),
                          ("train_spl", "charts/SPL"), ("train_return", "charts/episode_return"),
                          ("train_length", "charts/episode_length"), ("env_steps_per_s", "charts/env_steps_per_s"),
