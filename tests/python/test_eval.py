@@ -161,6 +161,19 @@ def test_eval_cli_on_an_episode_list(tmp_path, capsys):
     rows = list(csv.DictReader(open(out / "episodes.csv")))
     assert [r["episode_id"] for r in rows] == [ep.id for ep in episodes]
     assert [r["level"] for r in rows] == [ep.level for ep in episodes]
+    # --spread N runs the episodes diagnose --limit N picks, first and last included, with their own indices
+    spread_out = tmp_path / "spread"
+    args = parser.parse_args(["--policy", "oracle", "--episodes", str(path), "--workers", "1", "--out", str(spread_out),
+                              "--no-progress", "--pngs", "0", "--gif", "-1", "--spread", "2"])
+    assert cli.run(args) == 0
+    spread_rows = list(csv.DictReader(open(spread_out / "episodes.csv")))
+    assert [r["episode_id"] for r in spread_rows] == [episodes[0].id, episodes[-1].id]
+    assert [r["spl"] for r in spread_rows] == [rows[0]["spl"], rows[-1]["spl"]]
+    for bad_args, message in ((["--spread", "2", "--limit", "2"], "give one of them"), (["--spread", "-1"], "--spread"),
+                              (["--limit", "0"], "no episodes")):
+        args = parser.parse_args(["--policy", "oracle", "--episodes", str(path), "--no-progress", *bad_args])
+        with pytest.raises(ValueError, match=message):
+            cli.run(args)
     # a list that reaches into the training seeds is refused
     bad = [type(ep)(**{**ep.__dict__, "map": {**ep.map, "seed": 1_000_000}}) for ep in episodes[:1]]
     write_episodes(tmp_path / "bad.json", bad, "test", cfg, "procedural")
@@ -246,3 +259,15 @@ def test_seed_table_groups_folders_by_label(tmp_path, capsys):
     with pytest.raises(SystemExit):
         report.main([str(f) for f in folders] + ["--seeds"])
     assert "--seeds needs --labels" in capsys.readouterr().err
+
+
+def test_spread_indices_cover_the_list_evenly():
+    from macronav.evaluation.metrics import spread_indices
+
+    assert spread_indices(600, 60)[:3] == [0, 10, 20] and spread_indices(600, 60)[-1] == 599
+    assert len(spread_indices(600, 60)) == 60
+    assert spread_indices(5, 10) == [0, 1, 2, 3, 4]  # capped at the list
+    assert spread_indices(7, 1) == [0] and spread_indices(7, 0) == [] and spread_indices(0, 3) == []
+    assert spread_indices(3, 2) == [0, 2]
+    with pytest.raises(ValueError, match="must be >= 0"):
+        spread_indices(5, -1)

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from macronav import seeds
 from macronav.envs.config import TRAINING_SEED_OFFSET, NavConfig
-from macronav.evaluation.metrics import markdown_table, summarize
+from macronav.evaluation.metrics import markdown_table, spread_indices, summarize
 from macronav.evaluation.runner import EvalOptions, default_workers, evaluate
 
 
@@ -28,6 +28,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, default=default_workers(), help="parallel processes")
     parser.add_argument("--out", type=Path, default=None, help="output folder (default out/eval/<policy>-<list>)")
     parser.add_argument("--limit", type=int, default=None, help="only the first N episodes")
+    parser.add_argument("--spread", type=int, default=None, metavar="N",
+                        help="only N episodes spread evenly over the list, the ones `macronav diagnose --limit N` runs")
     parser.add_argument("--pngs", type=int, default=6, help="save trajectory PNGs of this many episodes (spread out)")
     parser.add_argument("--gif", type=int, default=0, help="episode index recorded as a GIF (-1: none)")
     parser.add_argument("--seed", type=int, default=0, help="base reset seed (episode i uses seed + i)")
@@ -105,11 +107,18 @@ def run(args: argparse.Namespace) -> int:
     if args.dungeon_root:
         overrides["dungeon_root"] = args.dungeon_root
     nav, n, list_name = _episode_source(args, overrides)
-    if args.limit is not None:
-        n = min(n, args.limit)
-    if n == 0:
-        raise ValueError("no episodes to evaluate (empty list or --limit 0)")
-    indices = list(range(n))
+    if args.limit is not None and args.spread is not None:
+        raise ValueError("--limit and --spread: give one of them")
+    for name in ("limit", "spread"):
+        if getattr(args, name) is not None and getattr(args, name) < 0:
+            raise ValueError(f"--{name} must be >= 0, got {getattr(args, name)}")
+    if args.spread is not None:
+        indices = spread_indices(n, args.spread)
+    else:
+        indices = list(range(n if args.limit is None else min(n, args.limit)))
+    if not indices:
+        raise ValueError("no episodes to evaluate (empty list, --limit 0 or --spread 0)")
+    n = len(indices)
     step = max(1, n // max(args.pngs, 1))
     pngs = set(indices[::step][: args.pngs]) if args.pngs > 0 else set()
     policy_tag = args.policy.replace("checkpoint:", "ckpt-").replace("/", "_")
@@ -121,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
         workers=max(1, args.workers),
         out_dir=out,
         png_indices=pngs,
-        gif_index=args.gif if 0 <= args.gif < n else None,
+        gif_index=args.gif if args.gif in set(indices) else None,
         base_seed=args.seed,
         progress=not args.no_progress,
         title=f"{args.policy} on {list_name}",

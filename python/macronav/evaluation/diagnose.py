@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 from macronav.envs.episode import spl_term
-from macronav.evaluation.metrics import paired_bootstrap
+from macronav.evaluation.metrics import paired_bootstrap, spread_indices
 from macronav.models.policy import Critic, QHead
 from macronav.rl.sac import branch_tokens, obs_to_tensors
 from macronav.rl.trainer import correlation, discounted_returns
@@ -216,8 +216,7 @@ def run(args: argparse.Namespace) -> int:
     if not episodes_path.is_file():
         raise ValueError(f"--episodes: no such episode list {episodes_path}")
     total = len(load_episodes(episodes_path))
-    count = total if args.limit == 0 else min(args.limit, total)
-    indices = sorted({int(round(x)) for x in np.linspace(0, total - 1, count)})
+    indices = spread_indices(total, total if args.limit == 0 else args.limit)
     env = NavEnv(policy.nav_config.replace(map_source="episodes", episodes=str(episodes_path)))
     data = read_checkpoint(path)
     critic = load_critic(data, policy.model)

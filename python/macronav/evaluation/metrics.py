@@ -54,6 +54,20 @@ def summarize(results: Iterable[EpisodeResult]) -> dict[str, dict[str, float | i
     return out
 
 
+def spread_indices(total: int, count: int) -> list[int]:
+    """``count`` episode indices spread evenly over a list of ``total`` (lists are ordered by level, so every level
+    is represented): the episodes ``macronav diagnose --limit`` and ``macronav eval --spread`` run. ``count`` is
+    capped at ``total``; ValueError when either is negative."""
+    import numpy as np  # noqa: PLC0415
+
+    if total < 0 or count < 0:
+        raise ValueError(f"total and count must be >= 0, got {total} and {count}")
+    count = min(count, total)
+    if count == 0:
+        return []
+    return sorted({int(round(x)) for x in np.linspace(0, total - 1, count)})
+
+
 def paired_bootstrap(delta: Sequence[float], samples: int = 10_000, seed: int = 0) -> dict[str, float]:
     """Mean of per-episode paired differences with a 95 % bootstrap interval (the pairs resampled together):
     ``{"diff", "lo", "hi"}``. ValueError when ``delta`` is empty."""
