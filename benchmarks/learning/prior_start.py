@@ -17,6 +17,7 @@ from pathlib import Path
 
 import torch
 
+from macronav.models.policy import PRIOR_KINDS
 from macronav.rl.trainer import TrainConfig, build_policy, greedy_validation, probe_env
 
 
@@ -24,7 +25,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--weights", type=float, nargs="+", default=[0.0, 10.0])
     parser.add_argument("--config", type=Path, default=Path("results/learning/rl-none-extended-s0/config.json"))
-    parser.add_argument("--kind", choices=("progress", "optimistic"), default="progress",
+    parser.add_argument("--kind", choices=PRIOR_KINDS, default="progress",
                         help="the prior's score (TrainConfig.prior_kind)")
     parser.add_argument("--episodes", type=int, default=20, help="validation episodes, spread over the list")
     parser.add_argument("--val-list", type=Path, default=Path("benchmarks/episodes/procedural_val.json"),

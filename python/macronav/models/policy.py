@@ -431,7 +431,7 @@ class Actor(nn.Module):
     def head_parameters(self) -> list[nn.Parameter]:
         """The parameters after the trunk: the pointer's query and key, and the prior's log weight."""
         params = [*self.query.parameters(), *self.key.parameters()]
-        return params + ([self.log_prior_weight] if self.log_prior_weight is not None else [])
+        return params + ([self.log_prior_weight] if self.has_prior else [])
 
     @property
     def has_prior(self) -> bool:
@@ -455,7 +455,7 @@ class Actor(nn.Module):
         """Pointer logits ``q(h2)·k(z_i)/sqrt(d)`` (+ ``β · p_i``, the prior): h2 (B, T, d), z_n (B, T, K, d),
         nodes (B, T, K, F) the node features -> (B, T, K)."""
         logits = torch.einsum("btd,btkd->btk", self.query(h2), self.key(z_n)) * self.scale
-        if self.log_prior_weight is not None:
+        if self.has_prior:
             logits = logits + self.log_prior_weight.exp() * self.prior_score(nodes)
         return logits
 

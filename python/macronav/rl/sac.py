@@ -477,8 +477,9 @@ class SACLearner:
         stats = {}
         if cfg.prior_kl > 0:
             kl = self.prior_kl_divergence(obs["nodes"][:, :-1], mask[:, :-1], cur_probs, cur_log_probs)
-            actor_loss = actor_loss + cfg.prior_kl * (kl * weight).sum() / norm
-            stats["prior_kl"] = ((kl * weight).sum() / norm).detach()
+            mean_kl = (kl * weight).sum() / norm
+            actor_loss = actor_loss + cfg.prior_kl * mean_kl
+            stats["prior_kl"] = mean_kl.detach()
         entropy = -(cur_probs * cur_log_probs).sum(-1)
         h_target = target_entropy(mask[:, :-1], cfg.target_entropy_frac)
         temp_loss = alpha_loss(self.log_alpha, entropy, h_target, weight)
