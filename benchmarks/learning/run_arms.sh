@@ -10,7 +10,9 @@
 #     FEATURES  paper | extended | extended-prior (extended features and the classical prior in the actor's
 #               logits, --prior-weight $PRIOR_WEIGHT, default 10) | extended-planner (as extended-prior, but the
 #               prior is the optimistic planner's criterion, --prior-kind optimistic, and the actor is held near
-#               it by --prior-kl $PRIOR_KL, default 0.5)
+#               it by --prior-kl $PRIOR_KL, default 0.5) | extended-planner-privileged (as extended-planner, with an
+#               asymmetric critic that also reads the ground-truth cost-to-go of every node, --privileged-critic,
+#               on a trunk of its own, --no-shared-trunk)
 #     SEED      a non-negative integer
 #     TOTAL_STEPS  env steps, a positive integer (default 100000)
 #     ALGO      sac | ppo | td3 (default: $ALGO, else sac), passed as `macronav train --algo`
@@ -20,7 +22,7 @@
 # Environment: MACRONAV (the macronav executable, default: the one on PATH; use an installed copy, not an editable
 # tree, so that edits never disturb a running job), RUNS (default runs/), SSL_ENCODER (default
 # checkpoints/encoder-small.pt), ALGO (as the fifth argument), PRIOR_WEIGHT (the prior feature sets, default 10),
-# PRIOR_KL (extended-planner only, default 0.5),
+# PRIOR_KL (extended-planner recipes only, default 0.5),
 # ACTOR_STARTS (critic-only updates before the actor's first, --actor-starts; default: the CLI's 0). A SAC run
 # logs to RUNS/rl-ARM-FEATURES-sSEED.log (the name earlier runs have, so they resume) and writes its folder beside
 # it; a PPO or TD3 run uses RUNS/rl-ALGO-ARM-FEATURES-sSEED.
@@ -50,7 +52,10 @@ case "$features" in
   extended-prior) recipe_flags=(--node-features extended --prior-weight "${PRIOR_WEIGHT:-10}") ;;
   extended-planner) recipe_flags=(--node-features extended --prior-weight "${PRIOR_WEIGHT:-10}"
                                   --prior-kind optimistic --prior-kl "${PRIOR_KL:-0.5}") ;;
-  *) fail "unknown feature set '$features' (paper | extended | extended-prior | extended-planner)" ;;
+  extended-planner-privileged) recipe_flags=(--node-features extended --prior-weight "${PRIOR_WEIGHT:-10}"
+                                  --prior-kind optimistic --prior-kl "${PRIOR_KL:-0.5}"
+                                  --privileged-critic --no-shared-trunk) ;;
+  *) fail "unknown feature set '$features' (paper | extended | extended-prior | extended-planner | extended-planner-privileged)" ;;
 esac
 [[ "$seed" =~ ^[0-9]+$ ]] || fail "SEED must be a non-negative integer, got '$seed'"
 [[ "$steps" =~ ^[1-9][0-9]*$ ]] || fail "TOTAL_STEPS must be a positive integer, got '$steps'"

@@ -350,6 +350,37 @@ def test_extended_features_are_the_optimistic_cost_to_go():
     np.testing.assert_array_equal(paper_obs["nodes"], obs["nodes"][:, :-2])
 
 
+def test_privileged_features_are_the_ground_truth_cost_to_go_and_change_nothing_else():
+    from macronav.envs.config import PRIVILEGED_FEATURES
+    from macronav.envs.observation import field_at
+
+    cfg = NavConfig(node_features="extended", privileged_features=True)
+    env = NavEnv(cfg)
+    obs, _ = reset_corridor(env)
+    assert obs["privileged"].shape == (cfg.max_nodes, len(PRIVILEGED_FEATURES)) and obs in env.observation_space
+    valid = np.flatnonzero(obs["node_mask"])
+    h = field_at(env.goal_field, env.node_xy[valid])
+    np.testing.assert_allclose(obs["privileged"][valid, 0], np.minimum(h * RES / cfg.goal_distance_clip_m, 1.0),
+                               rtol=1e-5, atol=1e-6)
+    local_cells = cfg.local_radius_m / RES
+    np.testing.assert_allclose(obs["privileged"][valid, 1], np.clip((h[0] - h) / (2 * local_cells), -1, 1),
+                               rtol=1e-5, atol=1e-6)
+    assert obs["privileged"][valid[0], 1] == 0.0  # the robot's own progress
+    padding = np.flatnonzero(~obs["node_mask"].astype(bool))
+    assert len(padding) and not obs["privileged"][padding].any()
+    # an open corridor hides nothing: the truth agrees with the belief's optimistic cost-to-go
+    names = env.node_features
+    np.testing.assert_allclose(obs["privileged"][valid, 0], obs["nodes"][valid, names.index("belief_cost_to_go")],
+                               atol=0.02)
+    # every other field is the observation without it
+    plain, _ = reset_corridor(NavEnv(NavConfig(node_features="extended")))
+    assert set(obs) - set(plain) == {"privileged"}
+    for key, value in plain.items():
+        np.testing.assert_array_equal(obs[key], value)
+    step, *_ = env.step(int(np.flatnonzero(obs["action_mask"])[-1]))
+    assert step["privileged"].shape == obs["privileged"].shape and np.isfinite(step["privileged"]).all()
+
+
 def test_context_keeps_thin_walls_and_average_is_the_area_mean():
     from macronav.envs.observation import render_context
 

@@ -27,6 +27,14 @@ def test_registered_and_passes_check_env():
     env.close()
 
 
+def test_passes_check_env_with_the_privileged_features():
+    env = gym.make(ENV_ID, config=small_config().replace(privileged_features=True))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)
+    env.close()
+
+
 def test_action_space_samples_valid_nodes_and_pickles():
     env = gym.make(ENV_ID, config=small_config()).unwrapped
     obs, _ = env.reset(seed=1)

@@ -478,3 +478,32 @@ def test_prior_kl_adds_the_kl_to_the_fixed_prior_to_the_actor_loss():
     assert float(strong.losses(batch)["prior_kl"]) < first
     with pytest.raises(ValueError, match="prior_kl"):
         SACConfig(prior_kl=-0.1)
+
+
+def test_privileged_critic_reads_the_ground_truth_and_the_actor_never_does():
+    batch = make_batch(seed=5)
+    batch["obs"]["privileged"] = np.random.default_rng(5).uniform(-1, 1, (3, 4, K, 2)).astype(np.float32)
+    learner = make_learner(privileged_critic=True)
+    assert learner.critic1.trunk.node_embed.in_features == F + 2 == learner.target1.trunk.node_embed.in_features
+    assert learner.policy.actor.trunk.node_embed.in_features == F
+    obs = obs_to_tensors(batch["obs"])
+    q1, q2, logits = learner.online_outputs(obs)
+    # Q is the critic on (nodes | privileged); the actor's logits ignore the privileged columns
+    joined = {**obs, "nodes": torch.cat([obs["nodes"], obs["privileged"]], dim=-1)}
+    torch.testing.assert_close(q1, learner.critic1(joined, None)[0])
+    torch.testing.assert_close(learner.q1(obs), q1)
+    other = {**obs, "privileged": obs["privileged"].flip(-2)}
+    q1_other, _, logits_other = learner.online_outputs(other)
+    assert not torch.allclose(q1_other, q1)
+    torch.testing.assert_close(logits_other, logits)
+    with torch.no_grad():
+        torch.testing.assert_close(learner.policy(obs)[0], logits)
+    tq1, _, _ = learner.target_outputs(other)
+    assert not torch.allclose(tq1, learner.target_outputs(obs)[0])
+    stats = learner.update(batch)
+    assert math.isfinite(stats["critic"]) and math.isfinite(stats["actor"])
+    del batch["obs"]["privileged"]
+    with pytest.raises(ValueError, match="privileged"):
+        learner.losses(batch)
+    with pytest.raises(ValueError, match="shared_trunk"):
+        SACConfig(privileged_critic=True, shared_trunk=True)

@@ -229,3 +229,19 @@ def test_resume_with_cached_frozen_tokens_and_the_command_line(tmp_path, capsys)
     stored = torch.load(out / "last.pt", weights_only=True)["train_config"]
     assert stored["algo"] == "td3" and stored["td3"]["policy_delay"] == 3
     assert load_policy(out / "best.pt").model.max_nodes == ToyNavConfig().max_nodes
+
+
+def test_a_privileged_critic_changes_the_critic_target_and_never_the_actor():
+    batch = make_batch(seed=4)
+    batch["obs"]["privileged"] = np.random.default_rng(4).uniform(-1, 1, (3, 4, K, 2)).astype(np.float32)
+    learner = make_learner(sac={"privileged_critic": True})
+    assert learner.critic1.trunk.node_embed.in_features == F + 2
+    base = learner.losses(batch)
+    other = {**batch, "obs": {**batch["obs"], "privileged": batch["obs"]["privileged"][..., ::-1, :].copy()}}
+    moved = learner.losses(other)
+    assert not torch.allclose(base["critic"], moved["critic"])
+    obs = obs_to_tensors(batch["obs"])
+    with torch.no_grad():
+        logits = learner.policy(obs)[0]
+        torch.testing.assert_close(learner.policy(obs_to_tensors(other["obs"]))[0], logits)
+    assert np.isfinite(learner.update(batch)["critic"])

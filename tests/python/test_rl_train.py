@@ -356,3 +356,45 @@ def test_every_training_option_has_its_fields_documentation_as_help():
     sac = field_docs(SACConfig)
     assert sac["actor_lr"] == sac["critic_lr"] == sac["alpha_lr"] and "Adam learning rates" in sac["alpha_lr"]
     assert "behaviour-regularised" in sac["prior_kl"]
+
+
+def test_privileged_critic_trains_on_ground_truth_rollouts_and_its_policy_acts_without_them(tmp_path):
+    from macronav.envs import NavConfig
+    from macronav.evaluation.diagnose import load_critic
+    from macronav.rl.agent import read_checkpoint
+    from macronav.rl.sac import obs_to_tensors
+
+    nav = NavConfig(map_width=120, map_height=90, min_goal_distance_m=4.0, max_steps=6, node_features="extended")
+    config = TrainConfig(
+        env=EnvSpec("nav", nav.to_dict()), val_env=EnvSpec("nav", nav.replace(procedural_seed_offset=0).to_dict()),
+        val_episodes=1, total_steps=32, backend="inline", workers=0, envs_per_worker=2, steps_per_round=8,
+        learning_starts=8, updates_per_step=0.25, replay_capacity=200, eval_every=32, checkpoint_every=16,
+        node_features="extended", policy_overrides=TINY,
+        sac=SACConfig(batch_size=2, seq_len=3, burn_in=1, privileged_critic=True, shared_trunk=False),
+    )
+    out = tmp_path / "run"
+    trainer = Trainer(config, out, progress=False)
+    summary = trainer.run()
+    assert summary["updates"] > 0
+    stored = trainer.replay.obs["privileged"][: trainer.replay.total_transitions]
+    assert stored.shape[1:] == (nav.max_nodes, 2) and stored.any() and np.abs(stored).max() <= 1.0
+    # the stored run config (what evaluation rebuilds the env from) never asks for the ground truth
+    assert not json.loads((out / "config.json").read_text())["env"]["config"]["privileged_features"]
+    data = read_checkpoint(out / "best.pt")
+    assert data["critic"]["privileged"] is True
+    policy = load_policy(out / "best.pt")
+    assert policy.nav_config.privileged_features is False
+    critic = load_critic(data, policy.model)
+    from macronav.envs import NavEnv
+
+    env = NavEnv(nav.replace(privileged_features=True))
+    obs, _ = env.reset(seed=3)
+    batch = obs_to_tensors({k: np.asarray(v)[None, None] for k, v in obs.items()})
+    q = critic(batch)
+    assert q.shape == (1, 1, nav.max_nodes) and torch.isfinite(q).all()
+    # PPO has no Q critic and the toy env no ground truth: one error each
+    privileged = SACConfig(privileged_critic=True, shared_trunk=False)
+    with pytest.raises(ValueError, match="privileged_critic needs a Q critic"):
+        TrainConfig(algo="ppo", env=EnvSpec("nav", nav.to_dict()), sac=privileged)
+    with pytest.raises(ValueError, match="privileged_critic needs a Q critic"):
+        toy_config(sac=privileged)

@@ -35,6 +35,11 @@ NODE_FEATURE_SETS: dict[str, tuple[str, ...]] = {
         "belief_progress",  # (robot's belief cost-to-go - node's) / (2 local_radius_m), clipped to [-1, 1]
     ),
 }
+# Ground-truth node features of ``obs["privileged"]`` (NavConfig.privileged_features), in [-1, 1]; NaN-free.
+PRIVILEGED_FEATURES: tuple[str, ...] = (
+    "true_cost_to_go",  # geodesic node-goal distance on the ground truth / goal_distance_clip_m, clipped to [0, 1]
+    "true_progress",  # (robot's true cost-to-go - node's) / (2 local_radius_m), clipped to [-1, 1]
+)
 # NavConfig fields that change what a policy observes: they must match between training and evaluation.
 OBSERVATION_FIELDS: tuple[str, ...] = (
     "resolution", "sensor_range_m", "n_beams", "robot_radius_m", "num_candidates", "local_radius_m", "knn_k",
@@ -175,6 +180,14 @@ class NavConfig:
     goal_distance_clip_m:
         Euclidean goal distances are divided by this and clipped to [0, 1] in the node features.
 
+    Training only
+    -------------
+    privileged_features:
+        Add ``obs["privileged"]`` (``K_max`` x 2, ``PRIVILEGED_FEATURES``): each node's ground-truth cost-to-go, in
+        the units of the extended features. It is for an asymmetric critic during training (``SACConfig.
+        privileged_critic``), which learns what the map hides; no policy reads it, so it is not an observation
+        field and evaluation, export and the planner never compute it. Off by default.
+
     Diagnostics
     -----------
     record_timings:
@@ -220,6 +233,8 @@ class NavConfig:
     node_features: str = "paper"
     utility_norm: float = 200.0
     goal_distance_clip_m: float = 100.0
+    # training only
+    privileged_features: bool = False
     # diagnostics
     record_timings: bool = False
 

@@ -17,8 +17,8 @@ import numpy as np
 from gymnasium import spaces
 
 from macronav import core
-from macronav.envs.config import GOAL_FEATURES, NODE_FEATURE_SETS, PAPER_NODE_FEATURES, NavConfig
-from macronav.envs.observation import NodeSet, ObservationBuilder, VisitedMask
+from macronav.envs.config import GOAL_FEATURES, NODE_FEATURE_SETS, PAPER_NODE_FEATURES, PRIVILEGED_FEATURES, NavConfig
+from macronav.envs.observation import NodeSet, ObservationBuilder, VisitedMask, cost_to_go_features, field_at
 from macronav.envs.sources import (
     DungeonSource,
     EpisodeListSource,
@@ -115,6 +115,8 @@ class NavEnv(gym.Env):
                 "action_mask": spaces.MultiBinary(k_max),
                 "adjacency": spaces.MultiBinary((k_max, k_max)),
                 "robot_index": spaces.Discrete(k_max),
+                **({"privileged": spaces.Box(-1.0, 1.0, shape=(k_max, len(PRIVILEGED_FEATURES)), dtype=np.float32)}
+                   if cfg.privileged_features else {}),
             }
         )
         self.action_space = NodeActionSpace(k_max, env=self)
@@ -420,7 +422,25 @@ class NavEnv(gym.Env):
         self._node_xy = nodes.node_xy
         self._adjacency = nodes.adjacency
         self._action_mask = nodes.action_mask
+        if self.config.privileged_features:
+            obs["privileged"] = self._privileged_features(nodes.node_xy)
         return obs
+
+    def _privileged_features(self, node_xy: np.ndarray) -> np.ndarray:
+        """``PRIVILEGED_FEATURES`` (K_max, 2) float32 of the nodes (0 in padding slots): the ground-truth
+        cost-to-go, normalised as ``belief_cost_to_go`` / ``belief_progress`` are. A node closer to a wall than the
+        robot radius reads the field without clearance, as the reward does."""
+        cfg = self.config
+        real = np.isfinite(node_xy).all(axis=1)
+        h = field_at(self._goal_field, node_xy)
+        if not np.isfinite(h[real]).all():
+            if self._loose_goal_field is None:
+                self._loose_goal_field = core.geodesic_field(self._setup.truth, self._setup.goal, False, 0.0)
+            h = np.where(np.isfinite(h), h, field_at(self._loose_goal_field, node_xy))
+        out = np.zeros((len(node_xy), len(PRIVILEGED_FEATURES)), dtype=np.float32)
+        out[:, 0], out[:, 1] = cost_to_go_features(h, self._res / cfg.goal_distance_clip_m, 2.0 * self._local_cells)
+        out[~real] = 0.0
+        return out
 
     def _info(self, timings: dict[str, float]) -> dict[str, Any]:
         info = {

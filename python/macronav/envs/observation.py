@@ -66,6 +66,16 @@ def field_at(field: np.ndarray, points: np.ndarray) -> np.ndarray:
     return out
 
 
+def cost_to_go_features(h: np.ndarray, scale: float, step_cells: float) -> tuple[np.ndarray, np.ndarray]:
+    """Cost-to-go ``h`` (cells, inf where unreachable) of nodes whose first is the robot -> the two normalised
+    columns ``(min(h · scale, 1), clip((h_robot - h) / step_cells, -1, 1))``: the ``extended`` node features on the
+    belief, and the privileged ones on the ground truth."""
+    cost = np.minimum(np.where(np.isfinite(h), h * scale, 1.0), 1.0)
+    with np.errstate(invalid="ignore"):  # inf - inf: neither robot nor node reaches the goal
+        gain = (h[0] - h) / step_cells
+    return cost, np.clip(np.nan_to_num(gain, nan=0.0, posinf=1.0, neginf=-1.0), -1.0, 1.0)
+
+
 def coarse_lookup(coarse: np.ndarray, factor: int, points: np.ndarray) -> np.ndarray:
     """Cost-to-go (fine cells) of fine-grid points from a field on ``factor``-coarsened blocks: the best of the
     3 x 3 surrounding blocks, ``factor * (field + distance to the block centre)``, so a point in a blocked block
@@ -307,11 +317,8 @@ class ObservationBuilder:
         cost = None
         if self.extended:
             h = self.cost_to_go(belief, goal, robot, self.clearance, points)
-            h_robot = h[0]
-            rows[:, 9] = np.minimum(np.where(np.isfinite(h), h * (self.resolution / cfg.goal_distance_clip_m), 1.0), 1.0)
-            with np.errstate(invalid="ignore"):  # inf - inf: neither robot nor node reaches the goal
-                gain = (h_robot - h) / (2.0 * self.local_cells)
-            rows[:, 10] = np.clip(np.nan_to_num(gain, nan=0.0, posinf=1.0, neginf=-1.0), -1.0, 1.0)
+            rows[:, 9], rows[:, 10] = cost_to_go_features(h, self.resolution / cfg.goal_distance_clip_m,
+                                                          2.0 * self.local_cells)
             cost = np.full(k_max, np.inf)
             cost[slots] = h
         feats = np.zeros((k_max, len(self.feature_names)), dtype=np.float32)

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from macronav.envs.config import PRIVILEGED_FEATURES
 from macronav.envs.episode import spl_term
 from macronav.evaluation.metrics import paired_bootstrap, spread_indices
 from macronav.models.policy import Critic, QHead
@@ -156,7 +157,8 @@ def diagnose(model, env, episodes: list[int], feature_names: tuple[str, ...], cr
             if not blank:
                 previous = trajectory
                 if critic is not None and success:
-                    seq = {k: np.stack([np.asarray(o[k]) for o in trajectory])[None] for k in fields}
+                    seq_fields = fields + (("privileged",) if "privileged" in trajectory[0] else ())
+                    seq = {k: np.stack([np.asarray(o[k]) for o in trajectory])[None] for k in seq_fields}
                     with torch.no_grad():
                         q = critic(obs_to_tensors(seq))[0]
                     returns = discounted_returns(np.asarray(rewards), gamma, reward_scale)
@@ -181,12 +183,17 @@ def load_critic(data: dict[str, Any], policy_model):
             h2, z_n, _ = policy_model.actor.trunk(obs, branch_tokens(policy_model.branch, obs, pool))
             return head(h2, z_n)
     else:
-        net = Critic(pc, policy_model.node_features, policy_model.context_dim)
+        privileged = bool(entry.get("privileged", False))  # an asymmetric critic also reads obs["privileged"]
+        net = Critic(pc, policy_model.node_features + (len(PRIVILEGED_FEATURES) if privileged else 0),
+                     policy_model.context_dim)
         net.load_state_dict(entry["state"])
         net.eval()
 
         def critic(obs):
-            return net(obs, branch_tokens(policy_model.branch, obs, pool))[0]
+            tokens = branch_tokens(policy_model.branch, obs, pool)
+            if privileged:
+                obs = {**obs, "nodes": torch.cat([obs["nodes"], obs["privileged"]], dim=-1)}
+            return net(obs, tokens)[0]
     return critic
 
 
@@ -217,8 +224,10 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--episodes: no such episode list {episodes_path}")
     total = len(load_episodes(episodes_path))
     indices = spread_indices(total, total if args.limit == 0 else args.limit)
-    env = NavEnv(policy.nav_config.replace(map_source="episodes", episodes=str(episodes_path)))
     data = read_checkpoint(path)
+    privileged = bool((data.get("critic") or {}).get("privileged", False))  # its critic reads the ground truth
+    env = NavEnv(policy.nav_config.replace(map_source="episodes", episodes=str(episodes_path),
+                                           privileged_features=privileged))
     critic = load_critic(data, policy.model)
     result = diagnose(policy.model, env, indices, env.node_features, critic, float(data.get("gamma", 0.99)),
                       float(data.get("reward_scale", 1.0)), args.seed, not args.no_blank_runs)

@@ -31,6 +31,7 @@ OBS_DTYPES: dict[str, Any] = {
     "action_mask": np.bool_,
     "adjacency": np.bool_,
     "robot_index": np.int16,
+    "privileged": np.float32,  # ground-truth node features for an asymmetric critic (NavConfig.privileged_features)
 }
 
 

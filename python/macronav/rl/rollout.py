@@ -150,6 +150,8 @@ class RolloutWorker:
         fields = self.model.observation_fields
         self.fields = tuple("context_tokens" if f == "context" and cache_tokens else f for f in fields)
         self.model_fields = fields if not cache_tokens else self.fields
+        if "privileged" in self.envs[0].observation_space.spaces:  # stored for the critic; the policy never reads it
+            self.fields += ("privileged",)
         seq = np.random.SeedSequence(list(seed_key))
         self.rng = np.random.default_rng(seq)
         self.torch_gen = torch.Generator().manual_seed(int(seq.generate_state(1)[0]))

@@ -29,6 +29,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from macronav.envs.config import PRIVILEGED_FEATURES
 from macronav.models.policy import (
     Actor, Critic, LSTMState, PolicyConfig, QHead, masked_log_softmax, masked_probs_and_log_probs,
 )
@@ -71,6 +72,13 @@ class SACConfig:
             as a policy (``--prior-weight β₀``, fixed at its initial weight). It keeps the actor near the planner
             where the critic's differences between candidates are still noise, and lets it move where they are
             consistent: behaviour-regularised policy improvement. 0 (default) = off. SAC only.
+        privileged_critic: an asymmetric critic (Pinto et al. 2018): each critic reads, besides the observation,
+            every node's ground-truth cost-to-go (``obs["privileged"]``, ``NavConfig.privileged_features``, which
+            the trainer switches on for its rollouts). The critic then knows which candidates lead into dead ends
+            that the belief hides, and the actor, which never sees the ground truth, can only match its values by
+            reading the map: this turns the actor loss into a per-candidate lesson in what the context map
+            predicts. Needs ``shared_trunk`` off (the actor's trunk must learn from the actor loss). Acting,
+            evaluation and export are unchanged.
     """
 
     gamma: float = 0.99
@@ -91,6 +99,7 @@ class SACConfig:
     burn_in: int = 4
     actor_starts: int = 0
     prior_kl: float = 0.0
+    privileged_critic: bool = False
 
     def __post_init__(self) -> None:
         if not 0.0 < self.gamma <= 1.0:
@@ -101,6 +110,9 @@ class SACConfig:
             raise ValueError(f"reward_scale must be > 0, got {self.reward_scale!r}")
         require_at_least(self, ("n_step", "batch_size", "seq_len"), 1)
         require_at_least(self, ("burn_in", "target_copy_every", "actor_starts", "prior_kl"), 0)
+        if self.privileged_critic and self.shared_trunk:
+            raise ValueError("privileged_critic needs shared_trunk off (--no-shared-trunk): a critic that reads the "
+                             "ground truth cannot share its trunk with the actor")
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -163,7 +175,7 @@ def obs_to_tensors(obs: dict[str, np.ndarray], device: torch.device | str = "cpu
     out = {}
     for key, value in obs.items():
         t = torch.as_tensor(np.asarray(value))
-        if key in ("context", "context_tokens", "nodes", "goal"):
+        if key in ("context", "context_tokens", "nodes", "goal", "privileged"):
             t = t.float()
         elif key in ("node_mask", "action_mask", "adjacency"):
             t = t.bool()
@@ -368,8 +380,9 @@ class SACLearner:
             trunk_params = list(actor.trunk.parameters())
             actor_params = actor.head_parameters()
         else:
-            self.critic1 = Critic(pc, nf, policy.context_dim).to(self.device)
-            self.critic2 = Critic(pc, nf, policy.context_dim).to(self.device)
+            critic_features = nf + (len(PRIVILEGED_FEATURES) if config.privileged_critic else 0)
+            self.critic1 = Critic(pc, critic_features, policy.context_dim).to(self.device)
+            self.critic2 = Critic(pc, critic_features, policy.context_dim).to(self.device)
             self.target_trunk = None
             trunk_params = []
             actor_params = list(actor.parameters())
@@ -393,13 +406,22 @@ class SACLearner:
     def alpha(self) -> float:
         return float(self.log_alpha.detach().exp())
 
+    def critic_obs(self, obs: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """What the critics read: ``obs``, with the privileged columns appended to ``nodes`` for an asymmetric
+        critic (``privileged_critic``)."""
+        if not self.config.privileged_critic:
+            return obs
+        if "privileged" not in obs:
+            raise ValueError("privileged_critic needs obs['privileged'] (NavConfig.privileged_features)")
+        return {**obs, "nodes": torch.cat([obs["nodes"], obs["privileged"]], dim=-1)}
+
     def q1(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         """The first online critic's Q values (B, T, K) on a sequence, unrolled from a zero LSTM state."""
         tokens = branch_tokens(self.policy.branch, obs, self.policy.policy_config.token_pool)
         if self.shared:
             h2, z_n, _ = self.policy.actor.trunk(obs, tokens)
             return self.critic1(h2, z_n)
-        return self.critic1(obs, tokens)[0]
+        return self.critic1(self.critic_obs(obs), tokens)[0]
 
     def online_outputs(
         self, obs: dict[str, torch.Tensor], grad_steps: int | None = None
@@ -432,8 +454,9 @@ class SACLearner:
             logits = self.policy.actor.pointer(h2.detach(), z_n.detach(), obs["nodes"])
             return (q1, q2, logits), (state,)
         s1, s2, sa = states if states else (None, None, None)
-        q1, s1 = self.critic1(obs, tokens, s1)
-        q2, s2 = self.critic2(obs, tokens, s2)
+        critic_obs = self.critic_obs(obs)
+        q1, s1 = self.critic1(critic_obs, tokens, s1)
+        q2, s2 = self.critic2(critic_obs, tokens, s2)
         logits, sa = self.policy.actor(obs, tokens.detach() if tokens is not None else None, sa)
         return (q1, q2, logits), (s1, s2, sa)
 
@@ -445,7 +468,8 @@ class SACLearner:
         if self.shared:
             th2, tz_n, _ = self.target_trunk(obs, target_tokens)
             return self.target1(th2, tz_n), self.target2(th2, tz_n), (th2, tz_n)
-        return self.target1(obs, target_tokens)[0], self.target2(obs, target_tokens)[0], target_tokens
+        critic_obs = self.critic_obs(obs)
+        return self.target1(critic_obs, target_tokens)[0], self.target2(critic_obs, target_tokens)[0], target_tokens
 
     def losses(self, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
         """All SAC losses for one replay batch (see ``SequenceReplay.sample``) without stepping optimisers."""

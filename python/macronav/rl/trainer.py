@@ -33,6 +33,7 @@ import numpy as np
 import torch
 
 from macronav._atomic import atomic_write
+from macronav.envs.config import PRIVILEGED_FEATURES
 from macronav.envs.episode import run_episode, spl_term
 from macronav.models.checkpoint import atomic_torch_save
 from macronav.models.policy import PRIOR_KINDS, policy_config
@@ -180,6 +181,9 @@ class TrainConfig:
             raise ValueError(f"prior_kl {self.sac.prior_kl} needs prior_weight > 0 (it is the KL to the prior)")
         if self.sac.prior_kl and self.algo != "sac":
             raise ValueError(f"prior_kl is a SAC actor term; algo {self.algo!r} does not use it")
+        if self.sac.privileged_critic and (self.algo == "ppo" or self.env.kind != "nav"):
+            raise ValueError(f"privileged_critic needs a Q critic (algo sac or td3, got {self.algo!r}) and NavEnv's "
+                             f"ground truth (env kind 'nav', got {self.env.kind!r})")
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -205,7 +209,8 @@ def policy_checkpoint(policy: PolicyModel, config: TrainConfig, extra: dict[str,
     label = policy.branch.label if policy.branch is not None else "none (no context encoder)"
     critic = None
     if learner is not None and hasattr(learner, "critic1"):  # PPO has no Q critic
-        critic = {"shared_trunk": learner.shared, "state": learner.critic1.state_dict()}
+        critic = {"shared_trunk": learner.shared, "state": learner.critic1.state_dict(),
+                  "privileged": learner.config.privileged_critic}
     return {
         "critic": critic,
         "gamma": config.sac.gamma,
@@ -454,6 +459,8 @@ class Trainer:
         }
         if "goal" in policy.observation_fields:
             obs_shapes["goal"] = (sizes["goal_features"],)
+        if config.sac.privileged_critic and config.algo != "ppo":
+            obs_shapes["privileged"] = (sizes["max_nodes"], len(PRIVILEGED_FEATURES))
         if config.cache_tokens:
             if not (policy.branch is not None and policy.branch.frozen):
                 raise ValueError("cache_tokens needs a frozen context encoder (--freeze-encoder)")
@@ -555,7 +562,10 @@ class Trainer:
         writer = SummaryWriter(str(self.out / "tb"))
         round_log = CsvLog(self.out / "train.csv", ROUND_FIELDS)
         val_log = CsvLog(self.out / "validation.csv", VAL_FIELDS)
-        backend = make_backend(cfg.backend, cfg.env, self.learner.policy.metadata(), cfg.seed * 1000 + self.session,
+        rollout_env = cfg.env  # the asymmetric critic's ground truth is computed in the rollouts only
+        if sac.privileged_critic:
+            rollout_env = EnvSpec(cfg.env.kind, {**cfg.env.config, "privileged_features": True})
+        backend = make_backend(cfg.backend, rollout_env, self.learner.policy.metadata(), cfg.seed * 1000 + self.session,
                                cfg.workers, cfg.cache_tokens, cfg.envs_per_worker)
         self.backend = backend
         if self._worker_states is not None:  # continue the stored run's episodes and random streams
