@@ -205,6 +205,26 @@ def test_paired_difference_matches_hand_computed_means():
         paired_difference(a, [result(7, True, 10.0)])
 
 
+def test_paired_lines_give_each_level_its_own_bootstrap(tmp_path):
+    from macronav.evaluation.report import paired_lines
+
+    def write(folder, rows):
+        folder.mkdir()
+        lines = ["index,episode_id,level,success,steps,path_length_m,optimal_length_m,spl"]
+        lines += [f"{i},e{i},{level},{int(ok)},5,{path},10.0,0" for i, (level, ok, path) in enumerate(rows)]
+        (folder / "episodes.csv").write_text("\n".join(lines) + "\n")
+
+    write(tmp_path / "a", [("easy", True, 10.0), ("easy", True, 20.0), ("hard", True, 10.0), ("hard", False, 10.0)])
+    write(tmp_path / "b", [("easy", True, 10.0), ("easy", True, 10.0), ("hard", True, 12.5), ("hard", True, 10.0)])
+    table = paired_lines([tmp_path / "a", tmp_path / "b"], ["A", "B"])
+    rows = {line.split(" | ")[1]: line for line in table.splitlines() if line.startswith("| B − A")}
+    assert set(rows) == {"easy", "hard", "all"}  # no medium episodes: no medium row
+    # easy: SPL (1 - 1) and (1 - 0.5) -> +25.0, SR 0; hard: SPL (0.8 - 1) and (1 - 0) -> +40.0, SR +50.0
+    assert "| 2 | +0.0 [+0.0, +0.0] | +25.0 [" in rows["easy"]
+    assert "| 2 | +50.0 [" in rows["hard"] and "| +40.0 [" in rows["hard"]
+    assert "| 4 | +25.0 [" in rows["all"] and "| +32.5 [" in rows["all"]
+
+
 def test_t_quantiles_and_seed_intervals_match_scipy():
     scipy_stats = pytest.importorskip("scipy.stats")
     import numpy as np

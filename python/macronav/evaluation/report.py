@@ -9,7 +9,8 @@ an episode list, matched by episode id (episodes it does not list keep their own
     python -m macronav.evaluation.report out/eval/A out/eval/B --paired
 
 ``--paired`` adds, for each folder after the first, the SR and SPL difference to the first folder on the episodes
-both ran, with a 95 % paired-bootstrap interval (episodes resampled together, so map difficulty cancels).
+both ran, per level and overall, with a 95 % paired-bootstrap interval (episodes resampled together, so map
+difficulty cancels).
 
     python -m macronav.evaluation.report runs/rl-{none,ssl-frozen}-extended-s{0,1,2}/eval-best-dungeon_test \
         --labels none none none ssl ssl ssl --seeds
@@ -95,13 +96,21 @@ def paired_difference(
 
 
 def paired_lines(folders: list[Path], labels: list[str], levels: dict[str, str] | None = None) -> str:
-    """Markdown lines: each folder after the first against the first (see :func:`paired_difference`)."""
+    """Markdown table: each folder after the first against the first (see :func:`paired_difference`), per level
+    (each level bootstrapped on its own episodes) and over all common episodes."""
     base = read_results(folders[0], levels)
-    lines = ["", f"Paired differences to {labels[0]} (95 % bootstrap interval, percentage points):", ""]
+    lines = ["", f"Paired differences to {labels[0]} (95 % bootstrap interval, percentage points):", "",
+             "| policy | level | n | SR | SPL |", "|---|---|---:|---|---|"]
     for folder, label in zip(folders[1:], labels[1:]):
-        d = paired_difference(read_results(folder, levels), base)
-        sr, spl = (_with_interval(d[k]["diff"], d[k]["lo"], d[k]["hi"], "+") for k in ("sr", "spl"))
-        lines.append(f"- {label} - {labels[0]} (n = {d['n']}): SR {sr}, SPL {spl}")
+        results = read_results(folder, levels)
+        for level in (*LEVELS, "all"):
+            subset = results if level == "all" else [r for r in results if r.level == level]
+            base_ids = {r.episode_id for r in base if level == "all" or r.level == level}
+            if not any(r.episode_id in base_ids for r in subset):
+                continue  # no common episode at this level (e.g. a list without levels)
+            d = paired_difference(subset, [r for r in base if r.episode_id in base_ids])
+            sr, spl = (_with_interval(d[k]["diff"], d[k]["lo"], d[k]["hi"], "+") for k in ("sr", "spl"))
+            lines.append(f"| {label} − {labels[0]} | {level} | {d['n']} | {sr} | {spl} |")
     return "\n".join(lines)
 
 
