@@ -346,12 +346,13 @@ def test_rollout_worker_caches_pooled_frozen_tokens_equal_to_a_fresh_pass():
         torch.testing.assert_close(torch.as_tensor(obs["context_tokens"]).float(), fresh, rtol=1e-2, atol=1e-2)
 
 
-@pytest.mark.parametrize("shared,context", [(True, False), (False, False), (True, True)])
-def test_tail_without_autograd_gives_the_full_unroll_losses_and_gradients(shared, context):
+@pytest.mark.parametrize("shared,context,trunks", [(True, False, 2), (False, False, 2), (True, True, 2),
+                                                   (False, False, 1)])
+def test_tail_without_autograd_gives_the_full_unroll_losses_and_gradients(shared, context, trunks):
     """The n-step tail of a window (no loss) runs without autograd: same losses, same gradients as one unroll."""
     from macronav.rl.sac import loss_extent
 
-    learner = make_learner(context=context, shared_trunk=shared, n_step=3)
+    learner = make_learner(context=context, shared_trunk=shared, n_step=3, critic_trunks=trunks)
     batch = make_batch(b=4, w=9, seed=5, context=context)
     batch["loss_mask"][:, 5:] = False  # the last 3 transitions only feed the 3-step targets
     batch["loss_mask"][0, :2] = False  # a row with a burn-in
@@ -507,3 +508,30 @@ def test_privileged_critic_reads_the_ground_truth_and_the_actor_never_does():
         learner.losses(batch)
     with pytest.raises(ValueError, match="shared_trunk"):
         SACConfig(privileged_critic=True, shared_trunk=True)
+
+
+def test_one_critic_trunk_carries_both_q_heads_and_round_trips():
+    from macronav.models.policy import QHead
+
+    batch = make_batch(seed=6)
+    batch["obs"]["privileged"] = np.random.default_rng(6).uniform(-1, 1, (3, 4, K, 2)).astype(np.float32)
+    learner = make_learner(privileged_critic=True, critic_trunks=1)
+    assert isinstance(learner.critic2, QHead) and isinstance(learner.target2, QHead)
+    obs = obs_to_tensors(batch["obs"])
+    q1, q2, _ = learner.online_outputs(obs)
+    joined = {**obs, "nodes": torch.cat([obs["nodes"], obs["privileged"]], dim=-1)}
+    h2, z_n, _ = learner.critic1.trunk(joined, None)
+    torch.testing.assert_close(q1, learner.critic1.head(h2, z_n))
+    torch.testing.assert_close(q2, learner.critic2(h2, z_n))
+    assert not torch.allclose(q1, q2)  # two heads, two estimates
+    tq1, tq2, _ = learner.target_outputs(obs)
+    torch.testing.assert_close(tq1, q1.detach())  # the targets start as copies
+    torch.testing.assert_close(tq2, q2.detach())
+    learner.update(batch)
+    other = make_learner(privileged_critic=True, critic_trunks=1)
+    other.load_state_dict(learner.state_dict())
+    a, b = learner.losses(batch), other.losses(batch)
+    for key in ("critic", "actor", "alpha_loss"):
+        torch.testing.assert_close(a[key], b[key])
+    with pytest.raises(ValueError, match="critic_trunks"):
+        SACConfig(critic_trunks=3)

@@ -370,7 +370,7 @@ def test_privileged_critic_trains_on_ground_truth_rollouts_and_its_policy_acts_w
         val_episodes=1, total_steps=32, backend="inline", workers=0, envs_per_worker=2, steps_per_round=8,
         learning_starts=8, updates_per_step=0.25, replay_capacity=200, eval_every=32, checkpoint_every=16,
         node_features="extended", policy_overrides=TINY,
-        sac=SACConfig(batch_size=2, seq_len=3, burn_in=1, privileged_critic=True, shared_trunk=False),
+        sac=SACConfig(batch_size=2, seq_len=3, burn_in=1, privileged_critic=True, shared_trunk=False, critic_trunks=1),
     )
     out = tmp_path / "run"
     trainer = Trainer(config, out, progress=False)

@@ -79,6 +79,9 @@ class SACConfig:
             reading the map: this turns the actor loss into a per-candidate lesson in what the context map
             predicts. Needs ``shared_trunk`` off (the actor's trunk must learn from the actor loss). Acting,
             evaluation and export are unchanged.
+        critic_trunks: with ``shared_trunk`` off, 2 (default) gives each critic a trunk of its own; 1 puts the
+            second critic's Q head on the first critic's trunk (twin heads, as the shared trunk has them): one
+            trunk pass fewer per update.
     """
 
     gamma: float = 0.99
@@ -100,6 +103,7 @@ class SACConfig:
     actor_starts: int = 0
     prior_kl: float = 0.0
     privileged_critic: bool = False
+    critic_trunks: int = 2
 
     def __post_init__(self) -> None:
         if not 0.0 < self.gamma <= 1.0:
@@ -110,6 +114,8 @@ class SACConfig:
             raise ValueError(f"reward_scale must be > 0, got {self.reward_scale!r}")
         require_at_least(self, ("n_step", "batch_size", "seq_len"), 1)
         require_at_least(self, ("burn_in", "target_copy_every", "actor_starts", "prior_kl"), 0)
+        if self.critic_trunks not in (1, 2):
+            raise ValueError(f"critic_trunks must be 1 or 2, got {self.critic_trunks!r}")
         if self.privileged_critic and self.shared_trunk:
             raise ValueError("privileged_critic needs shared_trunk off (--no-shared-trunk): a critic that reads the "
                              "ground truth cannot share its trunk with the actor")
@@ -382,7 +388,9 @@ class SACLearner:
         else:
             critic_features = nf + (len(PRIVILEGED_FEATURES) if config.privileged_critic else 0)
             self.critic1 = Critic(pc, critic_features, policy.context_dim).to(self.device)
-            self.critic2 = Critic(pc, critic_features, policy.context_dim).to(self.device)
+            # one critic trunk: the second critic is a Q head on the first one's trunk (``critic_trunks`` 1)
+            self.critic2 = (Critic(pc, critic_features, policy.context_dim) if config.critic_trunks == 2
+                            else QHead(pc.embed_dim)).to(self.device)
             self.target_trunk = None
             trunk_params = []
             actor_params = list(actor.parameters())
@@ -454,9 +462,7 @@ class SACLearner:
             logits = self.policy.actor.pointer(h2.detach(), z_n.detach(), obs["nodes"])
             return (q1, q2, logits), (state,)
         s1, s2, sa = states if states else (None, None, None)
-        critic_obs = self.critic_obs(obs)
-        q1, s1 = self.critic1(critic_obs, tokens, s1)
-        q2, s2 = self.critic2(critic_obs, tokens, s2)
+        q1, q2, s1, s2 = self._twin_q(self.critic1, self.critic2, self.critic_obs(obs), tokens, s1, s2)
         logits, sa = self.policy.actor(obs, tokens.detach() if tokens is not None else None, sa)
         return (q1, q2, logits), (s1, s2, sa)
 
@@ -468,8 +474,21 @@ class SACLearner:
         if self.shared:
             th2, tz_n, _ = self.target_trunk(obs, target_tokens)
             return self.target1(th2, tz_n), self.target2(th2, tz_n), (th2, tz_n)
-        critic_obs = self.critic_obs(obs)
-        return self.target1(critic_obs, target_tokens)[0], self.target2(critic_obs, target_tokens)[0], target_tokens
+        q1, q2, _, _ = self._twin_q(self.target1, self.target2, self.critic_obs(obs), target_tokens, None, None)
+        return q1, q2, target_tokens
+
+    @staticmethod
+    def _twin_q(critic1: nn.Module, critic2: nn.Module, obs: dict[str, torch.Tensor], tokens: torch.Tensor | None,
+                s1: LSTMState | None, s2: LSTMState | None):
+        """``(Q1, Q2, state1, state2)`` of two critics with trunks of their own (``shared_trunk`` off): two
+        :class:`Critic` s, or a :class:`Critic` and a :class:`QHead` on its trunk (``critic_trunks`` 1, whose
+        second state is then None)."""
+        if isinstance(critic2, QHead):
+            h2, z_n, s1 = critic1.trunk(obs, tokens, s1)
+            return critic1.head(h2, z_n), critic2(h2, z_n), s1, None
+        q1, s1 = critic1(obs, tokens, s1)
+        q2, s2 = critic2(obs, tokens, s2)
+        return q1, q2, s1, s2
 
     def losses(self, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
         """All SAC losses for one replay batch (see ``SequenceReplay.sample``) without stepping optimisers."""

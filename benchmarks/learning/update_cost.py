@@ -1,0 +1,93 @@
+"""CPU milliseconds per SAC update (one thread) of three critic layouts, on one synthetic batch shaped like the small
+preset's: 8 windows of 16 steps, 22 nodes with the extended features, 64 cached tokens of width 128, the planner
+prior with its KL. The layouts are the shared trunk (the default), a privileged critic with a trunk per critic, and
+a privileged critic with twin Q heads on one critic trunk (``--critic-trunks 1``). Rounds alternate the layouts, so a
+change of load hits all three alike.
+
+    python benchmarks/learning/update_cost.py [--rounds 4] [--updates 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import torch
+
+from macronav.envs.config import NODE_FEATURE_SETS, PRIVILEGED_FEATURES
+from macronav.models.policy import policy_config
+from macronav.rl.sac import PolicyModel, SACConfig, SACLearner
+
+NODES, WINDOWS, WIDTH, TOKENS, TOKEN_DIM = 22, 8, 16, 64, 128
+FEATURES = len(NODE_FEATURE_SETS["extended"])
+LAYOUTS = {
+    "shared trunk": dict(shared_trunk=True),
+    "privileged, 2 critic trunks": dict(shared_trunk=False, privileged_critic=True, critic_trunks=2),
+    "privileged, 1 critic trunk": dict(shared_trunk=False, privileged_critic=True, critic_trunks=1),
+}
+
+
+class CachedTokensOnly(torch.nn.Module):
+    """A frozen encoder whose tokens are always cached in the batch, so it is never called."""
+
+    frozen = True
+    out_dim = TOKEN_DIM
+    label = "cached tokens"
+
+    def forward(self, context: torch.Tensor) -> torch.Tensor:
+        raise RuntimeError("the batch carries cached tokens")
+
+
+def synthetic_batch(rng: np.random.Generator) -> dict:
+    b, w, k = WINDOWS, WIDTH, NODES
+    action_mask = rng.random((b, w, k)) < 0.7
+    action_mask[..., 0] = False
+    action_mask[..., 1] = True
+    loss_mask = np.ones((b, w - 1), bool)
+    loss_mask[:, :2] = False  # burn-in
+    loss_mask[:, 10:] = False  # n-step tail
+    obs = {
+        "nodes": rng.uniform(-1, 1, (b, w, k, FEATURES)).astype(np.float32),
+        "node_mask": np.ones((b, w, k), bool),
+        "action_mask": action_mask,
+        "adjacency": rng.random((b, w, k, k)) < 0.4,
+        "robot_index": np.zeros((b, w), np.int64),
+        "goal": rng.uniform(-1, 1, (b, w, 6)).astype(np.float32),
+        "context_tokens": rng.standard_normal((b, w, TOKENS, TOKEN_DIM)).astype(np.float16),
+        "privileged": rng.uniform(-1, 1, (b, w, k, len(PRIVILEGED_FEATURES))).astype(np.float32),
+    }
+    return {"obs": obs, "action": rng.integers(1, k, (b, w - 1)),
+            "reward": rng.standard_normal((b, w - 1)).astype(np.float32),
+            "terminated": np.zeros((b, w - 1), bool), "valid": np.ones((b, w - 1), bool), "loss_mask": loss_mask}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=4)
+    parser.add_argument("--updates", type=int, default=5, help="updates per layout and round")
+    args = parser.parse_args()
+    if args.rounds < 1 or args.updates < 1:
+        parser.error("--rounds and --updates must be >= 1")
+    torch.set_num_threads(1)
+    pc = policy_config("small", prior_weight=10.0, prior_kind="optimistic", prior_step_scale=8.5)
+    learners = {}
+    for name, layout in LAYOUTS.items():
+        torch.manual_seed(0)
+        model = PolicyModel(pc, FEATURES, NODES, 128, CachedTokensOnly())
+        learners[name] = SACLearner(model, SACConfig(batch_size=WINDOWS, prior_kl=0.5, **layout))
+    batch = synthetic_batch(np.random.default_rng(0))
+    times: dict[str, list[float]] = {name: [] for name in LAYOUTS}
+    for _ in range(args.rounds):
+        for name, learner in learners.items():
+            start = time.process_time()
+            for _ in range(args.updates):
+                learner.update(batch)
+            times[name].append((time.process_time() - start) / args.updates * 1e3)
+    print("| layout | CPU ms per update, per round | median |\n|---|---|---:|")
+    for name, values in times.items():
+        print(f"| {name} | {', '.join(f'{v:.0f}' for v in values)} | {np.median(values):.0f} |")
+
+
+if __name__ == "__main__":
+    main()
