@@ -12,7 +12,8 @@
 #               prior is the optimistic planner's criterion, --prior-kind optimistic, and the actor is held near
 #               it by --prior-kl $PRIOR_KL, default 0.5) | extended-planner-privileged (as extended-planner, with an
 #               asymmetric critic that also reads the ground-truth cost-to-go of every node, --privileged-critic,
-#               on a trunk of its own, --no-shared-trunk)
+#               on a trunk of its own, --no-shared-trunk, with --critic-trunks $CRITIC_TRUNKS, default 1: twin Q
+#               heads on one critic trunk)
 #     SEED      a non-negative integer
 #     TOTAL_STEPS  env steps, a positive integer (default 100000)
 #     ALGO      sac | ppo | td3 (default: $ALGO, else sac), passed as `macronav train --algo`
@@ -22,7 +23,7 @@
 # Environment: MACRONAV (the macronav executable, default: the one on PATH; use an installed copy, not an editable
 # tree, so that edits never disturb a running job), RUNS (default runs/), SSL_ENCODER (default
 # checkpoints/encoder-small.pt), ALGO (as the fifth argument), PRIOR_WEIGHT (the prior feature sets, default 10),
-# PRIOR_KL (extended-planner recipes only, default 0.5),
+# PRIOR_KL (extended-planner recipes only, default 0.5), CRITIC_TRUNKS (extended-planner-privileged only, default 1),
 # ACTOR_STARTS (critic-only updates before the actor's first, --actor-starts; default: the CLI's 0). A SAC run
 # logs to RUNS/rl-ARM-FEATURES-sSEED.log (the name earlier runs have, so they resume) and writes its folder beside
 # it; a PPO or TD3 run uses RUNS/rl-ALGO-ARM-FEATURES-sSEED.
@@ -54,7 +55,7 @@ case "$features" in
                                   --prior-kind optimistic --prior-kl "${PRIOR_KL:-0.5}") ;;
   extended-planner-privileged) recipe_flags=(--node-features extended --prior-weight "${PRIOR_WEIGHT:-10}"
                                   --prior-kind optimistic --prior-kl "${PRIOR_KL:-0.5}"
-                                  --privileged-critic --no-shared-trunk) ;;
+                                  --privileged-critic --no-shared-trunk --critic-trunks "${CRITIC_TRUNKS:-1}") ;;
   *) fail "unknown feature set '$features' (paper | extended | extended-prior | extended-planner | extended-planner-privileged)" ;;
 esac
 [[ "$seed" =~ ^[0-9]+$ ]] || fail "SEED must be a non-negative integer, got '$seed'"
@@ -63,6 +64,9 @@ case "$algo" in sac|ppo|td3) ;; *) fail "unknown algorithm '$algo' (sac | ppo | 
 if [ -n "${ACTOR_STARTS:-}" ]; then
   [[ "$ACTOR_STARTS" =~ ^[0-9]+$ ]] || fail "ACTOR_STARTS must be a non-negative integer, got '$ACTOR_STARTS'"
   recipe_flags+=(--actor-starts "$ACTOR_STARTS")
+fi
+if [ -n "${CRITIC_TRUNKS:-}" ]; then
+  [[ "$CRITIC_TRUNKS" =~ ^[12]$ ]] || fail "CRITIC_TRUNKS must be 1 or 2, got '$CRITIC_TRUNKS'"
 fi
 if [ -n "${PRIOR_KL:-}" ]; then
   [[ "$PRIOR_KL" =~ ^[0-9]+([.][0-9]+)?$ ]] || fail "PRIOR_KL must be a non-negative number, got '$PRIOR_KL'"

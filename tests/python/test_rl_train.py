@@ -309,6 +309,7 @@ def test_resume_can_switch_the_validation_set(tmp_path):
     (["none", "extended", "0", "100", "dqn"], "unknown algorithm 'dqn'"),
     (["none", "extended", "0", "100", "sac", "ACTOR_STARTS=x"], "ACTOR_STARTS must be a non-negative integer"),
     (["none", "extended-planner", "0", "100", "sac", "PRIOR_KL=-1"], "PRIOR_KL must be a non-negative number"),
+    (["none", "extended-planner-privileged", "0", "100", "sac", "CRITIC_TRUNKS=3"], "CRITIC_TRUNKS must be 1 or 2"),
 ])
 def test_run_arms_script_refuses_bad_arguments_with_one_error(tmp_path, args, message):
     import subprocess
