@@ -338,14 +338,18 @@ class NavEnv(gym.Env):
         return render_state(self, scale=scale)
 
     # ------------------------------------------------------------------ internals
+    def _loose_field(self) -> np.ndarray:
+        """The ground-truth goal field without robot clearance, computed on first use in an episode."""
+        if self._loose_goal_field is None:
+            self._loose_goal_field = core.geodesic_field(self._setup.truth, self._setup.goal, False, 0.0)
+        return self._loose_goal_field
+
     def _truth_distance_m(self, point: np.ndarray) -> float:
         """Ground-truth geodesic distance (m) from ``point`` to the goal. Falls back to the field without clearance
         for the rare point closer to a wall than the robot radius (e.g. a goal reached on a straight line)."""
         d = cell_value(self._goal_field, point)
         if not math.isfinite(d):
-            if self._loose_goal_field is None:
-                self._loose_goal_field = core.geodesic_field(self._setup.truth, self._setup.goal, False, 0.0)
-            d = cell_value(self._loose_goal_field, point)
+            d = cell_value(self._loose_field(), point)
         if not math.isfinite(d):
             raise RuntimeError(f"robot at {point} cannot reach the goal in the ground truth")
         return d * self._res
@@ -434,9 +438,7 @@ class NavEnv(gym.Env):
         real = np.isfinite(node_xy).all(axis=1)
         h = field_at(self._goal_field, node_xy)
         if not np.isfinite(h[real]).all():
-            if self._loose_goal_field is None:
-                self._loose_goal_field = core.geodesic_field(self._setup.truth, self._setup.goal, False, 0.0)
-            h = np.where(np.isfinite(h), h, field_at(self._loose_goal_field, node_xy))
+            h = np.where(np.isfinite(h), h, field_at(self._loose_field(), node_xy))
         out = np.zeros((len(node_xy), len(PRIVILEGED_FEATURES)), dtype=np.float32)
         out[:, 0], out[:, 1] = cost_to_go_features(h, self._res / cfg.goal_distance_clip_m, 2.0 * self._local_cells)
         out[~real] = 0.0

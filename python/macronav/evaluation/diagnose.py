@@ -26,11 +26,10 @@ from typing import Any
 import numpy as np
 import torch
 
-from macronav.envs.config import PRIVILEGED_FEATURES
 from macronav.envs.episode import spl_term
 from macronav.evaluation.metrics import paired_bootstrap, spread_indices
 from macronav.models.policy import Critic, QHead
-from macronav.rl.sac import branch_tokens, obs_to_tensors
+from macronav.rl.sac import branch_tokens, critic_node_features, obs_to_tensors, with_privileged
 from macronav.rl.trainer import correlation, discounted_returns
 
 
@@ -184,16 +183,13 @@ def load_critic(data: dict[str, Any], policy_model):
             return head(h2, z_n)
     else:
         privileged = bool(entry.get("privileged", False))  # an asymmetric critic also reads obs["privileged"]
-        net = Critic(pc, policy_model.node_features + (len(PRIVILEGED_FEATURES) if privileged else 0),
-                     policy_model.context_dim)
+        net = Critic(pc, critic_node_features(policy_model.node_features, privileged), policy_model.context_dim)
         net.load_state_dict(entry["state"])
         net.eval()
 
         def critic(obs):
             tokens = branch_tokens(policy_model.branch, obs, pool)
-            if privileged:
-                obs = {**obs, "nodes": torch.cat([obs["nodes"], obs["privileged"]], dim=-1)}
-            return net(obs, tokens)[0]
+            return net(with_privileged(obs) if privileged else obs, tokens)[0]
     return critic
 
 

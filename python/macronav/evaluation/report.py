@@ -101,14 +101,14 @@ def paired_lines(folders: list[Path], labels: list[str], levels: dict[str, str] 
     base = read_results(folders[0], levels)
     lines = ["", f"Paired differences to {labels[0]} (95 % bootstrap interval, percentage points):", "",
              "| policy | level | n | SR | SPL |", "|---|---|---:|---|---|"]
+    base_ids = {r.episode_id for r in base}
     for folder, label in zip(folders[1:], labels[1:]):
         results = read_results(folder, levels)
         for level in (*LEVELS, "all"):
-            subset = results if level == "all" else [r for r in results if r.level == level]
-            base_ids = {r.episode_id for r in base if level == "all" or r.level == level}
-            if not any(r.episode_id in base_ids for r in subset):
+            subset = [r for r in results if level == "all" or r.level == level]
+            if level != "all" and not any(r.episode_id in base_ids for r in subset):
                 continue  # no common episode at this level (e.g. a list without levels)
-            d = paired_difference(subset, [r for r in base if r.episode_id in base_ids])
+            d = paired_difference(subset, base)
             sr, spl = (_with_interval(d[k]["diff"], d[k]["lo"], d[k]["hi"], "+") for k in ("sr", "spl"))
             lines.append(f"| {label} − {labels[0]} | {level} | {d['n']} | {sr} | {spl} |")
     return "\n".join(lines)

@@ -194,6 +194,19 @@ def obs_to_tensors(obs: dict[str, np.ndarray], device: torch.device | str = "cpu
 GRAPH_FIELDS = ("nodes", "node_mask", "action_mask", "adjacency", "robot_index")
 
 
+def critic_node_features(node_features: int, privileged: bool) -> int:
+    """Node-feature width a critic reads: the observation's, plus ``PRIVILEGED_FEATURES`` for an asymmetric one."""
+    return node_features + (len(PRIVILEGED_FEATURES) if privileged else 0)
+
+
+def with_privileged(obs: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """``obs`` with the ground-truth columns ``obs["privileged"]`` appended to ``nodes``: an asymmetric critic's
+    input. ValueError without them."""
+    if "privileged" not in obs:
+        raise ValueError("privileged_critic needs obs['privileged'] (NavConfig.privileged_features)")
+    return {**obs, "nodes": torch.cat([obs["nodes"], obs["privileged"]], dim=-1)}
+
+
 def stack_observations(observations: list[dict[str, Any]], fields: tuple[str, ...]) -> dict[str, np.ndarray]:
     """A list of observation dicts -> field -> (T, ...) arrays for each of ``fields``."""
     return {k: np.stack([np.asarray(o[k]) for o in observations]) for k in fields}
@@ -386,7 +399,7 @@ class SACLearner:
             trunk_params = list(actor.trunk.parameters())
             actor_params = actor.head_parameters()
         else:
-            critic_features = nf + (len(PRIVILEGED_FEATURES) if config.privileged_critic else 0)
+            critic_features = critic_node_features(nf, config.privileged_critic)
             self.critic1 = Critic(pc, critic_features, policy.context_dim).to(self.device)
             # one critic trunk: the second critic is a Q head on the first one's trunk (``critic_trunks`` 1)
             self.critic2 = (Critic(pc, critic_features, policy.context_dim) if config.critic_trunks == 2
@@ -417,11 +430,7 @@ class SACLearner:
     def critic_obs(self, obs: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """What the critics read: ``obs``, with the privileged columns appended to ``nodes`` for an asymmetric
         critic (``privileged_critic``)."""
-        if not self.config.privileged_critic:
-            return obs
-        if "privileged" not in obs:
-            raise ValueError("privileged_critic needs obs['privileged'] (NavConfig.privileged_features)")
-        return {**obs, "nodes": torch.cat([obs["nodes"], obs["privileged"]], dim=-1)}
+        return with_privileged(obs) if self.config.privileged_critic else obs
 
     def q1(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         """The first online critic's Q values (B, T, K) on a sequence, unrolled from a zero LSTM state."""

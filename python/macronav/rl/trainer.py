@@ -459,7 +459,7 @@ class Trainer:
         }
         if "goal" in policy.observation_fields:
             obs_shapes["goal"] = (sizes["goal_features"],)
-        if config.sac.privileged_critic and config.algo != "ppo":
+        if config.sac.privileged_critic:
             obs_shapes["privileged"] = (sizes["max_nodes"], len(PRIVILEGED_FEATURES))
         if config.cache_tokens:
             if not (policy.branch is not None and policy.branch.frozen):
