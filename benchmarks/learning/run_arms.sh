@@ -13,7 +13,10 @@
 #               it by --prior-kl $PRIOR_KL, default 0.5) | extended-planner-privileged (as extended-planner, with an
 #               asymmetric critic that also reads the ground-truth cost-to-go of every node, --privileged-critic,
 #               on a trunk of its own, --no-shared-trunk, with --critic-trunks $CRITIC_TRUNKS, default 1: twin Q
-#               heads on one critic trunk)
+#               heads on one critic trunk). With --algo ppo or td3, extended-planner puts the same prior in
+#               the actor's logits but has no KL term (--prior-kl is SAC's: PPO's clipped objective already keeps
+#               each update near the prior-initialised policy, and TD3's actor is deterministic); PRIOR_KL is then
+#               refused, and so is extended-planner-privileged with ppo (it has no Q critic)
 #     SEED      a non-negative integer
 #     TOTAL_STEPS  env steps, a positive integer (default 100000)
 #     ALGO      sac | ppo | td3 (default: $ALGO, else sac), passed as `macronav train --algo`
@@ -24,9 +27,9 @@
 # tree, so that edits never disturb a running job), RUNS (default runs/), SSL_ENCODER (default
 # checkpoints/encoder-small.pt), ALGO (as the fifth argument), PRIOR_WEIGHT (the prior feature sets, default 10),
 # PRIOR_KL (extended-planner recipes only, default 0.5), CRITIC_TRUNKS (extended-planner-privileged only, default 1),
-# ACTOR_STARTS (critic-only updates before the actor's first, --actor-starts; default: the CLI's 0). A SAC run
-# logs to RUNS/rl-ARM-FEATURES-sSEED.log (the name earlier runs have, so they resume) and writes its folder beside
-# it; a PPO or TD3 run uses RUNS/rl-ALGO-ARM-FEATURES-sSEED.
+# ACTOR_STARTS (critic-only updates before the actor's first, --actor-starts, SAC and TD3; default: the CLI's 0).
+# A SAC run logs to RUNS/rl-ARM-FEATURES-sSEED.log (the name earlier runs have, so they resume) and writes its
+# folder beside it; a PPO or TD3 run uses RUNS/rl-ALGO-ARM-FEATURES-sSEED.
 set -euo pipefail
 usage="usage: run_arms.sh ARM FEATURES SEED [TOTAL_STEPS [ALGO]]"
 fail() { echo "run_arms.sh: $1" >&2; echo "$usage" >&2; exit 2; }
@@ -63,6 +66,7 @@ esac
 case "$algo" in sac|ppo|td3) ;; *) fail "unknown algorithm '$algo' (sac | ppo | td3)" ;; esac
 if [ -n "${ACTOR_STARTS:-}" ]; then
   [[ "$ACTOR_STARTS" =~ ^[0-9]+$ ]] || fail "ACTOR_STARTS must be a non-negative integer, got '$ACTOR_STARTS'"
+  [ "$algo" != ppo ] || fail "ACTOR_STARTS is a replay-learner setting (sac | td3); PPO has none"
   recipe_flags+=(--actor-starts "$ACTOR_STARTS")
 fi
 if [ -n "${CRITIC_TRUNKS:-}" ]; then
@@ -70,6 +74,20 @@ if [ -n "${CRITIC_TRUNKS:-}" ]; then
 fi
 if [ -n "${PRIOR_KL:-}" ]; then
   [[ "$PRIOR_KL" =~ ^[0-9]+([.][0-9]+)?$ ]] || fail "PRIOR_KL must be a non-negative number, got '$PRIOR_KL'"
+  [ "$algo" = sac ] || fail "PRIOR_KL is a SAC actor term; algorithm '$algo' has none"
+fi
+if [ "$algo" != sac ]; then
+  [ "$features" = extended-planner-privileged ] && [ "$algo" = ppo ] && \
+    fail "extended-planner-privileged needs a Q critic (sac | td3), not '$algo'"
+  # drop SAC's KL to the prior (the two words --prior-kl VALUE)
+  kept=()
+  skip=0
+  for flag in "${recipe_flags[@]}"; do
+    if [ "$skip" = 1 ]; then skip=0; continue; fi
+    if [ "$flag" = --prior-kl ]; then skip=1; continue; fi
+    kept+=("$flag")
+  done
+  recipe_flags=("${kept[@]}")
 fi
 if [ "$algo" = sac ]; then
   out="$runs/rl-$arm-$features-s$seed"

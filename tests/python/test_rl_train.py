@@ -310,6 +310,9 @@ def test_resume_can_switch_the_validation_set(tmp_path):
     (["none", "extended", "0", "100", "sac", "ACTOR_STARTS=x"], "ACTOR_STARTS must be a non-negative integer"),
     (["none", "extended-planner", "0", "100", "sac", "PRIOR_KL=-1"], "PRIOR_KL must be a non-negative number"),
     (["none", "extended-planner-privileged", "0", "100", "sac", "CRITIC_TRUNKS=3"], "CRITIC_TRUNKS must be 1 or 2"),
+    (["none", "extended-planner", "0", "100", "ppo", "PRIOR_KL=0.5"], "PRIOR_KL is a SAC actor term"),
+    (["none", "extended-planner-privileged", "0", "100", "ppo"], "needs a Q critic"),
+    (["none", "extended", "0", "100", "ppo", "ACTOR_STARTS=10"], "PPO has none"),
 ])
 def test_run_arms_script_refuses_bad_arguments_with_one_error(tmp_path, args, message):
     import subprocess
@@ -324,6 +327,29 @@ def test_run_arms_script_refuses_bad_arguments_with_one_error(tmp_path, args, me
     first = done.stderr.splitlines()[0]
     assert first.startswith("run_arms.sh: ") and message in first
     assert not (tmp_path / "runs").exists()  # nothing started
+
+
+@pytest.mark.parametrize(("algo", "has_kl"), [("sac", True), ("td3", False), ("ppo", False)])
+def test_run_arms_planner_recipe_keeps_the_prior_and_gives_the_kl_only_to_sac(tmp_path, algo, has_kl):
+    import subprocess
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[2] / "benchmarks" / "learning" / "run_arms.sh"
+    fake = tmp_path / "fake-macronav"
+    fake.write_text('#!/bin/bash\nprintf "%s\\n" "$@" > "$ARGS_FILE"\n')
+    fake.chmod(0o755)
+    env = {"PATH": "/usr/bin:/bin", "RUNS": str(tmp_path / "runs"), "MACRONAV": str(fake),
+           "ARGS_FILE": str(tmp_path / "args")}
+    done = subprocess.run(["bash", str(script), "none", "extended-planner", "0", "100", algo], capture_output=True,
+                          text=True, timeout=30, env=env)
+    assert done.returncode == 0, done.stderr
+    words = (tmp_path / "args").read_text().split()
+    assert words[words.index("--algo") + 1] == algo
+    assert words[words.index("--prior-kind") + 1] == "optimistic"
+    assert words[words.index("--prior-weight") + 1] == "10"
+    assert ("--prior-kl" in words) == has_kl
+    if has_kl:
+        assert words[words.index("--prior-kl") + 1] == "0.5"
 
 
 def test_planner_prior_settings_are_checked_and_scaled_from_the_environment():
