@@ -16,7 +16,10 @@
 #               heads on one critic trunk). With --algo ppo or td3, extended-planner puts the same prior in
 #               the actor's logits but has no KL term (--prior-kl is SAC's: PPO's clipped objective already keeps
 #               each update near the prior-initialised policy, and TD3's actor is deterministic); PRIOR_KL is then
-#               refused, and so is extended-planner-privileged with ppo (it has no Q critic)
+#               refused, and so is extended-planner-privileged with ppo (it has no Q critic) |
+#               extended-planner-oracle (SAC only: the optimistic prior in the logits, and the oracle planner as a
+#               privileged teacher of the actor, --oracle-imitation $ORACLE_IMITATION, default 1; no KL to the
+#               prior unless PRIOR_KL is set)
 #     SEED      a non-negative integer
 #     TOTAL_STEPS  env steps, a positive integer (default 100000)
 #     ALGO      sac | ppo | td3 (default: $ALGO, else sac), passed as `macronav train --algo`
@@ -26,7 +29,8 @@
 # Environment: MACRONAV (the macronav executable, default: the one on PATH; use an installed copy, not an editable
 # tree, so that edits never disturb a running job), RUNS (default runs/), SSL_ENCODER (default
 # checkpoints/encoder-small.pt), ALGO (as the fifth argument), PRIOR_WEIGHT (the prior feature sets, default 10),
-# PRIOR_KL (extended-planner recipes only, default 0.5), CRITIC_TRUNKS (extended-planner-privileged only, default 1),
+# PRIOR_KL (extended-planner recipes only, default 0.5; extended-planner-oracle: 0), ORACLE_IMITATION (see above),
+# CRITIC_TRUNKS (extended-planner-privileged only, default 1),
 # ACTOR_STARTS (critic-only updates before the actor's first, --actor-starts, SAC and TD3; default: the CLI's 0).
 # A SAC run logs to RUNS/rl-ARM-FEATURES-sSEED.log (the name earlier runs have, so they resume) and writes its
 # folder beside it; a PPO or TD3 run uses RUNS/rl-ALGO-ARM-FEATURES-sSEED.
@@ -59,7 +63,10 @@ case "$features" in
   extended-planner-privileged) recipe_flags=(--node-features extended --prior-weight "${PRIOR_WEIGHT:-10}"
                                   --prior-kind optimistic --prior-kl "${PRIOR_KL:-0.5}"
                                   --privileged-critic --no-shared-trunk --critic-trunks "${CRITIC_TRUNKS:-1}") ;;
-  *) fail "unknown feature set '$features' (paper | extended | extended-prior | extended-planner | extended-planner-privileged)" ;;
+  extended-planner-oracle) recipe_flags=(--node-features extended --prior-weight "${PRIOR_WEIGHT:-10}"
+                                  --prior-kind optimistic --oracle-imitation "${ORACLE_IMITATION:-1}")
+                           [ -z "${PRIOR_KL:-}" ] || recipe_flags+=(--prior-kl "$PRIOR_KL") ;;
+  *) fail "unknown feature set '$features' (paper | extended | extended-prior | extended-planner | extended-planner-privileged | extended-planner-oracle)" ;;
 esac
 [[ "$seed" =~ ^[0-9]+$ ]] || fail "SEED must be a non-negative integer, got '$seed'"
 [[ "$steps" =~ ^[1-9][0-9]*$ ]] || fail "TOTAL_STEPS must be a positive integer, got '$steps'"
@@ -72,6 +79,11 @@ fi
 if [ -n "${CRITIC_TRUNKS:-}" ]; then
   [[ "$CRITIC_TRUNKS" =~ ^[12]$ ]] || fail "CRITIC_TRUNKS must be 1 or 2, got '$CRITIC_TRUNKS'"
 fi
+if [ -n "${ORACLE_IMITATION:-}" ]; then
+  [[ "$ORACLE_IMITATION" =~ ^[0-9]+([.][0-9]+)?$ ]] || fail "ORACLE_IMITATION must be a non-negative number, got '$ORACLE_IMITATION'"
+fi
+[ "$features" != extended-planner-oracle ] || [ "$algo" = sac ] || \
+  fail "extended-planner-oracle's teacher is a SAC actor term; algorithm '$algo' has none"
 if [ -n "${PRIOR_KL:-}" ]; then
   [[ "$PRIOR_KL" =~ ^[0-9]+([.][0-9]+)?$ ]] || fail "PRIOR_KL must be a non-negative number, got '$PRIOR_KL'"
   [ "$algo" = sac ] || fail "PRIOR_KL is a SAC actor term; algorithm '$algo' has none"

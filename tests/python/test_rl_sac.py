@@ -481,6 +481,66 @@ def test_prior_kl_adds_the_kl_to_the_fixed_prior_to_the_actor_loss():
         SACConfig(prior_kl=-0.1)
 
 
+def test_oracle_imitation_is_cross_entropy_to_the_prior_on_the_ground_truth():
+    from macronav.envs.config import NODE_FEATURE_SETS, PRIVILEGED_FEATURES
+    from macronav.models.policy import masked_log_softmax
+
+    f_ext = len(NODE_FEATURE_SETS["extended"])
+    progress = NODE_FEATURE_SETS["extended"].index("belief_progress")
+    batch = make_batch(seed=12)
+    rng = np.random.default_rng(12)
+    batch["obs"]["nodes"] = rng.uniform(-0.5, 0.5, (3, 4, K, f_ext)).astype(np.float32)
+    batch["obs"]["privileged"] = rng.uniform(-0.5, 0.5, (3, 4, K, 2)).astype(np.float32)
+    batch["obs"]["action_mask"][0, 1] = False  # a padding step: no valid node
+    batch["loss_mask"][0, 1] = False
+    pc = policy_config("small", embed_dim=16, num_layers=1, num_heads=2, prior_weight=4.0, prior_kind="optimistic",
+                       prior_step_scale=8.0)
+
+    def learner_with(eta: float) -> SACLearner:
+        torch.manual_seed(0)
+        return SACLearner(PolicyModel(pc, f_ext, K, 32, None),
+                          SACConfig(n_step=1, reward_scale=1.0, oracle_imitation=eta))
+
+    plain, taught = learner_with(0.0).losses(batch), learner_with(0.3).losses(batch)
+    assert "oracle_ce" not in plain and SACConfig(oracle_imitation=0.3).needs_privileged
+    learner = learner_with(0.3)
+    obs = obs_to_tensors(batch["obs"])
+    actor = learner.policy.actor
+    # the teacher's logits: the prior's formula with true_progress in belief_progress's column
+    truth = obs["nodes"].clone()
+    truth[..., progress] = obs["privileged"][..., PRIVILEGED_FEATURES.index("true_progress")]
+    torch.testing.assert_close(actor.oracle_logits(obs["nodes"], obs["privileged"]), 4.0 * actor.prior_score(truth))
+    assert not torch.equal(actor.oracle_logits(obs["nodes"], obs["privileged"]), actor.initial_prior_logits(obs["nodes"]))
+    # CE(π*, π) by hand over the valid nodes, averaged over the steps with a loss
+    mask = obs["action_mask"][:, :-1]
+    with torch.no_grad():
+        logits, _ = learner.policy(obs)
+    log_pi = masked_log_softmax(logits[:, :-1], mask)
+    teacher = masked_log_softmax(4.0 * actor.prior_score(truth[:, :-1]), mask).exp()
+    ce = torch.where(mask, -teacher * log_pi, torch.zeros(())).sum(-1)
+    weight = torch.as_tensor(batch["loss_mask"]).float()
+    assert ce[0, 1] == 0  # the padding step contributes nothing (and no NaN)
+    expected = (ce * weight).sum() / weight.sum()
+    torch.testing.assert_close(taught["oracle_ce"], expected, rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(taught["actor"], plain["actor"] + 0.3 * expected, rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(taught["critic"], plain["critic"])
+    agree = (log_pi.argmax(-1) == teacher.argmax(-1)).float()
+    torch.testing.assert_close(taught["oracle_agreement"], (agree * weight).sum() / weight.sum())
+    # a strong teacher pulls the actor's choices onto the oracle's
+    strong = learner_with(50.0)
+    first = strong.losses(batch)
+    for _ in range(30):
+        strong.update(batch)
+    last = strong.losses(batch)
+    assert float(last["oracle_ce"]) < float(first["oracle_ce"])
+    assert float(last["oracle_agreement"]) >= float(first["oracle_agreement"])
+    del batch["obs"]["privileged"]
+    with pytest.raises(ValueError, match="privileged"):
+        strong.losses(batch)
+    with pytest.raises(ValueError, match="oracle_imitation"):
+        SACConfig(oracle_imitation=-1.0)
+
+
 def test_privileged_critic_reads_the_ground_truth_and_the_actor_never_does():
     batch = make_batch(seed=5)
     batch["obs"]["privileged"] = np.random.default_rng(5).uniform(-1, 1, (3, 4, K, 2)).astype(np.float32)

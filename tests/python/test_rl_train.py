@@ -313,6 +313,8 @@ def test_resume_can_switch_the_validation_set(tmp_path):
     (["none", "extended-planner", "0", "100", "ppo", "PRIOR_KL=0.5"], "PRIOR_KL is a SAC actor term"),
     (["none", "extended-planner-privileged", "0", "100", "ppo"], "needs a Q critic"),
     (["none", "extended", "0", "100", "ppo", "ACTOR_STARTS=10"], "PPO has none"),
+    (["none", "extended-planner-oracle", "0", "100", "td3"], "teacher is a SAC actor term"),
+    (["none", "extended-planner-oracle", "0", "100", "sac", "ORACLE_IMITATION=x"], "ORACLE_IMITATION must be"),
 ])
 def test_run_arms_script_refuses_bad_arguments_with_one_error(tmp_path, args, message):
     import subprocess
@@ -350,6 +352,13 @@ def test_run_arms_planner_recipe_keeps_the_prior_and_gives_the_kl_only_to_sac(tm
     assert ("--prior-kl" in words) == has_kl
     if has_kl:
         assert words[words.index("--prior-kl") + 1] == "0.5"
+    if algo == "sac":
+        done = subprocess.run(["bash", str(script), "none", "extended-planner-oracle", "1", "100"], capture_output=True,
+                              text=True, timeout=30, env={**env, "ORACLE_IMITATION": "2"})
+        assert done.returncode == 0, done.stderr
+        words = (tmp_path / "args").read_text().split()
+        assert words[words.index("--oracle-imitation") + 1] == "2" and "--prior-kl" not in words
+        assert words[words.index("--prior-kind") + 1] == "optimistic"
 
 
 def test_planner_prior_settings_are_checked_and_scaled_from_the_environment():
@@ -425,3 +434,36 @@ def test_privileged_critic_trains_on_ground_truth_rollouts_and_its_policy_acts_w
         TrainConfig(algo="ppo", env=EnvSpec("nav", nav.to_dict()), sac=privileged)
     with pytest.raises(ValueError, match="privileged_critic needs a Q critic"):
         toy_config(sac=privileged)
+
+
+def test_oracle_imitation_trains_on_ground_truth_rollouts_and_logs_its_teacher(tmp_path):
+    import csv
+
+    from macronav.envs import NavConfig
+
+    nav = NavConfig(map_width=120, map_height=90, min_goal_distance_m=4.0, max_steps=6, node_features="extended")
+    planner = dict(node_features="extended", prior_weight=10.0, prior_kind="optimistic")
+    config = TrainConfig(
+        env=EnvSpec("nav", nav.to_dict()), val_env=EnvSpec("nav", nav.replace(procedural_seed_offset=0).to_dict()),
+        val_episodes=1, total_steps=32, backend="inline", workers=0, envs_per_worker=2, steps_per_round=8,
+        learning_starts=8, updates_per_step=0.25, replay_capacity=200, eval_every=32, checkpoint_every=16,
+        policy_overrides=TINY, sac=SACConfig(batch_size=2, seq_len=3, burn_in=1, oracle_imitation=1.0), **planner,
+    )
+    out = tmp_path / "run"
+    trainer = Trainer(config, out, progress=False)
+    assert trainer.run()["updates"] > 0
+    stored = trainer.replay.obs["privileged"][: trainer.replay.total_transitions]
+    assert stored.any() and np.abs(stored).max() <= 1.0
+    assert not json.loads((out / "config.json").read_text())["env"]["config"]["privileged_features"]
+    rows = [r for r in csv.DictReader(open(out / "train.csv")) if r["oracle_ce"]]
+    assert rows and all(float(r["oracle_ce"]) >= 0 and 0 <= float(r["oracle_agreement"]) <= 1 for r in rows)
+    assert load_policy(out / "best.pt").nav_config.privileged_features is False
+    # a SAC actor term on NavEnv's ground truth, with the optimistic prior as its teacher: one error each otherwise
+    taught = SACConfig(oracle_imitation=1.0)
+    for algo in ("td3", "ppo"):
+        with pytest.raises(ValueError, match="oracle_imitation is a SAC actor term"):
+            TrainConfig(algo=algo, env=EnvSpec("nav", nav.to_dict()), sac=taught, **planner)
+    with pytest.raises(ValueError, match="oracle_imitation is a SAC actor term"):
+        toy_config(sac=taught)
+    with pytest.raises(ValueError, match="prior_kind 'optimistic'"):
+        TrainConfig(env=EnvSpec("nav", nav.to_dict()), sac=taught, node_features="extended", prior_weight=10.0)

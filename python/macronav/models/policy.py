@@ -39,7 +39,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from macronav.envs.config import NODE_FEATURE_SETS
+from macronav.envs.config import NODE_FEATURE_SETS, PRIVILEGED_FEATURES
 
 LSTMState = tuple[torch.Tensor, torch.Tensor]
 
@@ -450,6 +450,16 @@ class Actor(nn.Module):
         """``β₀ · p_i`` with the initial, fixed weight: the logits of the classical prior as a policy of its own
         (the reference of ``SACConfig.prior_kl``). nodes (..., K, F) -> (..., K)."""
         return self.initial_prior_weight * self.prior_score(nodes)
+
+    def oracle_logits(self, nodes: torch.Tensor, privileged: torch.Tensor) -> torch.Tensor:
+        """``β₀ · p*_i``: the prior's logits with each node's ground-truth progress (``privileged``, columns
+        ``PRIVILEGED_FEATURES``) in place of its belief progress, i.e. the ``oracle`` planner's criterion as a policy
+        (the teacher of ``SACConfig.oracle_imitation``). nodes (..., K, F), privileged (..., K, 2) -> (..., K)."""
+        if not self.has_prior:
+            raise ValueError("oracle_logits needs the classical prior (prior_weight > 0)")
+        truth = nodes.clone()
+        truth[..., self.prior_index] = privileged[..., PRIVILEGED_FEATURES.index("true_progress")]
+        return self.initial_prior_logits(truth)
 
     def pointer(self, h2: torch.Tensor, z_n: torch.Tensor, nodes: torch.Tensor) -> torch.Tensor:
         """Pointer logits ``q(h2)·k(z_i)/sqrt(d)`` (+ ``β · p_i``, the prior): h2 (B, T, d), z_n (B, T, K, d),

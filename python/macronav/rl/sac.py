@@ -82,6 +82,14 @@ class SACConfig:
         critic_trunks: with ``shared_trunk`` off, 2 (default) gives each critic a trunk of its own; 1 puts the
             second critic's Q head on the first critic's trunk (twin heads, as the shared trunk has them): one
             trunk pass fewer per update.
+        oracle_imitation: weight ``η`` of a privileged teacher in the actor loss, ``η · CE(π*, π)``, where
+            ``π* = softmax(β₀ · p*)`` is the ``oracle`` planner's criterion as a policy: the optimistic prior's
+            score with each node's ground-truth progress (``obs["privileged"]``) in place of its belief progress,
+            at the prior's temperature ``β₀`` (needs ``--prior-weight`` and ``--prior-kind optimistic``). The
+            states are the learner's own (its replay), the labels the ground truth's, as in DAgger (Ross et al.
+            2011) and learning by cheating (Chen et al. 2019): the actor, which never sees the ground truth, can
+            only follow the teacher where the belief prior disagrees with it by reading the map. 0 (default) =
+            off, the paper's pure SAC. SAC only; acting, evaluation and export are unchanged.
     """
 
     gamma: float = 0.99
@@ -104,6 +112,7 @@ class SACConfig:
     prior_kl: float = 0.0
     privileged_critic: bool = False
     critic_trunks: int = 2
+    oracle_imitation: float = 0.0
 
     def __post_init__(self) -> None:
         if not 0.0 < self.gamma <= 1.0:
@@ -113,12 +122,17 @@ class SACConfig:
         if not self.reward_scale > 0:
             raise ValueError(f"reward_scale must be > 0, got {self.reward_scale!r}")
         require_at_least(self, ("n_step", "batch_size", "seq_len"), 1)
-        require_at_least(self, ("burn_in", "target_copy_every", "actor_starts", "prior_kl"), 0)
+        require_at_least(self, ("burn_in", "target_copy_every", "actor_starts", "prior_kl", "oracle_imitation"), 0)
         if self.critic_trunks not in (1, 2):
             raise ValueError(f"critic_trunks must be 1 or 2, got {self.critic_trunks!r}")
         if self.privileged_critic and self.shared_trunk:
             raise ValueError("privileged_critic needs shared_trunk off (--no-shared-trunk): a critic that reads the "
                              "ground truth cannot share its trunk with the actor")
+
+    @property
+    def needs_privileged(self) -> bool:
+        """Whether the learner reads ``obs["privileged"]`` (the asymmetric critic or the oracle teacher)."""
+        return self.privileged_critic or self.oracle_imitation > 0
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -532,6 +546,12 @@ class SACLearner:
             mean_kl = (kl * weight).sum() / norm
             actor_loss = actor_loss + cfg.prior_kl * mean_kl
             stats["prior_kl"] = mean_kl.detach()
+        if cfg.oracle_imitation > 0:
+            ce, agree = self.oracle_cross_entropy(obs, mask[:, :-1], cur_log_probs)
+            mean_ce = (ce * weight).sum() / norm
+            actor_loss = actor_loss + cfg.oracle_imitation * mean_ce
+            stats["oracle_ce"] = mean_ce.detach()
+            stats["oracle_agreement"] = ((agree * weight).sum() / norm).detach()
         entropy = -(cur_probs * cur_log_probs).sum(-1)
         h_target = target_entropy(mask[:, :-1], cfg.target_entropy_frac)
         temp_loss = alpha_loss(self.log_alpha, entropy, h_target, weight)
@@ -552,6 +572,20 @@ class SACLearner:
         mask (B, T, K), probs / log_probs (B, T, K) of ``π`` (0 on invalid nodes) -> (B, T)."""
         prior_log_probs = masked_log_softmax(self.policy.actor.initial_prior_logits(nodes), mask)
         return (probs * (log_probs - prior_log_probs.masked_fill(~mask, 0.0))).sum(-1)
+
+    def oracle_cross_entropy(self, obs: dict[str, torch.Tensor], mask: torch.Tensor,
+                             log_probs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``CE(π*, π)`` per step and whether ``π``'s and ``π*``'s modes agree (``oracle_imitation``): obs with
+        nodes (B, W, K, F) and privileged (B, W, K, 2), mask (B, T, K) and log_probs (B, T, K) of ``π`` for the
+        first T = W - 1 steps -> two (B, T) tensors."""
+        if "privileged" not in obs:
+            raise ValueError("oracle_imitation needs obs['privileged'] (NavConfig.privileged_features)")
+        steps = mask.shape[1]
+        teacher_logits = self.policy.actor.oracle_logits(obs["nodes"][:, :steps], obs["privileged"][:, :steps])
+        teacher = masked_log_softmax(teacher_logits, mask).exp().masked_fill(~mask, 0.0)
+        ce = -(teacher * log_probs.masked_fill(~mask, 0.0)).sum(-1)
+        agree = (log_probs.masked_fill(~mask, -torch.inf).argmax(-1) == teacher.argmax(-1)).float()
+        return ce, agree
 
     def update(self, batch: dict[str, Any]) -> dict[str, float]:
         """One gradient step on critics (+ encoder), actor and temperature, then the target update."""

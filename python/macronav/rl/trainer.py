@@ -181,6 +181,13 @@ class TrainConfig:
             raise ValueError(f"prior_kl {self.sac.prior_kl} needs prior_weight > 0 (it is the KL to the prior)")
         if self.sac.prior_kl and self.algo != "sac":
             raise ValueError(f"prior_kl is a SAC actor term; algo {self.algo!r} does not use it")
+        if self.sac.oracle_imitation and (self.algo != "sac" or self.env.kind != "nav"):
+            raise ValueError(f"oracle_imitation is a SAC actor term on NavEnv's ground truth (algo 'sac' and env "
+                             f"kind 'nav'), got algo {self.algo!r} and env kind {self.env.kind!r}")
+        if self.sac.oracle_imitation and not (self.prior_weight and self.prior_kind == "optimistic"):
+            raise ValueError("oracle_imitation needs prior_weight > 0 and prior_kind 'optimistic' (its teacher is the "
+                             f"optimistic prior on the ground truth), got prior_weight {self.prior_weight} and "
+                             f"prior_kind {self.prior_kind!r}")
         if self.sac.privileged_critic and (self.algo == "ppo" or self.env.kind != "nav"):
             raise ValueError(f"privileged_critic needs a Q critic (algo sac or td3, got {self.algo!r}) and NavEnv's "
                              f"ground truth (env kind 'nav', got {self.env.kind!r})")
@@ -315,7 +322,7 @@ ROUND_FIELDS = (
     "avg_updates_per_s", "worker_env_s", "worker_policy_s", "update_s", "train_sr", "train_spl", "train_return",
     "train_length", "critic_loss", "actor_loss", "alpha_loss", "alpha", "entropy", "target_entropy", "q_mean",
     "replay_transitions", "worker_restarts", "load_avg_1m", "critic_grad_norm", "critic_clip_fraction", "q_return_corr",
-    "approx_kl", "clip_fraction", "prior_kl", "prior_weight",
+    "approx_kl", "clip_fraction", "prior_kl", "prior_weight", "oracle_ce", "oracle_agreement",
 )
 QR_EPISODES = 8  # successful episodes the Q-return correlation is measured on
 QR_EVERY_ROUNDS = 10
@@ -459,7 +466,7 @@ class Trainer:
         }
         if "goal" in policy.observation_fields:
             obs_shapes["goal"] = (sizes["goal_features"],)
-        if config.sac.privileged_critic:
+        if config.sac.needs_privileged:
             obs_shapes["privileged"] = (sizes["max_nodes"], len(PRIVILEGED_FEATURES))
         if config.cache_tokens:
             if not (policy.branch is not None and policy.branch.frozen):
@@ -562,8 +569,8 @@ class Trainer:
         writer = SummaryWriter(str(self.out / "tb"))
         round_log = CsvLog(self.out / "train.csv", ROUND_FIELDS)
         val_log = CsvLog(self.out / "validation.csv", VAL_FIELDS)
-        rollout_env = cfg.env  # the asymmetric critic's ground truth is computed in the rollouts only
-        if sac.privileged_critic:
+        rollout_env = cfg.env  # the ground truth (asymmetric critic, oracle teacher) is computed in the rollouts only
+        if sac.needs_privileged:
             rollout_env = EnvSpec(cfg.env.kind, {**cfg.env.config, "privileged_features": True})
         backend = make_backend(cfg.backend, rollout_env, self.learner.policy.metadata(), cfg.seed * 1000 + self.session,
                                cfg.workers, cfg.cache_tokens, cfg.envs_per_worker)
@@ -645,7 +652,9 @@ class Trainer:
                                entropy=last_stats.get("entropy"), target_entropy=last_stats.get("target_entropy"),
                                q_mean=last_stats.get("q_mean", last_stats.get("value_mean")),
                                approx_kl=last_stats.get("approx_kl"), clip_fraction=last_stats.get("clip_fraction"),
-                               prior_kl=last_stats.get("prior_kl"), prior_weight=last_stats.get("prior_weight"))
+                               prior_kl=last_stats.get("prior_kl"), prior_weight=last_stats.get("prior_weight"),
+                               oracle_ce=last_stats.get("oracle_ce"),
+                               oracle_agreement=last_stats.get("oracle_agreement"))
                 if grad_norms:
                     row.update(critic_grad_norm=float(np.mean(grad_norms)),
                                critic_clip_fraction=float(np.mean(clipped)) if clipped else None)
@@ -721,7 +730,8 @@ class Trainer:
                          ("q_mean", "losses/q_mean"), ("critic_grad_norm", "losses/critic_grad_norm"),
                          ("critic_clip_fraction", "losses/critic_clip_fraction"), ("q_return_corr", "charts/q_return_corr"),
                          ("alpha", "charts/alpha"), ("entropy", "charts/entropy"), ("prior_kl", "losses/prior_kl"),
-                         ("prior_weight", "charts/prior_weight"),
+                         ("prior_weight", "charts/prior_weight"), ("oracle_ce", "losses/oracle_ce"),
+                         ("oracle_agreement", "charts/oracle_agreement"),
                          ("target_entropy", "charts/target_entropy"), ("train_sr", "charts/SR"),
                          ("train_spl", "charts/SPL"), ("train_return", "charts/episode_return"),
                          ("train_length", "charts/episode_length"), ("env_steps_per_s", "charts/env_steps_per_s"),
