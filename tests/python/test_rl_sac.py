@@ -496,10 +496,10 @@ def test_oracle_imitation_is_cross_entropy_to_the_prior_on_the_ground_truth():
     pc = policy_config("small", embed_dim=16, num_layers=1, num_heads=2, prior_weight=4.0, prior_kind="optimistic",
                        prior_step_scale=8.0)
 
-    def learner_with(eta: float) -> SACLearner:
+    def learner_with(eta: float, actor_lr: float = 3e-4) -> SACLearner:
         torch.manual_seed(0)
         return SACLearner(PolicyModel(pc, f_ext, K, 32, None),
-                          SACConfig(n_step=1, reward_scale=1.0, oracle_imitation=eta))
+                          SACConfig(n_step=1, reward_scale=1.0, oracle_imitation=eta, actor_lr=actor_lr))
 
     plain, taught = learner_with(0.0).losses(batch), learner_with(0.3).losses(batch)
     assert "oracle_ce" not in plain and SACConfig(oracle_imitation=0.3).needs_privileged
@@ -511,29 +511,35 @@ def test_oracle_imitation_is_cross_entropy_to_the_prior_on_the_ground_truth():
     truth[..., progress] = obs["privileged"][..., PRIVILEGED_FEATURES.index("true_progress")]
     torch.testing.assert_close(actor.oracle_logits(obs["nodes"], obs["privileged"]), 4.0 * actor.prior_score(truth))
     assert not torch.equal(actor.oracle_logits(obs["nodes"], obs["privileged"]), actor.initial_prior_logits(obs["nodes"]))
-    # CE(π*, π) by hand over the valid nodes, averaged over the steps with a loss
+    # -log π(a*) by hand, a* the best valid node by the oracle's score, averaged over the steps with a loss
     mask = obs["action_mask"][:, :-1]
     with torch.no_grad():
         logits, _ = learner.policy(obs)
     log_pi = masked_log_softmax(logits[:, :-1], mask)
-    teacher = masked_log_softmax(4.0 * actor.prior_score(truth[:, :-1]), mask).exp()
-    ce = torch.where(mask, -teacher * log_pi, torch.zeros(())).sum(-1)
+    score = actor.prior_score(truth[:, :-1])
+    ce = torch.zeros(mask.shape[:2])
+    agree = torch.zeros(mask.shape[:2])
+    for b, t in np.ndindex(*mask.shape[:2]):
+        valid = torch.nonzero(mask[b, t]).flatten()
+        if len(valid):
+            best = valid[score[b, t, valid].argmax()]
+            ce[b, t] = -log_pi[b, t, best]
+            agree[b, t] = float(valid[log_pi[b, t, valid].argmax()] == best)
     weight = torch.as_tensor(batch["loss_mask"]).float()
     assert ce[0, 1] == 0  # the padding step contributes nothing (and no NaN)
     expected = (ce * weight).sum() / weight.sum()
     torch.testing.assert_close(taught["oracle_ce"], expected, rtol=1e-5, atol=1e-6)
     torch.testing.assert_close(taught["actor"], plain["actor"] + 0.3 * expected, rtol=1e-5, atol=1e-6)
     torch.testing.assert_close(taught["critic"], plain["critic"])
-    agree = (log_pi.argmax(-1) == teacher.argmax(-1)).float()
     torch.testing.assert_close(taught["oracle_agreement"], (agree * weight).sum() / weight.sum())
     # a strong teacher pulls the actor's choices onto the oracle's
-    strong = learner_with(50.0)
+    strong = learner_with(50.0, actor_lr=3e-3)
     first = strong.losses(batch)
-    for _ in range(30):
+    for _ in range(100):
         strong.update(batch)
     last = strong.losses(batch)
     assert float(last["oracle_ce"]) < float(first["oracle_ce"])
-    assert float(last["oracle_agreement"]) >= float(first["oracle_agreement"])
+    assert float(last["oracle_agreement"]) > float(first["oracle_agreement"]) and float(last["oracle_agreement"]) > 0.9
     del batch["obs"]["privileged"]
     with pytest.raises(ValueError, match="privileged"):
         strong.losses(batch)

@@ -453,8 +453,9 @@ class Actor(nn.Module):
 
     def oracle_logits(self, nodes: torch.Tensor, privileged: torch.Tensor) -> torch.Tensor:
         """``β₀ · p*_i``: the prior's logits with each node's ground-truth progress (``privileged``, columns
-        ``PRIVILEGED_FEATURES``) in place of its belief progress, i.e. the ``oracle`` planner's criterion as a policy
-        (the teacher of ``SACConfig.oracle_imitation``). nodes (..., K, F), privileged (..., K, 2) -> (..., K)."""
+        ``PRIVILEGED_FEATURES``) in place of its belief progress, i.e. the ``oracle`` planner's criterion, whose
+        argmax is the teacher of ``SACConfig.oracle_imitation``. nodes (..., K, F), privileged (..., K, 2) ->
+        (..., K)."""
         if not self.has_prior:
             raise ValueError("oracle_logits needs the classical prior (prior_weight > 0)")
         truth = nodes.clone()

@@ -82,10 +82,11 @@ class SACConfig:
         critic_trunks: with ``shared_trunk`` off, 2 (default) gives each critic a trunk of its own; 1 puts the
             second critic's Q head on the first critic's trunk (twin heads, as the shared trunk has them): one
             trunk pass fewer per update.
-        oracle_imitation: weight ``η`` of a privileged teacher in the actor loss, ``η · CE(π*, π)``, where
-            ``π* = softmax(β₀ · p*)`` is the ``oracle`` planner's criterion as a policy: the optimistic prior's
-            score with each node's ground-truth progress (``obs["privileged"]``) in place of its belief progress,
-            at the prior's temperature ``β₀`` (needs ``--prior-weight`` and ``--prior-kind optimistic``). The
+        oracle_imitation: weight ``η`` of a privileged teacher in the actor loss, ``η · (-log π(a*))``, where
+            ``a* = argmax p*`` is the ``oracle`` planner's choice: the node that maximises the optimistic prior's
+            score with each node's ground-truth progress (``obs["privileged"]``) in place of its belief progress
+            (needs ``--prior-weight`` and ``--prior-kind optimistic``). A hard label, because the prior's own
+            temperature spreads the teacher too thinly (entropy 2.1 nats over ~20 candidates at ``β₀ = 10``). The
             states are the learner's own (its replay), the labels the ground truth's, as in DAgger (Ross et al.
             2011) and learning by cheating (Chen et al. 2019): the actor, which never sees the ground truth, can
             only follow the teacher where the belief prior disagrees with it by reading the map. 0 (default) =
@@ -575,17 +576,19 @@ class SACLearner:
 
     def oracle_cross_entropy(self, obs: dict[str, torch.Tensor], mask: torch.Tensor,
                              log_probs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """``CE(π*, π)`` per step and whether ``π``'s and ``π*``'s modes agree (``oracle_imitation``): obs with
-        nodes (B, W, K, F) and privileged (B, W, K, 2), mask (B, T, K) and log_probs (B, T, K) of ``π`` for the
-        first T = W - 1 steps -> two (B, T) tensors."""
+        """``-log π(a*)`` per step, ``a*`` the oracle's choice, and whether ``π``'s mode is ``a*``
+        (``oracle_imitation``): obs with nodes (B, W, K, F) and privileged (B, W, K, 2), mask (B, T, K) and
+        log_probs (B, T, K) of ``π`` (0 on invalid nodes) for the first T = W - 1 steps -> two (B, T) tensors, 0 on
+        steps without a valid node."""
         if "privileged" not in obs:
             raise ValueError("oracle_imitation needs obs['privileged'] (NavConfig.privileged_features)")
         steps = mask.shape[1]
         teacher_logits = self.policy.actor.oracle_logits(obs["nodes"][:, :steps], obs["privileged"][:, :steps])
-        teacher = masked_log_softmax(teacher_logits, mask).exp().masked_fill(~mask, 0.0)
-        ce = -(teacher * log_probs.masked_fill(~mask, 0.0)).sum(-1)
-        agree = (log_probs.masked_fill(~mask, -torch.inf).argmax(-1) == teacher.argmax(-1)).float()
-        return ce, agree
+        choice = teacher_logits.masked_fill(~mask, -torch.inf).argmax(-1, keepdim=True)  # (B, T, 1)
+        any_valid = mask.any(-1)
+        ce = -log_probs.gather(-1, choice).squeeze(-1) * any_valid
+        agree = (log_probs.masked_fill(~mask, -torch.inf).argmax(-1, keepdim=True) == choice).squeeze(-1) & any_valid
+        return ce, agree.float()
 
     def update(self, batch: dict[str, Any]) -> dict[str, float]:
         """One gradient step on critics (+ encoder), actor and temperature, then the target update."""
