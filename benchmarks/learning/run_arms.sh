@@ -18,8 +18,9 @@
 #               each update near the prior-initialised policy, and TD3's actor is deterministic); PRIOR_KL is then
 #               refused, and so is extended-planner-privileged with ppo (it has no Q critic) |
 #               extended-planner-oracle (SAC only: the optimistic prior in the logits, and the oracle planner as a
-#               privileged teacher of the actor, --oracle-imitation $ORACLE_IMITATION, default 1; no KL to the
-#               prior unless PRIOR_KL is set)
+#               privileged teacher of the actor, --oracle-imitation $ORACLE_IMITATION, default 1, on an actor
+#               trunk of its own, --no-shared-trunk --critic-trunks $CRITIC_TRUNKS; no KL to the prior unless
+#               PRIOR_KL is set)
 #     SEED      a non-negative integer
 #     TOTAL_STEPS  env steps, a positive integer (default 100000)
 #     ALGO      sac | ppo | td3 (default: $ALGO, else sac), passed as `macronav train --algo`
@@ -30,7 +31,7 @@
 # tree, so that edits never disturb a running job), RUNS (default runs/), SSL_ENCODER (default
 # checkpoints/encoder-small.pt), ALGO (as the fifth argument), PRIOR_WEIGHT (the prior feature sets, default 10),
 # PRIOR_KL (extended-planner recipes only, default 0.5; extended-planner-oracle: 0), ORACLE_IMITATION (see above),
-# CRITIC_TRUNKS (extended-planner-privileged only, default 1),
+# CRITIC_TRUNKS (extended-planner-privileged and -oracle only, default 1),
 # ACTOR_STARTS (critic-only updates before the actor's first, --actor-starts, SAC and TD3; default: the CLI's 0).
 # A SAC run logs to RUNS/rl-ARM-FEATURES-sSEED.log (the name earlier runs have, so they resume) and writes its
 # folder beside it; a PPO or TD3 run uses RUNS/rl-ALGO-ARM-FEATURES-sSEED.
@@ -64,7 +65,8 @@ case "$features" in
                                   --prior-kind optimistic --prior-kl "${PRIOR_KL:-0.5}"
                                   --privileged-critic --no-shared-trunk --critic-trunks "${CRITIC_TRUNKS:-1}") ;;
   extended-planner-oracle) recipe_flags=(--node-features extended --prior-weight "${PRIOR_WEIGHT:-10}"
-                                  --prior-kind optimistic --oracle-imitation "${ORACLE_IMITATION:-1}")
+                                  --prior-kind optimistic --oracle-imitation "${ORACLE_IMITATION:-1}"
+                                  --no-shared-trunk --critic-trunks "${CRITIC_TRUNKS:-1}")
                            [ -z "${PRIOR_KL:-}" ] || recipe_flags+=(--prior-kl "$PRIOR_KL") ;;
   *) fail "unknown feature set '$features' (paper | extended | extended-prior | extended-planner | extended-planner-privileged | extended-planner-oracle)" ;;
 esac

@@ -499,10 +499,11 @@ def test_oracle_imitation_is_cross_entropy_to_the_prior_on_the_ground_truth():
     def learner_with(eta: float, actor_lr: float = 3e-4) -> SACLearner:
         torch.manual_seed(0)
         return SACLearner(PolicyModel(pc, f_ext, K, 32, None),
-                          SACConfig(n_step=1, reward_scale=1.0, oracle_imitation=eta, actor_lr=actor_lr))
+                          SACConfig(n_step=1, reward_scale=1.0, oracle_imitation=eta, actor_lr=actor_lr,
+                                    shared_trunk=False, critic_trunks=1))
 
     plain, taught = learner_with(0.0).losses(batch), learner_with(0.3).losses(batch)
-    assert "oracle_ce" not in plain and SACConfig(oracle_imitation=0.3).needs_privileged
+    assert "oracle_ce" not in plain and SACConfig(oracle_imitation=0.3, shared_trunk=False).needs_privileged
     learner = learner_with(0.3)
     obs = obs_to_tensors(batch["obs"])
     actor = learner.policy.actor
@@ -544,7 +545,9 @@ def test_oracle_imitation_is_cross_entropy_to_the_prior_on_the_ground_truth():
     with pytest.raises(ValueError, match="privileged"):
         strong.losses(batch)
     with pytest.raises(ValueError, match="oracle_imitation"):
-        SACConfig(oracle_imitation=-1.0)
+        SACConfig(oracle_imitation=-1.0, shared_trunk=False)
+    with pytest.raises(ValueError, match="oracle_imitation needs shared_trunk off"):
+        SACConfig(oracle_imitation=1.0)
 
 
 def test_privileged_critic_reads_the_ground_truth_and_the_actor_never_does():

@@ -358,6 +358,7 @@ def test_run_arms_planner_recipe_keeps_the_prior_and_gives_the_kl_only_to_sac(tm
         assert done.returncode == 0, done.stderr
         words = (tmp_path / "args").read_text().split()
         assert words[words.index("--oracle-imitation") + 1] == "2" and "--prior-kl" not in words
+        assert "--no-shared-trunk" in words and words[words.index("--critic-trunks") + 1] == "1"
         assert words[words.index("--prior-kind") + 1] == "optimistic"
 
 
@@ -447,7 +448,8 @@ def test_oracle_imitation_trains_on_ground_truth_rollouts_and_logs_its_teacher(t
         env=EnvSpec("nav", nav.to_dict()), val_env=EnvSpec("nav", nav.replace(procedural_seed_offset=0).to_dict()),
         val_episodes=1, total_steps=32, backend="inline", workers=0, envs_per_worker=2, steps_per_round=8,
         learning_starts=8, updates_per_step=0.25, replay_capacity=200, eval_every=32, checkpoint_every=16,
-        policy_overrides=TINY, sac=SACConfig(batch_size=2, seq_len=3, burn_in=1, oracle_imitation=1.0), **planner,
+        policy_overrides=TINY, sac=SACConfig(batch_size=2, seq_len=3, burn_in=1, oracle_imitation=1.0, shared_trunk=False, critic_trunks=1),
+        **planner,
     )
     out = tmp_path / "run"
     trainer = Trainer(config, out, progress=False)
@@ -459,7 +461,7 @@ def test_oracle_imitation_trains_on_ground_truth_rollouts_and_logs_its_teacher(t
     assert rows and all(float(r["oracle_ce"]) >= 0 and 0 <= float(r["oracle_agreement"]) <= 1 for r in rows)
     assert load_policy(out / "best.pt").nav_config.privileged_features is False
     # a SAC actor term on NavEnv's ground truth, with the optimistic prior as its teacher: one error each otherwise
-    taught = SACConfig(oracle_imitation=1.0)
+    taught = SACConfig(oracle_imitation=1.0, shared_trunk=False)
     for algo in ("td3", "ppo"):
         with pytest.raises(ValueError, match="oracle_imitation is a SAC actor term"):
             TrainConfig(algo=algo, env=EnvSpec("nav", nav.to_dict()), sac=taught, **planner)

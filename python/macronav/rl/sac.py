@@ -85,7 +85,9 @@ class SACConfig:
         oracle_imitation: weight ``η`` of a privileged teacher in the actor loss, ``η · (-log π(a*))``, where
             ``a* = argmax p*`` is the ``oracle`` planner's choice: the node that maximises the optimistic prior's
             score with each node's ground-truth progress (``obs["privileged"]``) in place of its belief progress
-            (needs ``--prior-weight`` and ``--prior-kind optimistic``). A hard label, because the prior's own
+            (needs ``--prior-weight``, ``--prior-kind optimistic`` and ``--no-shared-trunk``, so that the teacher
+            trains the actor's own trunk and its node-to-map attention, not only the pointer head on the critic's
+            detached features). A hard label, because the prior's own
             temperature spreads the teacher too thinly (entropy 2.1 nats over ~20 candidates at ``β₀ = 10``). The
             states are the learner's own (its replay), the labels the ground truth's, as in DAgger (Ross et al.
             2011) and learning by cheating (Chen et al. 2019): the actor, which never sees the ground truth, can
@@ -126,6 +128,9 @@ class SACConfig:
         require_at_least(self, ("burn_in", "target_copy_every", "actor_starts", "prior_kl", "oracle_imitation"), 0)
         if self.critic_trunks not in (1, 2):
             raise ValueError(f"critic_trunks must be 1 or 2, got {self.critic_trunks!r}")
+        if self.oracle_imitation and self.shared_trunk:
+            raise ValueError("oracle_imitation needs shared_trunk off (--no-shared-trunk): on the shared trunk the "
+                             "actor reads detached trunk outputs, so the teacher could train its pointer head only")
         if self.privileged_critic and self.shared_trunk:
             raise ValueError("privileged_critic needs shared_trunk off (--no-shared-trunk): a critic that reads the "
                              "ground truth cannot share its trunk with the actor")
