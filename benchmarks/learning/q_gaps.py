@@ -12,37 +12,19 @@ folder first, so that a run still training is never touched.
 
 from __future__ import annotations
 
-import argparse
-import json
-import shutil
-import tempfile
-from pathlib import Path
-
 import numpy as np
 import torch
 
+from replay_run import open_run, parser_with_run  # this folder's helper (the script's directory is on sys.path)
+
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("run", type=Path)
-    parser.add_argument("--batches", type=int, default=30, help="replay batches of the run's batch size")
+    parser = parser_with_run(__doc__.splitlines()[0])
     args = parser.parse_args()
-    needed = ("last.pt", "replay.npz", "config.json")
-    missing = [name for name in needed if not (args.run / name).is_file()]
-    if missing:
-        parser.error(f"{args.run}: no {', '.join(missing)} (not a training folder)")
-    if args.batches < 1:
-        parser.error("--batches must be >= 1")
+    config, trainer = open_run(parser, args)
 
     from macronav.rl.sac import obs_to_tensors
-    from macronav.rl.trainer import TrainConfig, Trainer
 
-    torch.set_num_threads(1)
-    with tempfile.TemporaryDirectory() as tmp:
-        for name in needed:
-            shutil.copy(args.run / name, Path(tmp) / name)
-        config = TrainConfig.from_dict(json.loads((Path(tmp) / "config.json").read_text()))
-        trainer = Trainer(config, Path(tmp), resume=True, progress=False)
     learner, sac = trainer.learner, config.sac
     if not learner.policy.actor.has_prior:
         parser.error(f"{args.run}: the run has no classical prior (--prior-weight)")

@@ -460,6 +460,21 @@ def test_oracle_imitation_trains_on_ground_truth_rollouts_and_logs_its_teacher(t
     rows = [r for r in csv.DictReader(open(out / "train.csv")) if r["oracle_ce"]]
     assert rows and all(float(r["oracle_ce"]) >= 0 and 0 <= float(r["oracle_agreement"]) <= 1 for r in rows)
     assert load_policy(out / "best.pt").nav_config.privileged_features is False
+    # benchmarks/learning/teacher_agreement.py scores prior and actor against the oracle on this run's replay
+    import re
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[2] / "benchmarks" / "learning" / "teacher_agreement.py"
+    done = subprocess.run([sys.executable, str(script), str(out), "--batches", "3"], capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr
+    shares = dict(re.findall(r"^\| (prior|actor) \| ([0-9.]+) \|$", done.stdout, re.M))
+    assert set(shares) == {"prior", "actor"} and all(0 <= float(v) <= 100 for v in shares.values())
+    assert "– (no map)" in done.stdout
+    refused = subprocess.run([sys.executable, str(script), str(tmp_path)], capture_output=True, text=True, timeout=60)
+    assert refused.returncode == 2 and "not a training folder" in refused.stderr
     # a SAC actor term on NavEnv's ground truth, with the optimistic prior as its teacher: one error each otherwise
     taught = SACConfig(oracle_imitation=1.0, shared_trunk=False)
     for algo in ("td3", "ppo"):
