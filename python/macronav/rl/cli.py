@@ -30,6 +30,34 @@ VALIDATION_SEED_BASE = 900_000
 
 # Run-time knobs a resumed run may change; everything else comes from the stored run.
 RESUMABLE = ("total_steps", "backend", "workers", "learner_threads", "eval_every", "checkpoint_every", "device")
+# The SACConfig fields PPO reads (PPOConfig's docstring), the TrainConfig fields it ignores (TrainConfig.algo), and
+# SAC's temperature, which TD3 has none of.
+PPO_READS_SAC = ("gamma", "reward_scale", "grad_clip", "encoder_lr")
+PPO_IGNORES = ("learning_starts", "updates_per_step", "replay_capacity", "steps_per_round")
+SAC_TEMPERATURE = ("alpha_lr", "init_alpha", "target_entropy_frac")
+
+
+def _option(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
+def unused_options(args: argparse.Namespace) -> list[str]:
+    """The options set on the command line that the run would silently ignore: settings of another algorithm
+    than ``--algo``'s, and, with ``--resume``, anything but the run-time knobs of ``RESUMABLE`` (a resumed run keeps
+    its stored settings)."""
+    train, sac = dataclass_values(args, TrainConfig), dataclass_values(args, SACConfig)
+    ppo, td3 = dataclass_values(args, PPOConfig), dataclass_values(args, TD3Config)
+    lr = ["lr"] if getattr(args, "lr", None) is not None else []
+    if args.resume:
+        return [_option(k) for k in [*train, *sac, *ppo, *td3, *lr] if k not in RESUMABLE]
+    algo = train.get("algo", "sac")
+    if algo == "ppo":
+        unused = [k for k in sac if k not in PPO_READS_SAC] + [k for k in train if k in PPO_IGNORES] + lr + [*td3]
+    elif algo == "td3":
+        unused = [k for k in sac if k in SAC_TEMPERATURE] + [*ppo]
+    else:
+        unused = [*ppo, *td3]
+    return [_option(k) for k in unused]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -147,6 +175,13 @@ def _replacement_validation(args: argparse.Namespace):
 
 
 def run(args: argparse.Namespace) -> int:
+    unused = unused_options(args)
+    if unused:
+        if args.resume:
+            why = "a resumed run keeps its stored settings and takes only " + ", ".join(map(_option, RESUMABLE))
+        else:
+            why = f"--algo {args.algo or 'sac'} has no such setting"
+        raise ValueError(f"{', '.join(unused)}: not used ({why})")
     overrides = None
     if args.resume:
         # Settings come from the stored run; only the budget and run-time knobs come from the command line.
