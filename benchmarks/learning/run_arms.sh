@@ -56,18 +56,19 @@ case "$arm" in
   resnet18|resnet34) flags=(--encoder "$arm") ;;
   *) fail "unknown arm '$arm' (none | ssl-frozen | ssl-finetuned | vit-scratch | vit-scratch-frozen | resnet18 | resnet34)" ;;
 esac
+prior_flags=(--node-features extended --prior-weight "${PRIOR_WEIGHT:-10}")
+planner_flags=("${prior_flags[@]}" --prior-kind optimistic)
+kl_flags=()  # SAC's KL to the prior; added below for SAC only
 case "$features" in
   paper|extended) recipe_flags=(--node-features "$features") ;;
-  extended-prior) recipe_flags=(--node-features extended --prior-weight "${PRIOR_WEIGHT:-10}") ;;
-  extended-planner) recipe_flags=(--node-features extended --prior-weight "${PRIOR_WEIGHT:-10}"
-                                  --prior-kind optimistic --prior-kl "${PRIOR_KL:-0.5}") ;;
-  extended-planner-privileged) recipe_flags=(--node-features extended --prior-weight "${PRIOR_WEIGHT:-10}"
-                                  --prior-kind optimistic --prior-kl "${PRIOR_KL:-0.5}"
-                                  --privileged-critic --no-shared-trunk --critic-trunks "${CRITIC_TRUNKS:-1}") ;;
-  extended-planner-oracle) recipe_flags=(--node-features extended --prior-weight "${PRIOR_WEIGHT:-10}"
-                                  --prior-kind optimistic --oracle-imitation "${ORACLE_IMITATION:-1}"
-                                  --no-shared-trunk --critic-trunks "${CRITIC_TRUNKS:-1}")
-                           [ -z "${PRIOR_KL:-}" ] || recipe_flags+=(--prior-kl "$PRIOR_KL") ;;
+  extended-prior) recipe_flags=("${prior_flags[@]}") ;;
+  extended-planner) recipe_flags=("${planner_flags[@]}"); kl_flags=(--prior-kl "${PRIOR_KL:-0.5}") ;;
+  extended-planner-privileged) recipe_flags=("${planner_flags[@]}" --privileged-critic --no-shared-trunk
+                                             --critic-trunks "${CRITIC_TRUNKS:-1}")
+                               kl_flags=(--prior-kl "${PRIOR_KL:-0.5}") ;;
+  extended-planner-oracle) recipe_flags=("${planner_flags[@]}" --oracle-imitation "${ORACLE_IMITATION:-1}"
+                                         --no-shared-trunk --critic-trunks "${CRITIC_TRUNKS:-1}")
+                           [ -z "${PRIOR_KL:-}" ] || kl_flags=(--prior-kl "$PRIOR_KL") ;;
   *) fail "unknown feature set '$features' (paper | extended | extended-prior | extended-planner | extended-planner-privileged | extended-planner-oracle)" ;;
 esac
 [[ "$seed" =~ ^[0-9]+$ ]] || fail "SEED must be a non-negative integer, got '$seed'"
@@ -90,19 +91,9 @@ if [ -n "${PRIOR_KL:-}" ]; then
   [[ "$PRIOR_KL" =~ ^[0-9]+([.][0-9]+)?$ ]] || fail "PRIOR_KL must be a non-negative number, got '$PRIOR_KL'"
   [ "$algo" = sac ] || fail "PRIOR_KL is a SAC actor term; algorithm '$algo' has none"
 fi
-if [ "$algo" != sac ]; then
-  [ "$features" = extended-planner-privileged ] && [ "$algo" = ppo ] && \
-    fail "extended-planner-privileged needs a Q critic (sac | td3), not '$algo'"
-  # drop SAC's KL to the prior (the two words --prior-kl VALUE)
-  kept=()
-  skip=0
-  for flag in "${recipe_flags[@]}"; do
-    if [ "$skip" = 1 ]; then skip=0; continue; fi
-    if [ "$flag" = --prior-kl ]; then skip=1; continue; fi
-    kept+=("$flag")
-  done
-  recipe_flags=("${kept[@]}")
-fi
+[ "$features" != extended-planner-privileged ] || [ "$algo" != ppo ] || \
+  fail "extended-planner-privileged needs a Q critic (sac | td3), not '$algo'"
+[ "$algo" != sac ] || recipe_flags+=("${kl_flags[@]}")
 if [ "$algo" = sac ]; then
   out="$runs/rl-$arm-$features-s$seed"
 else

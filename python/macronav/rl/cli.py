@@ -41,23 +41,27 @@ def _option(name: str) -> str:
     return "--" + name.replace("_", "-")
 
 
-def unused_options(args: argparse.Namespace) -> list[str]:
-    """The options set on the command line that the run would silently ignore: settings of another algorithm
-    than ``--algo``'s, and, with ``--resume``, anything but the run-time knobs of ``RESUMABLE`` (a resumed run keeps
-    its stored settings)."""
+def refuse_unused_options(args: argparse.Namespace) -> None:
+    """One ValueError naming the options set on the command line that the run would silently ignore: settings of
+    another algorithm than ``--algo``'s, and, with ``--resume``, anything but the run-time knobs of ``RESUMABLE``
+    (a resumed run keeps its stored settings)."""
     train, sac = dataclass_values(args, TrainConfig), dataclass_values(args, SACConfig)
     ppo, td3 = dataclass_values(args, PPOConfig), dataclass_values(args, TD3Config)
-    lr = ["lr"] if getattr(args, "lr", None) is not None else []
-    if args.resume:
-        return [_option(k) for k in [*train, *sac, *ppo, *td3, *lr] if k not in RESUMABLE]
+    lr = ["lr"] if args.lr is not None else []
     algo = train.get("algo", "sac")
-    if algo == "ppo":
-        unused = [k for k in sac if k not in PPO_READS_SAC] + [k for k in train if k in PPO_IGNORES] + lr + [*td3]
-    elif algo == "td3":
-        unused = [k for k in sac if k in SAC_TEMPERATURE] + [*ppo]
+    if args.resume:
+        unused = [k for k in [*train, *sac, *ppo, *td3, *lr] if k not in RESUMABLE]
+        why = "a resumed run keeps its stored settings and takes only " + ", ".join(map(_option, RESUMABLE))
     else:
-        unused = [*ppo, *td3]
-    return [_option(k) for k in unused]
+        if algo == "ppo":
+            unused = [k for k in sac if k not in PPO_READS_SAC] + [k for k in train if k in PPO_IGNORES] + lr + [*td3]
+        elif algo == "td3":
+            unused = [k for k in sac if k in SAC_TEMPERATURE] + [*ppo]
+        else:
+            unused = [*ppo, *td3]
+        why = f"--algo {algo} has no such setting"
+    if unused:
+        raise ValueError(f"{', '.join(map(_option, unused))}: not used ({why})")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -175,13 +179,7 @@ def _replacement_validation(args: argparse.Namespace):
 
 
 def run(args: argparse.Namespace) -> int:
-    unused = unused_options(args)
-    if unused:
-        if args.resume:
-            why = "a resumed run keeps its stored settings and takes only " + ", ".join(map(_option, RESUMABLE))
-        else:
-            why = f"--algo {args.algo or 'sac'} has no such setting"
-        raise ValueError(f"{', '.join(unused)}: not used ({why})")
+    refuse_unused_options(args)
     overrides = None
     if args.resume:
         # Settings come from the stored run; only the budget and run-time knobs come from the command line.

@@ -219,12 +219,17 @@ def critic_node_features(node_features: int, privileged: bool) -> int:
     return node_features + (len(PRIVILEGED_FEATURES) if privileged else 0)
 
 
+def require_privileged(obs: dict[str, Any], option: str) -> torch.Tensor:
+    """``obs["privileged"]``, the ground truth that ``option`` reads; ValueError naming ``option`` without it."""
+    if "privileged" not in obs:
+        raise ValueError(f"{option} needs obs['privileged'] (NavConfig.privileged_features)")
+    return obs["privileged"]
+
+
 def with_privileged(obs: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
     """``obs`` with the ground-truth columns ``obs["privileged"]`` appended to ``nodes``: an asymmetric critic's
     input. ValueError without them."""
-    if "privileged" not in obs:
-        raise ValueError("privileged_critic needs obs['privileged'] (NavConfig.privileged_features)")
-    return {**obs, "nodes": torch.cat([obs["nodes"], obs["privileged"]], dim=-1)}
+    return {**obs, "nodes": torch.cat([obs["nodes"], require_privileged(obs, "privileged_critic")], dim=-1)}
 
 
 def stack_observations(observations: list[dict[str, Any]], fields: tuple[str, ...]) -> dict[str, np.ndarray]:
@@ -585,10 +590,9 @@ class SACLearner:
         (``oracle_imitation``): obs with nodes (B, W, K, F) and privileged (B, W, K, 2), mask (B, T, K) and
         log_probs (B, T, K) of ``π`` (0 on invalid nodes) for the first T = W - 1 steps -> two (B, T) tensors, 0 on
         steps without a valid node."""
-        if "privileged" not in obs:
-            raise ValueError("oracle_imitation needs obs['privileged'] (NavConfig.privileged_features)")
         steps = mask.shape[1]
-        teacher_logits = self.policy.actor.oracle_logits(obs["nodes"][:, :steps], obs["privileged"][:, :steps])
+        truth = require_privileged(obs, "oracle_imitation")[:, :steps]
+        teacher_logits = self.policy.actor.oracle_logits(obs["nodes"][:, :steps], truth)
         choice = teacher_logits.masked_fill(~mask, -torch.inf).argmax(-1, keepdim=True)  # (B, T, 1)
         any_valid = mask.any(-1)
         ce = -log_probs.gather(-1, choice).squeeze(-1) * any_valid
