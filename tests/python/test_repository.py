@@ -7,7 +7,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 MAX_FILE = 5 * 2**20  # bytes, for every tracked file but the shipped checkpoints
-MAX_TOTAL = 10 * 2**20  # bytes, everything tracked, checkpoints included
+MAX_CHECKPOINTS = 8 * 2**20  # bytes, the shipped checkpoints together (a handful of ~1-2 MiB policies and encoders)
+MAX_REST = 7 * 2**20  # bytes, everything else tracked: sources, docs and compact results
 
 
 def tracked_files():
@@ -26,8 +27,10 @@ def test_no_tracked_file_is_large_except_the_shipped_checkpoints():
     files = [p for p in tracked_files() if p.is_file()]
     large = [str(p.relative_to(ROOT)) for p in files if p.stat().st_size > MAX_FILE and not shipped_checkpoint(p)]
     assert large == []
-    total = sum(p.stat().st_size for p in files)
-    assert total < MAX_TOTAL, f"{total / 2**20:.1f} MiB tracked"
+    checkpoints = sum(p.stat().st_size for p in files if shipped_checkpoint(p))
+    rest = sum(p.stat().st_size for p in files if not shipped_checkpoint(p))
+    assert checkpoints < MAX_CHECKPOINTS, f"{checkpoints / 2**20:.1f} MiB of shipped checkpoints"
+    assert rest < MAX_REST, f"{rest / 2**20:.1f} MiB tracked besides the shipped checkpoints"
 
 
 def test_no_generated_artefacts_are_tracked():
