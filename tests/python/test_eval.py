@@ -223,6 +223,37 @@ def test_paired_lines_give_each_level_its_own_bootstrap(tmp_path):
     assert "| 2 | +0.0 [+0.0, +0.0] | +25.0 [" in rows["easy"]
     assert "| 2 | +50.0 [" in rows["hard"] and "| +40.0 [" in rows["hard"]
     assert "| 4 | +25.0 [" in rows["all"] and "| +32.5 [" in rows["all"]
+    # only the episodes both finish: hard keeps e2 alone, SPL 0.8 - 1 -> -20.0, and SR is 0 by construction
+    table = paired_lines([tmp_path / "a", tmp_path / "b"], ["A", "B"], both_succeed=True)
+    assert "on the episodes both finish" in table
+    rows = {line.split(" | ")[1]: line for line in table.splitlines() if line.startswith("| B − A")}
+    assert "| 1 | +0.0 [+0.0, +0.0] | -20.0 [-20.0, -20.0] |" in rows["hard"]
+    assert "| 3 | +0.0 [+0.0, +0.0] | +10.0 [" in rows["all"]  # (0 + 50 - 20) / 3
+
+
+def test_paired_difference_on_the_episodes_both_finish():
+    from macronav.evaluation.metrics import EpisodeResult
+    from macronav.evaluation.report import paired_difference
+
+    def result(i, success, path):
+        return EpisodeResult(episode_id=f"e{i}", level="hard", success=success, path_length=path, optimal_length=10.0,
+                             steps=5)
+
+    a = [result(0, True, 10.0), result(1, True, 20.0), result(2, False, 30.0)]
+    b = [result(0, True, 12.5), result(1, False, 20.0), result(2, True, 10.0)]
+    d = paired_difference(a, b, samples=500, both_succeed=True)
+    assert d["n"] == 1 and d["spl"]["diff"] == pytest.approx(100 * (1.0 - 0.8))
+    with pytest.raises(ValueError, match="both finish"):
+        paired_difference(a[1:], b[1:], both_succeed=True)
+
+
+def test_report_cli_refuses_both_succeed_without_paired(tmp_path, capsys):
+    from macronav.evaluation import report
+
+    _write_episodes_csv(tmp_path / "a", [["h1", "hard", 1, 10.0, 10.0, 3]])
+    with pytest.raises(SystemExit) as exc:
+        report.main([str(tmp_path / "a"), "--both-succeed"])
+    assert exc.value.code == 2 and "--both-succeed needs --paired" in capsys.readouterr().err
 
 
 def test_t_quantiles_and_seed_intervals_match_scipy():

@@ -78,16 +78,20 @@ def combined_table(folders: list[Path], labels: list[str] | None = None, levels:
 
 
 def paired_difference(
-    a: list[EpisodeResult], b: list[EpisodeResult], samples: int = 10_000, seed: int = 0
+    a: list[EpisodeResult], b: list[EpisodeResult], samples: int = 10_000, seed: int = 0,
+    both_succeed: bool = False,
 ) -> dict[str, dict[str, float]]:
     """SR and SPL of ``a`` minus ``b`` over the episode ids both contain, in %, with a 95 % paired-bootstrap interval.
+    ``both_succeed``: only the episodes that both finish (SPL then compares path lengths alone, and SR is 0).
 
     Returns ``{"sr": {"diff", "lo", "hi"}, "spl": {...}, "n": n}``. Raises ``ValueError`` without common episodes.
     """
     by_id = {r.episode_id: r for r in b}
     pairs = [(r, by_id[r.episode_id]) for r in a if r.episode_id in by_id]
+    if both_succeed:
+        pairs = [(x, y) for x, y in pairs if x.success and y.success]
     if not pairs:
-        raise ValueError("the two result sets share no episode id")
+        raise ValueError("the two result sets share no episode id" + (" that both finish" if both_succeed else ""))
     out: dict[str, dict[str, float]] = {}
     for key, value in (("sr", lambda r: float(r.success)), ("spl", lambda r: r.spl)):
         out[key] = paired_bootstrap([100.0 * (value(x) - value(y)) for x, y in pairs], samples, seed)
@@ -95,11 +99,14 @@ def paired_difference(
     return out
 
 
-def paired_lines(folders: list[Path], labels: list[str], levels: dict[str, str] | None = None) -> str:
+def paired_lines(folders: list[Path], labels: list[str], levels: dict[str, str] | None = None,
+                 both_succeed: bool = False) -> str:
     """Markdown table: each folder after the first against the first (see :func:`paired_difference`), per level
-    (each level bootstrapped on its own episodes) and over all common episodes."""
+    (each level bootstrapped on its own episodes) and over all common episodes; ``both_succeed`` keeps only the
+    episodes both policies finish."""
     base = read_results(folders[0], levels)
-    lines = ["", f"Paired differences to {labels[0]} (95 % bootstrap interval, percentage points):", "",
+    which = " on the episodes both finish" if both_succeed else ""
+    lines = ["", f"Paired differences to {labels[0]}{which} (95 % bootstrap interval, percentage points):", "",
              "| policy | level | n | SR | SPL |", "|---|---|---:|---|---|"]
     base_ids = {r.episode_id for r in base}
     for folder, label in zip(folders[1:], labels[1:]):
@@ -108,7 +115,12 @@ def paired_lines(folders: list[Path], labels: list[str], levels: dict[str, str] 
             subset = [r for r in results if level == "all" or r.level == level]
             if level != "all" and not any(r.episode_id in base_ids for r in subset):
                 continue  # no common episode at this level (e.g. a list without levels)
-            d = paired_difference(subset, base)
+            try:
+                d = paired_difference(subset, base, both_succeed=both_succeed)
+            except ValueError:
+                if both_succeed and level != "all":
+                    continue  # no episode of this level that both finish
+                raise
             sr, spl = (_with_interval(d[k]["diff"], d[k]["lo"], d[k]["hi"], "+") for k in ("sr", "spl"))
             lines.append(f"| {label} − {labels[0]} | {level} | {d['n']} | {sr} | {spl} |")
     return "\n".join(lines)
@@ -227,11 +239,15 @@ def _main(argv: list[str] | None) -> int:
     parser.add_argument("--levels-from", type=Path, default=None, help="episode list whose levels (by id) to use")
     parser.add_argument("--paired", action="store_true",
                         help="also print SR / SPL differences to the first folder (or, with --seeds, the first arm)")
+    parser.add_argument("--both-succeed", action="store_true",
+                        help="with --paired: compare only the episodes both policies finish (path length alone)")
     parser.add_argument("--seeds", action="store_true",
                         help="folders sharing a label are seeds of one arm: mean and 95 %% t-interval over seeds")
     args = parser.parse_args(argv)
     if args.labels and len(args.labels) != len(args.folders):
         parser.error("--labels needs one label per folder")
+    if args.both_succeed and (not args.paired or args.seeds):
+        parser.error("--both-succeed needs --paired, without --seeds")
     levels = None
     if args.levels_from is not None:
         from macronav.maps.episodes import load_episodes  # noqa: PLC0415
@@ -245,7 +261,7 @@ def _main(argv: list[str] | None) -> int:
         return 0
     print(combined_table(args.folders, labels, levels))
     if args.paired and len(args.folders) > 1:
-        print(paired_lines(args.folders, labels, levels))
+        print(paired_lines(args.folders, labels, levels, both_succeed=args.both_succeed))
     return 0
 
 
