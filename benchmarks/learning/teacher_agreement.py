@@ -4,7 +4,9 @@ with >= 2 valid candidates, the share where the greedy choice is the oracle's (`
 criterion on the ground-truth progress, ``Actor.oracle_logits``), for the classical prior alone, the actor, and the
 actor with its context map all unknown (the ``blank`` probe of ``macronav diagnose``). If the actor agrees with
 the oracle more than the prior does, it has learnt something the belief does not say; if blanking the map takes
-that away, it learnt it from the map.
+that away, it learnt it from the map. Two more rows look only at the decisions where the choice changes: where the
+actor departs from the prior, and where blanking the map changes the actor's choice; each prints how often either
+side of the change is the oracle's, i.e. whether the changes are improvements.
 
     python benchmarks/learning/teacher_agreement.py RUN [--batches 30] [--checkpoint best.pt]
 
@@ -45,6 +47,8 @@ def main() -> None:
         blank_tokens = torch.as_tensor(model.single_tokens(np.zeros((1, side, side), np.float32))).float()
     counts = {"prior": 0, "actor": 0, "actor, map blanked": 0}
     decisions = 0
+    # decisions where the two choices differ, and how often each side of the change is the oracle's
+    changes = {"actor departs from the prior": [0, 0, 0], "blanking the map changes the actor's choice": [0, 0, 0]}
     model.eval()
     with torch.no_grad():
         for _ in range(args.batches):
@@ -69,8 +73,15 @@ def main() -> None:
             decisions += int(counted.sum())
             counts["prior"] += int(((prior == teacher) & counted).sum())
             counts["actor"] += int(((greedy == teacher) & counted).sum())
+            pairs = {"actor departs from the prior": (greedy, prior)}
             if blanked is not None:
                 counts["actor, map blanked"] += int(((blanked == teacher) & counted).sum())
+                pairs["blanking the map changes the actor's choice"] = (greedy, blanked)
+            for name, (first, second) in pairs.items():
+                differ = (first != second) & counted
+                changes[name][0] += int(differ.sum())
+                changes[name][1] += int(((first == teacher) & differ).sum())
+                changes[name][2] += int(((second == teacher) & differ).sum())
     print(f"{args.run} ({args.checkpoint}): {decisions} replayed decisions with >= 2 candidates, "
           f"{args.batches} batches")
     print("| greedy choice of | agrees with the oracle (%) |\n|---|---:|")
@@ -79,6 +90,17 @@ def main() -> None:
             print(f"| {name} | – (no map) |")
         else:
             print(f"| {name} | {100.0 * hits / max(decisions, 1):.1f} |")
+    print("\n| decisions where | n (% of all) | first side is the oracle's (%) | second side (%) |\n|---|---:|---:|---:|")
+    sides = {"actor departs from the prior": "actor / prior", "blanking the map changes the actor's choice":
+             "actor with map / blanked"}
+    for name, (n, first, second) in changes.items():
+        if name.startswith("blanking") and not model.uses_context:
+            continue
+        share = 100.0 * n / max(decisions, 1)
+        if n == 0:
+            print(f"| {name} ({sides[name]}) | 0 (0.0) | – | – |")
+        else:
+            print(f"| {name} ({sides[name]}) | {n} ({share:.1f}) | {100.0 * first / n:.1f} | {100.0 * second / n:.1f} |")
 
 
 if __name__ == "__main__":

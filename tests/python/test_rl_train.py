@@ -473,6 +473,17 @@ def test_oracle_imitation_trains_on_ground_truth_rollouts_and_logs_its_teacher(t
     shares = dict(re.findall(r"^\| (prior|actor) \| ([0-9.]+) \|$", done.stdout, re.M))
     assert set(shares) == {"prior", "actor"} and all(0 <= float(v) <= 100 for v in shares.values())
     assert "– (no map)" in done.stdout
+    # where the actor departs from the prior: both agree alike elsewhere, so the two overall shares differ by exactly
+    # n / decisions * (actor's share - prior's share on those n decisions)
+    decisions = int(re.search(r"(\d+) replayed decisions", done.stdout).group(1))
+    departs = re.search(r"^\| actor departs from the prior \(actor / prior\) \| (\d+) \([0-9.]+\) \| ([0-9.–]+) \| "
+                        r"([0-9.–]+) \|$", done.stdout, re.M)
+    assert departs is not None, done.stdout
+    n = int(departs.group(1))
+    if n:
+        gap = n / decisions * (float(departs.group(2)) - float(departs.group(3)))
+        assert float(shares["actor"]) - float(shares["prior"]) == pytest.approx(gap, abs=0.15)
+    assert "blanking the map" not in done.stdout  # no map, no such row
     refused = subprocess.run([sys.executable, str(script), str(tmp_path)], capture_output=True, text=True, timeout=60)
     assert refused.returncode == 2 and "not a training folder" in refused.stderr
     # a SAC actor term on NavEnv's ground truth, with the optimistic prior as its teacher: one error each otherwise
