@@ -322,3 +322,70 @@ def test_spread_indices_cover_the_list_evenly():
     assert spread_indices(3, 2) == [0, 2]
     with pytest.raises(ValueError, match="must be >= 0"):
         spread_indices(5, -1)
+
+
+def test_blank_map_policy_zeroes_only_the_context_and_refuses_policies_without_a_map():
+    import numpy as np
+
+    from macronav.evaluation.policies import BlankMapPolicy, resolve_policy
+
+    class Recorder:
+        name = "checkpoint:fake.pt"
+        nav_config = "trained config"
+
+        class model:  # noqa: N801  (a stand-in for PolicyModel)
+            uses_context = True
+
+        def __init__(self):
+            self.seen, self.resets = [], 0
+
+        def reset(self, env):
+            self.resets += 1
+
+        def act(self, obs, env=None):
+            self.seen.append(obs)
+            return 3
+
+    inner = Recorder()
+    policy = BlankMapPolicy(inner)
+    assert policy.name == "checkpoint:fake.pt (map blanked)" and policy.nav_config == "trained config"
+    obs = {"context": np.full((1, 4, 4), 0.5, np.float32), "nodes": np.ones((3, 2), np.float32)}
+    policy.reset(None)
+    assert policy.act(obs) == 3 and inner.resets == 1
+    assert not inner.seen[0]["context"].any() and inner.seen[0]["context"].shape == (1, 4, 4)
+    assert inner.seen[0]["nodes"] is obs["nodes"] and obs["context"].all()  # the caller's observation is untouched
+    with pytest.raises(ValueError, match="--blank-map: 'optimistic' reads no context map"):
+        BlankMapPolicy(resolve_policy("optimistic"))
+    inner.model.uses_context = False
+    with pytest.raises(ValueError, match="reads no context map"):
+        BlankMapPolicy(inner)
+
+
+def test_eval_blank_map_plays_the_episodes_diagnose_plays_blanked():
+    """``macronav eval --blank-map`` is diagnose's blanked re-run, episode for episode, on the shipped checkpoint."""
+    from pathlib import Path
+
+    from macronav.envs import NavEnv
+    from macronav.evaluation.diagnose import diagnose
+    from macronav.rl.agent import load_policy
+
+    root = Path(__file__).resolve().parents[2]
+    checkpoint, episodes = root / "checkpoints" / "small-ssl.pt", root / "benchmarks" / "episodes" / "procedural_val.json"
+    if not checkpoint.is_file():
+        pytest.skip("checkpoints/small-ssl.pt is not in this tree")
+    policy = load_policy(checkpoint)
+    nav = policy.nav_config.replace(map_source="episodes", episodes=str(episodes))
+    blanked = evaluate(EvalOptions(policy=f"checkpoint:{checkpoint}", nav_config=nav, episode_indices=[0, 1],
+                                   progress=False, blank_map=True))
+    found = diagnose(policy.model, NavEnv(nav), [0, 1], NavEnv(nav).node_features)
+    per_episode = [x for level in found.episodes.values() for x in level["spl_blank"]]
+    assert sorted(r.spl for r in blanked) == pytest.approx(sorted(per_episode), abs=1e-9)
+
+
+def test_eval_cli_refuses_blank_map_for_a_baseline(capsys):
+    from macronav import cli
+
+    root = __import__("pathlib").Path(__file__).resolve().parents[2]
+    code = cli.main(["eval", "--policy", "optimistic", "--episodes", str(root / "benchmarks/episodes/procedural_val.json"),
+                     "--limit", "1", "--blank-map", "--no-progress"])
+    assert code == 2 and "--blank-map: 'optimistic' reads no context map" in capsys.readouterr().err

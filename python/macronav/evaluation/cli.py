@@ -2,6 +2,7 @@
 
     macronav eval --policy optimistic --episodes benchmarks/episodes/procedural_test.json --workers 2 --out out/eval
     macronav eval --policy checkpoint:checkpoints/small-ssl.pt --episodes benchmarks/episodes/dungeon_test.json
+    macronav eval --policy checkpoint:checkpoints/small-ssl.pt --episodes ... --blank-map   # the map all unknown
 
 Writes ``summary.json`` ({"easy": {"sr", "spl", "n"}, ..., "all": ...}), ``summary.md``, ``episodes.csv``,
 ``trajectories/*.png`` for a subset and one GIF into ``--out``.
@@ -36,6 +37,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dungeon-root", default=None, help="dungeon-nav folder (default: macronav.maps.dungeon_root())")
     parser.add_argument("--config", type=Path, default=None, help="JSON of NavConfig fields to override")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    parser.add_argument("--blank-map", action="store_true",
+                        help="checkpoint policies: the context map all unknown at every decision (what the map is "
+                             "worth, paired with a normal run by `python -m macronav.evaluation.report --paired`)")
 
 
 def _episode_source(args: argparse.Namespace, overrides: dict) -> tuple[NavConfig, int, str]:
@@ -121,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
     n = len(indices)
     step = max(1, n // max(args.pngs, 1))
     pngs = set(indices[::step][: args.pngs]) if args.pngs > 0 else set()
-    policy_tag = args.policy.replace("checkpoint:", "ckpt-").replace("/", "_")
+    policy_tag = args.policy.replace("checkpoint:", "ckpt-").replace("/", "_") + ("-blank" if args.blank_map else "")
     out = args.out or Path("out") / "eval" / f"{policy_tag}-{list_name}"
     options = EvalOptions(
         policy=args.policy,
@@ -133,7 +137,8 @@ def run(args: argparse.Namespace) -> int:
         gif_index=args.gif if args.gif in set(indices) else None,
         base_seed=args.seed,
         progress=not args.no_progress,
-        title=f"{args.policy} on {list_name}",
+        title=f"{args.policy}{' (map blanked)' if args.blank_map else ''} on {list_name}",
+        blank_map=args.blank_map,
     )
     results = evaluate(options)
     print(markdown_table(summarize(results), options.title))

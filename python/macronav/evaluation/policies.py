@@ -7,6 +7,10 @@ It sits above every package that provides one, so that none of them imports upwa
 
 from __future__ import annotations
 
+from typing import Any
+
+import numpy as np
+
 from macronav.envs.episode import Policy
 
 
@@ -26,3 +30,28 @@ def resolve_policy(name: str, **kwargs) -> Policy:
     if name not in POLICIES:
         raise ValueError(f"unknown policy {name!r}; choose one of {sorted(POLICIES)}, checkpoint:PATH or onnx:DIR")
     return make_policy(name, **kwargs)
+
+
+class BlankMapPolicy:
+    """``policy`` with its context map all unknown (zeros) at every decision, the goal token and the nodes unchanged:
+    the ``blank`` probe of ``macronav diagnose`` played through whole episodes (``macronav eval --blank-map``), so
+    that what the map is worth can be paired episode by episode over a full list."""
+
+    def __init__(self, policy: Policy) -> None:
+        model = getattr(policy, "model", None)
+        if model is None or not getattr(model, "uses_context", False):
+            raise ValueError(f"--blank-map: {getattr(policy, 'name', policy)!r} reads no context map (only a "
+                             "checkpoint:PATH policy with a context encoder does)")
+        self.policy = policy
+        self.name = f"{policy.name} (map blanked)"
+
+    def __getattr__(self, name: str) -> Any:  # nav_config, check_env, label, ...: the wrapped policy's
+        if name == "policy":
+            raise AttributeError(name)
+        return getattr(self.policy, name)
+
+    def reset(self, env: Any) -> None:
+        self.policy.reset(env)
+
+    def act(self, obs: dict[str, Any], env: Any = None) -> int:
+        return self.policy.act({**obs, "context": np.zeros_like(obs["context"])}, env)

@@ -37,6 +37,7 @@ class EvalOptions:
     base_seed: reset seed of episode i is base_seed + i (candidate sampling draws from it).
     progress: show a tqdm progress bar.
     episode_timeout_s: a worker silent for this long on one episode is stopped and the run fails naming it.
+    blank_map: play every decision with the context map all unknown (:class:`BlankMapPolicy`).
     """
 
     policy: str
@@ -50,6 +51,7 @@ class EvalOptions:
     progress: bool = True
     title: str = ""
     episode_timeout_s: float = 1800.0
+    blank_map: bool = False
 
 
 def _resolve_config(policy, config: NavConfig) -> NavConfig:
@@ -81,10 +83,12 @@ class EvaluationError(ChildProcessError):
 
 
 def _init_worker(options: EvalOptions) -> None:
-    from macronav.evaluation.policies import resolve_policy  # noqa: PLC0415
+    from macronav.evaluation.policies import BlankMapPolicy, resolve_policy  # noqa: PLC0415
     from macronav.envs import NavEnv  # noqa: PLC0415
 
     policy = resolve_policy(options.policy)
+    if options.blank_map:
+        policy = BlankMapPolicy(policy)
     env = NavEnv(_resolve_config(policy, options.nav_config))
     check = getattr(policy, "check_env", None)
     if check is not None:
