@@ -6,7 +6,9 @@ actor with its context map all unknown (the ``blank`` probe of ``macronav diagno
 the oracle more than the prior does, it has learnt something the belief does not say; if blanking the map takes
 that away, it learnt it from the map. Two more rows look only at the decisions where the choice changes: where the
 actor departs from the prior, and where blanking the map changes the actor's choice; each prints how often either
-side of the change is the oracle's, i.e. whether the changes are improvements.
+side of the change is the oracle's, i.e. whether the changes are improvements, and by how much the first side's node
+is nearer the goal than the second's, by the true geodesic (``true_cost_to_go`` of ``obs["privileged"]``, in metres,
+clipped at ``goal_distance_clip_m`` as that column is; the distance driven to reach either node is not in it).
 
     python benchmarks/learning/teacher_agreement.py RUN [--batches 30] [--checkpoint best.pt]
 
@@ -48,7 +50,9 @@ def main() -> None:
     counts = {"prior": 0, "actor": 0, "actor, map blanked": 0}
     decisions = 0
     # decisions where the two choices differ, and how often each side of the change is the oracle's
-    changes = {"actor departs from the prior": [0, 0, 0], "blanking the map changes the actor's choice": [0, 0, 0]}
+    changes = {"actor departs from the prior": [0, 0, 0, 0.0],
+               "blanking the map changes the actor's choice": [0, 0, 0, 0.0]}
+    metres = float(config.env.config.get("goal_distance_clip_m", 100.0))  # the privileged columns' normalisation
     model.eval()
     with torch.no_grad():
         for _ in range(args.batches):
@@ -77,11 +81,17 @@ def main() -> None:
             if blanked is not None:
                 counts["actor, map blanked"] += int(((blanked == teacher) & counted).sum())
                 pairs["blanking the map changes the actor's choice"] = (greedy, blanked)
+            cost_to_go = obs["privileged"][:, :-1, :, 0]  # (B, W-1, K) true cost-to-go / goal_distance_clip_m
+
+            def cost_of(choice_index: torch.Tensor) -> torch.Tensor:
+                return cost_to_go.gather(-1, choice_index.unsqueeze(-1)).squeeze(-1)
+
             for name, (first, second) in pairs.items():
                 differ = (first != second) & counted
                 changes[name][0] += int(differ.sum())
                 changes[name][1] += int(((first == teacher) & differ).sum())
                 changes[name][2] += int(((second == teacher) & differ).sum())
+                changes[name][3] += float(((cost_of(second) - cost_of(first)) * differ).sum()) * metres
     print(f"{args.run} ({args.checkpoint}): {decisions} replayed decisions with >= 2 candidates, "
           f"{args.batches} batches")
     print("| greedy choice of | agrees with the oracle (%) |\n|---|---:|")
@@ -90,17 +100,19 @@ def main() -> None:
             print(f"| {name} | – (no map) |")
         else:
             print(f"| {name} | {100.0 * hits / max(decisions, 1):.1f} |")
-    print("\n| decisions where | n (% of all) | first side is the oracle's (%) | second side (%) |\n|---|---:|---:|---:|")
+    print("\n| decisions where | n (% of all) | first side is the oracle's (%) | second side (%) | "
+          "first side nearer the goal by (m) |\n|---|---:|---:|---:|---:|")
     sides = {"actor departs from the prior": "actor / prior", "blanking the map changes the actor's choice":
              "actor with map / blanked"}
-    for name, (n, first, second) in changes.items():
+    for name, (n, first, second, gain) in changes.items():
         if name.startswith("blanking") and not model.uses_context:
             continue
         share = 100.0 * n / max(decisions, 1)
         if n == 0:
-            print(f"| {name} ({sides[name]}) | 0 (0.0) | – | – |")
+            print(f"| {name} ({sides[name]}) | 0 (0.0) | – | – | – |")
         else:
-            print(f"| {name} ({sides[name]}) | {n} ({share:.1f}) | {100.0 * first / n:.1f} | {100.0 * second / n:.1f} |")
+            print(f"| {name} ({sides[name]}) | {n} ({share:.1f}) | {100.0 * first / n:.1f} | {100.0 * second / n:.1f} "
+                  f"| {gain / n:+.2f} |")
 
 
 if __name__ == "__main__":

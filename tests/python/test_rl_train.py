@@ -477,7 +477,7 @@ def test_oracle_imitation_trains_on_ground_truth_rollouts_and_logs_its_teacher(t
     # n / decisions * (actor's share - prior's share on those n decisions)
     decisions = int(re.search(r"(\d+) replayed decisions", done.stdout).group(1))
     departs = re.search(r"^\| actor departs from the prior \(actor / prior\) \| (\d+) \([0-9.]+\) \| ([0-9.–]+) \| "
-                        r"([0-9.–]+) \|$", done.stdout, re.M)
+                        r"([0-9.–]+) \| ([-+0-9.–]+) \|$", done.stdout, re.M)
     assert departs is not None, done.stdout
     n = int(departs.group(1))
     if n:
