@@ -25,6 +25,11 @@ import torch
 from replay_run import open_run, parser_with_run  # this folder's helper (the script's directory is on sys.path)
 
 
+def picked(values: torch.Tensor, choice: torch.Tensor) -> torch.Tensor:
+    """``values`` (B, T, K) at each step's chosen node ``choice`` (B, T) -> (B, T)."""
+    return values.gather(-1, choice.unsqueeze(-1)).squeeze(-1)
+
+
 def main() -> None:
     parser = parser_with_run(__doc__.splitlines()[0])
     parser.add_argument("--checkpoint", default="best.pt", help="policy file in RUN to score (default best.pt)")
@@ -82,16 +87,13 @@ def main() -> None:
                 counts["actor, map blanked"] += int(((blanked == teacher) & counted).sum())
                 pairs["blanking the map changes the actor's choice"] = (greedy, blanked)
             cost_to_go = obs["privileged"][:, :-1, :, 0]  # (B, W-1, K) true cost-to-go / goal_distance_clip_m
-
-            def cost_of(choice_index: torch.Tensor) -> torch.Tensor:
-                return cost_to_go.gather(-1, choice_index.unsqueeze(-1)).squeeze(-1)
-
             for name, (first, second) in pairs.items():
                 differ = (first != second) & counted
                 changes[name][0] += int(differ.sum())
                 changes[name][1] += int(((first == teacher) & differ).sum())
                 changes[name][2] += int(((second == teacher) & differ).sum())
-                changes[name][3] += float(((cost_of(second) - cost_of(first)) * differ).sum()) * metres
+                nearer = picked(cost_to_go, second) - picked(cost_to_go, first)
+                changes[name][3] += float((nearer * differ).sum()) * metres
     print(f"{args.run} ({args.checkpoint}): {decisions} replayed decisions with >= 2 candidates, "
           f"{args.batches} batches")
     print("| greedy choice of | agrees with the oracle (%) |\n|---|---:|")

@@ -28,6 +28,7 @@ import torch
 
 from macronav.envs.episode import spl_term
 from macronav.evaluation.metrics import paired_bootstrap, spread_indices
+from macronav.evaluation.policies import blank_map_fields
 from macronav.models.policy import Critic, QHead
 from macronav.rl.sac import branch_tokens, critic_node_features, obs_to_tensors, with_privileged
 from macronav.rl.trainer import correlation, discounted_returns
@@ -118,11 +119,11 @@ def diagnose(model, env, episodes: list[int], feature_names: tuple[str, ...], cr
             while not done:
                 probes: list[tuple[str, dict[str, np.ndarray]]] = []  # (label, replaced fields), zero LSTM last
                 if blank:
-                    obs = {**obs, "context": np.zeros_like(obs["context"])}
+                    obs = {**obs, **blank_map_fields(obs)}
                 else:
                     trajectory.append(obs)
                     if uses_context:
-                        probes.append(("blank", {"context": np.zeros_like(obs["context"])}))
+                        probes.append(("blank", blank_map_fields(obs)))
                         if previous:
                             probes.append(("other_map", {"context": previous[rng.integers(len(previous))]["context"]}))
                     for j, name in enumerate(feature_names):

@@ -32,6 +32,12 @@ def resolve_policy(name: str, **kwargs) -> Policy:
     return make_policy(name, **kwargs)
 
 
+def blank_map_fields(obs: dict[str, Any]) -> dict[str, np.ndarray]:
+    """The observation fields that blank ``obs``'s map: its context image all unknown (zeros). The one definition of
+    a blanked map, shared by ``macronav diagnose`` (its probe and its blanked re-runs) and :class:`BlankMapPolicy`."""
+    return {"context": np.zeros_like(obs["context"])}
+
+
 class BlankMapPolicy:
     """``policy`` with its context map all unknown (zeros) at every decision, the goal token and the nodes unchanged:
     the ``blank`` probe of ``macronav diagnose`` played through whole episodes (``macronav eval --blank-map``), so
@@ -54,4 +60,4 @@ class BlankMapPolicy:
         self.policy.reset(env)
 
     def act(self, obs: dict[str, Any], env: Any = None) -> int:
-        return self.policy.act({**obs, "context": np.zeros_like(obs["context"])}, env)
+        return self.policy.act({**obs, **blank_map_fields(obs)}, env)

@@ -104,23 +104,21 @@ def paired_lines(folders: list[Path], labels: list[str], levels: dict[str, str] 
     """Markdown table: each folder after the first against the first (see :func:`paired_difference`), per level
     (each level bootstrapped on its own episodes) and over all common episodes; ``both_succeed`` keeps only the
     episodes both policies finish."""
+    def counts(r: EpisodeResult) -> bool:
+        return r.success or not both_succeed
+
     base = read_results(folders[0], levels)
     which = " on the episodes both finish" if both_succeed else ""
     lines = ["", f"Paired differences to {labels[0]}{which} (95 % bootstrap interval, percentage points):", "",
              "| policy | level | n | SR | SPL |", "|---|---|---:|---|---|"]
-    base_ids = {r.episode_id for r in base}
+    base_ids = {r.episode_id for r in base if counts(r)}
     for folder, label in zip(folders[1:], labels[1:]):
         results = read_results(folder, levels)
         for level in (*LEVELS, "all"):
             subset = [r for r in results if level == "all" or r.level == level]
-            if level != "all" and not any(r.episode_id in base_ids for r in subset):
-                continue  # no common episode at this level (e.g. a list without levels)
-            try:
-                d = paired_difference(subset, base, both_succeed=both_succeed)
-            except ValueError:
-                if both_succeed and level != "all":
-                    continue  # no episode of this level that both finish
-                raise
+            if level != "all" and not any(r.episode_id in base_ids and counts(r) for r in subset):
+                continue  # no common episode at this level (a list without levels, or none that both finish)
+            d = paired_difference(subset, base, both_succeed=both_succeed)
             sr, spl = (_with_interval(d[k]["diff"], d[k]["lo"], d[k]["hi"], "+") for k in ("sr", "spl"))
             lines.append(f"| {label} − {labels[0]} | {level} | {d['n']} | {sr} | {spl} |")
     return "\n".join(lines)
