@@ -66,7 +66,8 @@ def test_cmake_lists_every_source(folder, pattern):
     assert missing == []
 
 
-DOCS = ["README.md", "checkpoints/README.md", "results/README.md", "benchmarks/results/README.md", "docs/method.md"]
+DOCS = ["README.md", "checkpoints/README.md", "results/README.md", "benchmarks/results/README.md", "docs/method.md",
+        "docs/learning.md", "docs/training.md"]
 
 
 @pytest.mark.parametrize("doc", DOCS)

@@ -1,0 +1,234 @@
+"""What an encoder's tokens know about the true cost-to-go is worth to a planner, outside RL: the `optimistic` planner
+with each candidate's belief cost corrected by a linear readout of the tokens.
+
+`optimistic` ranks a candidate node by ``d + h``: the straight line to it and its belief cost-to-go (unknown as
+free). `oracle` ranks it by ``d + h_true``, and the gap between the two (about 7 SPL points at hard) is all that
+knowing the map can buy in this action space. Here a node's cost becomes ``r · (d + h)``, where ``r`` is an estimate
+of the ratio ``(d + h_true) / (d + h)``; everything else (field, tie-break, loop penalty) is `optimistic`'s.
+Planners, by where ``r`` comes from:
+
+- ``ratio-known``: the true ratio (the ground truth): `oracle`'s ranking, the ceiling, and a check of this script;
+- ``ratio-ssl`` / ``ratio-scratch`` / ``ratio-pixels``: a ridge regression of ``log r`` on the frozen SSL tokens /
+  the tokens of a random-init encoder of the same preset / the raw pixels, sampled at the node and at 4, 12 and
+  24 m from it toward the goal (the dead-end probe's points, `macronav probe`), plus the no-map inputs below;
+- ``ratio-nomap``: the same regression on the goal token and the node's position and direction to the goal only,
+  the control: what the map adds is the difference to it;
+- ``dead-end-known``: the probe's binary label (true cost through the node > 1.25 x the belief's), known exactly,
+  as ``r = 1 + m`` for dead ends and 1 otherwise (``m``: the dead ends' mean excess): what perfect knowledge of
+  that label alone is worth.
+
+Regressions are fitted on the probe data's 70 % training maps (held-out maps, never test maps; `macronav probe`'s
+split), with the ridge weight chosen on a fifth of those maps, and scored (R²) on the other 30 %. Each planner
+writes an evaluation folder (``episodes.csv``, ``summary.*``) under ``--out``, so that
+``python -m macronav.evaluation.report runs/optimistic-full-LIST OUT/PLANNER-LIST --paired`` pairs it with the
+planner on the same episodes.
+
+    python benchmarks/learning/map_readout_planner.py --data runs/probe/probe-data.npz \\
+        --encoder checkpoints/encoder-small.pt --episodes benchmarks/episodes/dungeon_test.json --spread 90 \\
+        --out runs/map-readout
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+READOUTS = {"ratio-ssl": "ssl", "ratio-scratch": "vit-scratch", "ratio-pixels": "none", "ratio-nomap": None}
+PLANNERS = ("ratio-known", *READOUTS, "dead-end-known")
+RATIO_RANGE = (0.5, 10.0)  # log r is fitted on ratios clipped to this range (a node at the goal has ratio 0 / 0)
+RIDGE = (1e0, 1e1, 1e2, 1e3, 1e4, 1e5)
+
+
+def excess_ratio(data: dict, train: np.ndarray) -> float:
+    """Mean ``true / belief − 1`` over the dead ends of the training nodes."""
+    ratio = data["node_ratio"][train & data["node_dead_end"]]
+    return float(np.mean(ratio - 1.0))
+
+
+def log_ratio(ratio: np.ndarray) -> np.ndarray:
+    return np.log(np.clip(np.nan_to_num(ratio, nan=1.0), *RATIO_RANGE))
+
+
+def geometry(data: dict, size: int) -> np.ndarray:
+    """No-map inputs per node: the goal token, the node's context-pixel position (scaled to [-1, 1]) and its unit
+    direction to the goal."""
+    return np.concatenate([data["node_goal"], data["node_pix"] / (size / 2) - 1.0, data["node_dir"]], axis=1)
+
+
+def fit_ridge(x: np.ndarray, y: np.ndarray, weight: float) -> tuple[np.ndarray, ...]:
+    mean, std = x.mean(0), x.std(0) + 1e-6
+    z = (x - mean) / std
+    w = np.linalg.solve(z.T @ z + weight * np.eye(z.shape[1]), z.T @ (y - y.mean()))
+    return mean, std, w, y.mean()
+
+
+def predict(model: tuple[np.ndarray, ...], x: np.ndarray) -> np.ndarray:
+    mean, std, w, bias = model
+    return ((x - mean) / std) @ w + bias
+
+
+def r_squared(y: np.ndarray, pred: np.ndarray) -> float:
+    return float(1.0 - np.sum((y - pred) ** 2) / max(np.sum((y - y.mean()) ** 2), 1e-12))
+
+
+class Readout:
+    """``log r`` from an encoder's tokens (``spec``: ``ssl:PATH``, ``vit-scratch``, ``none`` = raw pixels) or, with
+    ``spec=None``, from the no-map inputs alone; fitted on the probe data's training maps."""
+
+    def __init__(self, spec: str | None, data: dict, seed: int = 0) -> None:
+        from macronav.ssl import probe as P  # noqa: PLC0415
+
+        self.P = P
+        self.spec = spec
+        self.size = data["context"].shape[-1]
+        self.px_per_m = float(data["px_per_m"])
+        self.encoder = None if spec is None else P.load_probe_encoder(spec, seed=seed)
+        self.patch = 8 if self.encoder is None else self.encoder.patch_size
+        x = self.features(data, data["context"])
+        y = log_ratio(data["node_ratio"])
+        groups = data["group"][data["node_sample"]]
+        test = P.split_groups(data["group"], seed=0)[data["node_sample"]]
+        inner = np.isin(groups, np.unique(groups[~test])[::5]) & ~test  # a fifth of the training maps
+        scores = {}
+        for weight in RIDGE:
+            model = fit_ridge(x[~test & ~inner], y[~test & ~inner], weight)
+            scores[weight] = r_squared(y[inner], predict(model, x[inner]))
+        self.weight = max(scores, key=scores.get)
+        self.model = fit_ridge(x[~test], y[~test], self.weight)
+        self.r2 = r_squared(y[test], predict(self.model, x[test]))
+
+    def features(self, data: dict, contexts: np.ndarray) -> np.ndarray:
+        parts = [geometry(data, self.size)]
+        if self.spec is not None:
+            fmap = self.P.feature_map(self.encoder, contexts, self.patch)
+            parts.insert(0, self.P.node_features(fmap, data, self.patch)[:, :-data["node_goal"].shape[1]].numpy())
+        return np.concatenate(parts, axis=1).astype(np.float64)
+
+    def ratios(self, context: np.ndarray, goal: np.ndarray, pix: np.ndarray, unit: np.ndarray) -> np.ndarray:
+        """Estimated ``r`` of nodes at context pixels ``pix`` (col, row), with unit vectors ``unit`` to the goal,
+        for one context image ``(S, S)`` in [-1, 1] and its goal token."""
+        from macronav.ssl import data as D  # noqa: PLC0415
+
+        if context.shape[-1] != self.size:
+            raise ValueError(f"the probe data has {self.size} px contexts, the environment {context.shape[-1]} px")
+        ctx = np.rint(np.clip(context, -1, 1) * D.SCALE).astype(np.int8)[None]
+        rows = {"node_sample": np.zeros(len(pix), np.int64), "node_pix": pix.astype(np.float32),
+                "node_dir": unit.astype(np.float32), "px_per_m": np.array(self.px_per_m),
+                "node_goal": np.repeat(goal[None].astype(np.float32), len(pix), axis=0)}
+        with torch.no_grad():
+            x = self.features(rows, ctx)
+        return np.exp(np.clip(predict(self.model, x), *np.log(RATIO_RANGE)))
+
+
+def make_planner(kind: str, readout: Readout | None = None, excess: float = 0.0):
+    """The `optimistic` planner with ``kind``'s ratio on each candidate's belief cost (``readout`` for the fitted
+    kinds, ``excess`` for ``dead-end-known``)."""
+    from macronav.baselines.policies import OptimisticPolicy, _step_lengths  # noqa: PLC0415
+    from macronav.envs.observation import field_at  # noqa: PLC0415
+    from macronav.ssl.probe import DEAD_END_FACTOR  # noqa: PLC0415
+
+    class ReadoutPlanner(OptimisticPolicy):
+        name = kind
+
+        def act(self, obs: dict, env) -> int:
+            self._obs = obs
+            return super().act(obs, env)
+
+        def cost_to_go(self, env, points: np.ndarray) -> np.ndarray:
+            h = super().cost_to_go(env, points)
+            d = _step_lengths(env)
+            ok = np.isfinite(h) & np.isfinite(d)
+            ok[0] = False  # the robot's own node: never scored
+            if not ok.any():
+                return h
+            through = d[ok] + h[ok]
+            if kind in ("ratio-known", "dead-end-known"):
+                truth = d[ok] + field_at(env.goal_field, points[ok])
+                if kind == "ratio-known":
+                    r = np.where(through > 0, truth / np.maximum(through, 1e-9), 1.0)
+                else:
+                    r = np.where(truth > DEAD_END_FACTOR * through, 1.0 + excess, 1.0)
+            else:
+                size = self._obs["context"].shape[-1]
+                window = max(int(round(env.config.context_window_m / env.resolution)), 1)  # as ObservationBuilder
+                pts = points[ok]
+                pix = size / 2 + (pts - env.robot_xy[None, :]) * size / window
+                to_goal = env.goal_xy[None, :] - pts
+                unit = to_goal / np.maximum(np.hypot(*to_goal.T), 1e-9)[:, None]
+                r = readout.ratios(self._obs["context"][0], np.asarray(self._obs["goal"]), pix, unit)
+            out = h.copy()
+            out[ok] = r * through - d[ok]  # so that d + h' = r (d + h)
+            return out
+
+    return ReadoutPlanner()
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--data", required=True, help="probe data (`macronav probe --make-data N`)")
+    parser.add_argument("--encoder", required=True, help="the SSL encoder (encoder.pt of `macronav pretrain`)")
+    parser.add_argument("--episodes", required=True, help="an episode list, as for `macronav eval`")
+    parser.add_argument("--spread", type=int, default=90, help="episodes spread over the list (as `eval --spread`)")
+    parser.add_argument("--planners", default=",".join(PLANNERS), help=f"comma-separated, from {PLANNERS}")
+    parser.add_argument("--out", required=True, help="one evaluation folder per planner: OUT/PLANNER-LIST/")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    planners = [p.strip() for p in args.planners.split(",") if p.strip()]
+    bad = sorted(set(planners) - set(PLANNERS))
+    if bad or not planners:
+        parser.error(f"--planners: unknown {bad or 'empty'}; choose from {PLANNERS}")
+    if args.spread < 1:
+        parser.error(f"--spread must be >= 1, got {args.spread}")
+
+    from macronav.envs import NavEnv  # noqa: PLC0415
+    from macronav.evaluation.cli import _episode_source  # noqa: PLC0415
+    from macronav.evaluation.metrics import markdown_table, spread_indices, summarize  # noqa: PLC0415
+    from macronav.evaluation.runner import EvalOptions, run_episode, write_outputs  # noqa: PLC0415
+    from macronav.ssl.probe import load_probe_data, split_groups  # noqa: PLC0415
+
+    torch.set_num_threads(1)
+    try:
+        data = load_probe_data(args.data)
+        nav, n, list_name = _episode_source(argparse.Namespace(episodes=args.episodes), {})
+    except (OSError, ValueError) as exc:
+        parser.error(str(exc))
+    if data["context"].shape[-1] != nav.context_size:
+        parser.error(f"--data: {args.data} has {data['context'].shape[-1]} px contexts, the environment "
+                     f"{nav.context_size} px: make the probe data with the same context")
+    train = ~split_groups(data["group"], seed=0)[data["node_sample"]]
+    excess = excess_ratio(data, train)
+    print(f"probe data: {len(data['node_ratio'])} nodes, {data['node_dead_end'].mean():.1%} dead ends, their mean "
+          f"excess m = {excess:.3f}", flush=True)
+    indices = spread_indices(n, args.spread)
+    summary = {"episodes": args.episodes, "indices": indices, "excess": excess, "planners": {}}
+    for kind in planners:
+        t0 = time.perf_counter()
+        readout = None
+        if kind in READOUTS:
+            spec = READOUTS[kind]
+            readout = Readout(f"ssl:{args.encoder}" if spec == "ssl" else spec, data, seed=args.seed)
+            print(f"{kind}: R² of log r on the held-out probe maps {readout.r2:.3f} (ridge {readout.weight:g})",
+                  flush=True)
+        env = NavEnv(nav)
+        policy = make_planner(kind, readout, excess)
+        results = [run_episode(env, policy, i, args.seed + i)[0] for i in indices]
+        out = Path(args.out) / f"{kind}-{list_name}"
+        options = EvalOptions(policy=kind, nav_config=nav, episode_indices=indices, out_dir=out,
+                              title=f"{kind} on {list_name}")
+        write_outputs(results, indices, out, options)
+        print(markdown_table(summarize(results), options.title), flush=True)
+        summary["planners"][kind] = {"seconds": round(time.perf_counter() - t0, 1),
+                                     "r2": None if readout is None else readout.r2,
+                                     "ridge": None if readout is None else readout.weight}
+    (Path(args.out) / f"summary-{list_name}.json").write_text(json.dumps(summary, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

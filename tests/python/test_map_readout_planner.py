@@ -1,0 +1,144 @@
+"""benchmarks/learning/map_readout_planner.py: the optimistic planner with a ratio on each candidate's belief cost."""
+
+import csv
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+SCRIPT = ROOT / "benchmarks" / "learning" / "map_readout_planner.py"
+
+
+@pytest.fixture(scope="module")
+def mod():
+    spec = importlib.util.spec_from_file_location("map_readout_planner", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+class ConstantReadout:
+    def __init__(self, r: float) -> None:
+        self.r = r
+
+    def ratios(self, context, goal, pix, unit):
+        assert context.ndim == 2 and goal.ndim == 1 and pix.shape == unit.shape == (len(pix), 2)
+        np.testing.assert_allclose(np.hypot(*unit.T), 1.0)
+        return np.full(len(pix), self.r)
+
+
+def small_env():
+    from macronav.envs import NavConfig, NavEnv
+
+    return NavEnv(NavConfig(map_width=120, map_height=90, min_goal_distance_m=4.0, max_steps=12))
+
+
+def costs(planner, env, obs):
+    """(h of optimistic, h of ``planner``, d, the slots the planner scores) at the current state."""
+    from macronav.baselines.policies import OptimisticPolicy, _step_lengths
+
+    base = OptimisticPolicy()
+    base.reset(env)
+    planner.reset(env)
+    planner._obs = obs
+    h = base.cost_to_go(env, env.node_xy)
+    d = _step_lengths(env)
+    scored = np.isfinite(h) & np.isfinite(d)
+    scored[0] = False
+    return h, planner.cost_to_go(env, env.node_xy), d, scored
+
+
+def test_ratio_one_is_the_optimistic_planner(mod):
+    from macronav.baselines.policies import OptimisticPolicy
+    from macronav.envs.episode import run_episode
+
+    env = small_env()
+    for seed in range(3):
+        plain, _ = run_episode(env, OptimisticPolicy(), seed=seed, options={"episode_seed": seed})
+        same, _ = run_episode(env, mod.make_planner("ratio-ssl", ConstantReadout(1.0)), seed=seed,
+                              options={"episode_seed": seed})
+        assert (same.steps, same.path_length, same.success) == (plain.steps, plain.path_length, plain.success)
+
+
+def test_a_ratio_scales_the_cost_through_each_scored_node_and_leaves_the_rest(mod):
+    env = small_env()
+    obs, _ = env.reset(seed=5, options={"episode_seed": 5})
+    h, out, d, scored = costs(mod.make_planner("ratio-pixels", ConstantReadout(1.5)), env, obs)
+    assert scored.any()
+    np.testing.assert_allclose(d[scored] + out[scored], 1.5 * (d[scored] + h[scored]))
+    np.testing.assert_array_equal(out[~scored], h[~scored])  # the robot's own node and padding
+
+
+def test_known_ratio_ranks_as_the_oracle_and_known_dead_ends_follow_the_probe_label(mod):
+    from macronav.envs.observation import field_at
+
+    env = small_env()
+    seen = 0
+    for seed in range(6):
+        obs, _ = env.reset(seed=seed, options={"episode_seed": seed})
+        h, known, d, scored = costs(mod.make_planner("ratio-known"), env, obs)
+        _, label, _, _ = costs(mod.make_planner("dead-end-known", excess=0.5), env, obs)
+        truth = field_at(env.goal_field, env.node_xy[scored])
+        np.testing.assert_allclose(known[scored], truth, atol=1e-9)
+        is_dead = d[scored] + truth > 1.25 * (d[scored] + h[scored])
+        np.testing.assert_allclose(d[scored] + label[scored], np.where(is_dead, 1.5, 1.0) * (d[scored] + h[scored]))
+        seen += int(scored.sum())
+    assert seen > 0
+
+
+def test_ridge_recovers_a_linear_target_and_r_squared_is_one_minus_the_unexplained_share(mod):
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(500, 4)) * [1.0, 10.0, 0.1, 3.0] + [0.0, 5.0, -2.0, 1.0]
+    y = x @ [0.5, -0.1, 3.0, 0.0] + 2.0
+    model = mod.fit_ridge(x, y, 1e-6)
+    assert mod.r_squared(y, mod.predict(model, x)) == pytest.approx(1.0, abs=1e-6)
+    assert mod.r_squared(y, np.full_like(y, y.mean())) == pytest.approx(0.0)
+    assert mod.excess_ratio({"node_ratio": np.array([1.0, 1.5, 2.0, 9.0]),
+                             "node_dead_end": np.array([False, True, True, True])},
+                            np.array([True, True, True, False])) == pytest.approx(0.75)
+    np.testing.assert_allclose(mod.log_ratio(np.array([0.0, 1.0, np.nan, 100.0])),
+                               np.log([0.5, 1.0, 1.0, 10.0]))
+
+
+def synthetic_probe_data(path: Path, n: int = 40, size: int = 128) -> None:
+    rng = np.random.default_rng(0)
+    nodes = 6 * n
+    np.savez(path, format=np.array("macronav-probe-data"),
+             context=rng.integers(-100, 101, (n, size, size)).astype(np.int8),
+             truth=rng.integers(-100, 101, (n, size, size)).astype(np.int8),
+             group=np.arange(n) // 2, node_sample=np.repeat(np.arange(n), 6),
+             node_pix=rng.uniform(0, size, (nodes, 2)).astype(np.float32),
+             node_dir=np.tile(np.array([[1.0, 0.0]], np.float32), (nodes, 1)),
+             node_goal=rng.normal(size=(nodes, 6)).astype(np.float32),
+             node_dead_end=rng.random(nodes) < 0.3, node_ratio=rng.uniform(1.0, 2.0, nodes).astype(np.float32),
+             px_per_m=np.array(1.25))
+
+
+def test_the_script_writes_evaluation_folders_and_refuses_bad_arguments(tmp_path):
+    data = tmp_path / "probe.npz"
+    synthetic_probe_data(data)
+    episodes = ROOT / "benchmarks" / "episodes" / "procedural_val.json"
+    cmd = [sys.executable, str(SCRIPT), "--encoder", "unused.pt", "--episodes", str(episodes), "--spread", "2",
+           "--out", str(tmp_path / "out")]
+    done = subprocess.run([*cmd, "--data", str(data), "--planners", "ratio-known,ratio-nomap"], capture_output=True,
+                          text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert "mean excess m" in done.stdout and "R² of log r" in done.stdout
+    for kind in ("ratio-known", "ratio-nomap"):
+        rows = list(csv.DictReader(open(tmp_path / "out" / f"{kind}-procedural_val" / "episodes.csv")))
+        assert len(rows) == 2 and all(0.0 <= float(r["spl"]) <= 1.0 for r in rows)
+    assert (tmp_path / "out" / "summary-procedural_val.json").is_file()
+    # 32 px probe contexts against the environment's 128 px: one clear error, not a wrong readout
+    small = tmp_path / "small.npz"
+    synthetic_probe_data(small, size=32)
+    mismatch = subprocess.run([*cmd, "--data", str(small)], capture_output=True, text=True, timeout=60)
+    assert mismatch.returncode == 2 and "32 px" in mismatch.stderr and "Traceback" not in mismatch.stderr
+    for extra, needle in ((["--data", str(data), "--planners", "ratio-magic"], "ratio-magic"),
+                          (["--data", str(tmp_path / "missing.npz")], "missing.npz"),
+                          (["--data", str(data), "--spread", "0"], "--spread")):
+        refused = subprocess.run([*cmd, *extra], capture_output=True, text=True, timeout=60)
+        assert refused.returncode == 2 and needle in refused.stderr
