@@ -495,3 +495,19 @@ def test_oracle_imitation_trains_on_ground_truth_rollouts_and_logs_its_teacher(t
         toy_config(sac=taught)
     with pytest.raises(ValueError, match="prior_kind 'optimistic'"):
         TrainConfig(env=EnvSpec("nav", nav.to_dict()), sac=taught, node_features="extended", prior_weight=10.0)
+
+
+def test_curves_read_the_compact_logs_of_results_folders(tmp_path):
+    from macronav.rl.plots import plot_runs, read_rows, train_log
+
+    full, compact = tmp_path / "run", tmp_path / "results-copy"
+    for folder in (full, compact):
+        folder.mkdir()
+        (folder / "validation.csv").write_text("env_steps,sr,spl\n5000,1.0,0.8\n10000,1.0,0.9\n")
+    (full / "train.csv").write_text("env_steps,train_sr\n64,0.5\n128,0.75\n")
+    (compact / "train-every8.csv").write_text("env_steps,train_sr\n64,0.5\n576,\n")
+    assert train_log(full) == full / "train.csv" and train_log(compact) == compact / "train-every8.csv"
+    rows = read_rows(train_log(compact))
+    assert rows[0] == {"env_steps": 64.0, "train_sr": 0.5} and rows[1]["train_sr"] != rows[1]["train_sr"]  # NaN
+    out = plot_runs([full, compact], tmp_path / "curves.png")
+    assert out.is_file() and out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

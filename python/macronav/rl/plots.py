@@ -1,6 +1,7 @@
 """Learning curves of a training run: ``python -m macronav.rl.plots RUN [RUN ...] [--out FILE.png]``.
 
-Reads each run's ``train.csv`` and ``validation.csv`` and draws: training SR and return (stochastic policy, last 100
+Reads each run's ``train.csv`` (or, in the compact copies under ``results/``, its ``train-every8.csv``) and
+``validation.csv`` and draws: training SR and return (stochastic policy, last 100
 episodes), greedy validation SR / SPL, critic loss, temperature and entropy, and env steps/s and updates/s.
 """
 
@@ -17,6 +18,12 @@ def read_rows(path: Path) -> list[dict[str, float]]:
         return []
     with open(path) as fh:
         return [{k: float(v) if v not in ("", None) else float("nan") for k, v in row.items()} for row in csv.DictReader(fh)]
+
+
+def train_log(run: Path) -> Path:
+    """A run's training log: ``train.csv``, else the compact ``train-every8.csv`` kept under ``results/``."""
+    full = run / "train.csv"
+    return full if full.is_file() else run / "train-every8.csv"
 
 
 def plot_runs(runs: list[Path], out: Path) -> Path:
@@ -38,7 +45,7 @@ def plot_runs(runs: list[Path], out: Path) -> Path:
     ]
     fig, axes = plt.subplots(3, 3, figsize=(14, 10))
     for run in runs:
-        data = {"train": read_rows(run / "train.csv"), "val": read_rows(run / "validation.csv")}
+        data = {"train": read_rows(train_log(run)), "val": read_rows(run / "validation.csv")}
         for ax, (key, title, source) in zip(axes.flat, panels):
             rows = [r for r in data[source] if key in r and r[key] == r[key]]
             if rows:
