@@ -55,10 +55,9 @@ def log_ratio(ratio: np.ndarray) -> np.ndarray:
     return np.log(np.clip(np.nan_to_num(ratio, nan=1.0), *RATIO_RANGE))
 
 
-def geometry(data: dict, size: int) -> np.ndarray:
-    """No-map inputs per node: the goal token, the node's context-pixel position (scaled to [-1, 1]) and its unit
-    direction to the goal."""
-    return np.concatenate([data["node_goal"], data["node_pix"] / (size / 2) - 1.0, data["node_dir"]], axis=1)
+def position(data: dict, size: int) -> np.ndarray:
+    """Per node: its context-pixel position (scaled to [-1, 1]) and its unit direction to the goal."""
+    return np.concatenate([data["node_pix"] / (size / 2) - 1.0, data["node_dir"]], axis=1)
 
 
 def fit_ridge(x: np.ndarray, y: np.ndarray, weight: float) -> tuple[np.ndarray, ...]:
@@ -104,11 +103,13 @@ class Readout:
         self.r2 = r_squared(y[test], predict(self.model, x[test]))
 
     def features(self, data: dict, contexts: np.ndarray) -> np.ndarray:
-        parts = [geometry(data, self.size)]
-        if self.spec is not None:
-            fmap = self.P.feature_map(self.encoder, contexts, self.patch)
-            parts.insert(0, self.P.node_features(fmap, data, self.patch)[:, :-data["node_goal"].shape[1]].numpy())
-        return np.concatenate(parts, axis=1).astype(np.float64)
+        """The probe's node features (map samples and goal token; the goal token alone without a map), then
+        :func:`position`."""
+        if self.spec is None:
+            probe = data["node_goal"]
+        else:
+            probe = self.P.node_features(self.P.feature_map(self.encoder, contexts, self.patch), data, self.patch).numpy()
+        return np.concatenate([probe, position(data, self.size)], axis=1).astype(np.float64)
 
     def ratios(self, context: np.ndarray, goal: np.ndarray, pix: np.ndarray, unit: np.ndarray) -> np.ndarray:
         """Estimated ``r`` of nodes at context pixels ``pix`` (col, row), with unit vectors ``unit`` to the goal,
@@ -117,7 +118,7 @@ class Readout:
 
         if context.shape[-1] != self.size:
             raise ValueError(f"the probe data has {self.size} px contexts, the environment {context.shape[-1]} px")
-        ctx = np.rint(np.clip(context, -1, 1) * D.SCALE).astype(np.int8)[None]
+        ctx = D.quantize(context)[None]
         rows = {"node_sample": np.zeros(len(pix), np.int64), "node_pix": pix.astype(np.float32),
                 "node_dir": unit.astype(np.float32), "px_per_m": np.array(self.px_per_m),
                 "node_goal": np.repeat(goal[None].astype(np.float32), len(pix), axis=0)}
@@ -131,7 +132,7 @@ def make_planner(kind: str, readout: Readout | None = None, excess: float = 0.0)
     kinds, ``excess`` for ``dead-end-known``)."""
     from macronav.baselines.policies import OptimisticPolicy, _step_lengths  # noqa: PLC0415
     from macronav.envs.observation import field_at  # noqa: PLC0415
-    from macronav.ssl.probe import DEAD_END_FACTOR  # noqa: PLC0415
+    from macronav.ssl.probe import DEAD_END_FACTOR, node_geometry  # noqa: PLC0415
 
     class ReadoutPlanner(OptimisticPolicy):
         name = kind
@@ -155,13 +156,9 @@ def make_planner(kind: str, readout: Readout | None = None, excess: float = 0.0)
                 else:
                     r = np.where(truth > DEAD_END_FACTOR * through, 1.0 + excess, 1.0)
             else:
-                size = self._obs["context"].shape[-1]
-                window = max(int(round(env.config.context_window_m / env.resolution)), 1)  # as ObservationBuilder
-                pts = points[ok]
-                pix = size / 2 + (pts - env.robot_xy[None, :]) * size / window
-                to_goal = env.goal_xy[None, :] - pts
-                unit = to_goal / np.maximum(np.hypot(*to_goal.T), 1e-9)[:, None]
-                r = readout.ratios(self._obs["context"][0], np.asarray(self._obs["goal"]), pix, unit)
+                context = self._obs["context"][0]
+                pix, unit = node_geometry(env, points[ok], context.shape[-1])
+                r = readout.ratios(context, np.asarray(self._obs["goal"]), pix, unit)
             out = h.copy()
             out[ok] = r * through - d[ok]  # so that d + h' = r (d + h)
             return out
@@ -207,6 +204,7 @@ def main(argv: list[str] | None = None) -> int:
           f"excess m = {excess:.3f}", flush=True)
     indices = spread_indices(n, args.spread)
     summary = {"episodes": args.episodes, "indices": indices, "excess": excess, "planners": {}}
+    env = NavEnv(nav)
     for kind in planners:
         t0 = time.perf_counter()
         readout = None
@@ -215,7 +213,6 @@ def main(argv: list[str] | None = None) -> int:
             readout = Readout(f"ssl:{args.encoder}" if spec == "ssl" else spec, data, seed=args.seed)
             print(f"{kind}: R² of log r on the held-out probe maps {readout.r2:.3f} (ridge {readout.weight:g})",
                   flush=True)
-        env = NavEnv(nav)
         policy = make_planner(kind, readout, excess)
         results = [run_episode(env, policy, i, args.seed + i)[0] for i in indices]
         out = Path(args.out) / f"{kind}-{list_name}"

@@ -48,6 +48,11 @@ VAL_SEED_BASE = seeds.SSL_VAL.start
 VAL_DUNGEON_MAPS = 100
 
 
+def quantize(context: np.ndarray) -> np.ndarray:
+    """int8 storage of a context in [-1, 1] (clipped): ``round(x * SCALE)``; divide by ``SCALE`` to read it back."""
+    return np.rint(np.clip(context, -1.0, 1.0) * SCALE).astype(np.int8)
+
+
 @dataclass(frozen=True)
 class DataConfig:
     """How context maps are simulated.
@@ -279,7 +284,7 @@ def simulate_map(truth: np.ndarray, config: DataConfig, seed: int) -> np.ndarray
             core.simulate_scan(truth, belief, pose, config.sensor_range_cells, config.n_beams)
             if i in shots:
                 ctx = core.render_context(belief, pose, config.window_cells, config.size)
-                out.append(np.rint(np.clip(ctx, -1.0, 1.0) * SCALE).astype(np.int8))
+                out.append(quantize(ctx))
     return np.stack(out) if out else np.zeros((0, config.size, config.size), dtype=np.int8)
 
 
@@ -374,7 +379,7 @@ def simulate_env_map(job: MapJob, config: DataConfig) -> np.ndarray:
         if last[0] is not None and np.hypot(*(pose - last[0])) < config.min_move_cells:
             return
         if rng.random() < config.snapshot_p:
-            out.append(np.rint(np.clip(obs["context"][0], -1.0, 1.0) * SCALE).astype(np.int8))
+            out.append(quantize(obs["context"][0]))
             last[0] = pose
 
     try:
@@ -486,7 +491,7 @@ def write_arrays(out: str | Path, splits: dict[str, np.ndarray], meta: dict | No
             raise ValueError(f"split {split!r}: expected (n, S, S) maps, got {arr.shape}")
         size = arr.shape[1]
         writer = ShardWriter(out, split, shard_size)
-        writer.add(np.rint(np.clip(arr, -1, 1) * SCALE).astype(np.int8))
+        writer.add(quantize(arr))
         manifest["splits"][split] = writer.close()
     manifest.setdefault("size", size)
     write_manifest(out, manifest)

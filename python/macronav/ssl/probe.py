@@ -54,6 +54,19 @@ PROBES = ("completion", "completion_all", "dead_end")
 # ---------------------------------------------------------------- data
 
 
+def context_window_cells(env) -> int:
+    """Side of ``env``'s context window in cells, as its ObservationBuilder renders it."""
+    return max(int(round(env.config.context_window_m / env.resolution)), 1)
+
+
+def node_geometry(env, points: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """The dead-end probe's node inputs besides the map: each of ``points`` (cells, float64 (n, 2)) as (col, row) in
+    ``env``'s ``size`` px context image, and the unit vector from it to the goal."""
+    pix = size / 2 + (points - env.robot_xy[None, :]) * size / context_window_cells(env)
+    to_goal = env.goal_xy[None, :] - points
+    return pix, to_goal / np.maximum(np.hypot(*to_goal.T), 1e-9)[:, None]
+
+
 def make_probe_data(sources: list[str], n_samples: int, config: D.DataConfig, seed: int = 0,
                     progress: bool = False, max_per_map: int = 8) -> dict[str, np.ndarray]:
     """Simulate ``n_samples`` probe snapshots on the held-out (``val``) maps of ``sources``, at most
@@ -83,11 +96,9 @@ def make_probe_data(sources: list[str], n_samples: int, config: D.DataConfig, se
             if rng.random() >= config.snapshot_p:
                 return
             last[0] = robot
-            window = max(int(round(env.config.context_window_m / env.resolution)), 1)  # as ObservationBuilder
             k = len(ctx)
-            ctx.append(np.rint(np.clip(obs["context"][0], -1, 1) * D.SCALE).astype(np.int8))
-            t = core.render_context(env.truth, robot, window, s)
-            truth.append(np.rint(np.clip(t, -1, 1) * D.SCALE).astype(np.int8))
+            ctx.append(D.quantize(obs["context"][0]))
+            truth.append(D.quantize(core.render_context(env.truth, robot, context_window_cells(env), s)))
             group.append(gi)
             mask = np.asarray(obs["action_mask"], dtype=bool).copy()
             mask[0] = False
@@ -100,12 +111,9 @@ def make_probe_data(sources: list[str], n_samples: int, config: D.DataConfig, se
             h_b = cost(env.belief, goal, robot, env.clearance_cells, pts)
             h_t = field_at(env.goal_field, pts)
             ok = np.isfinite(h_b) & np.isfinite(h_t)
-            to_goal = goal[None, :] - pts
-            gap = np.maximum(np.hypot(*to_goal.T), 1e-9)
+            pix, unit = node_geometry(env, pts, s)
             for j in np.flatnonzero(ok):
-                pix = s / 2 + (pts[j] - robot) * s / window  # (col, row) in context pixels
-                unit = to_goal[j] / gap[j]
-                node_rows.append((k, pix[0], pix[1], unit[0], unit[1], *obs["goal"].tolist(),
+                node_rows.append((k, pix[j, 0], pix[j, 1], unit[j, 0], unit[j, 1], *obs["goal"].tolist(),
                                   float(d[j] + h_t[j] > DEAD_END_FACTOR * (d[j] + h_b[j])),
                                   float((d[j] + h_t[j]) / max(d[j] + h_b[j], 1e-9))))
 
