@@ -1,5 +1,5 @@
 """What an encoder's tokens know about the true cost-to-go is worth to a planner, outside RL: the `optimistic` planner
-with each candidate's belief cost corrected by a linear readout of the tokens.
+with each candidate's belief cost corrected by a readout of the map: linear on an encoder's tokens, or a CNN.
 
 `optimistic` ranks a candidate node by ``d + h``: the straight line to it and its belief cost-to-go (unknown as
 free). `oracle` ranks it by ``d + h_true``, and the gap between the two (about 7 SPL points at hard) is all that
@@ -13,19 +13,23 @@ Planners, by where ``r`` comes from:
   24 m from it toward the goal (the dead-end probe's points, `macronav probe`), plus the no-map inputs below;
 - ``ratio-nomap``: the same regression on the goal token and the node's position and direction to the goal only,
   the control: what the map adds is the difference to it;
+- ``ratio-cnn``: a CNN trained, supervised, to predict ``log r`` from two crops of the context in the node's goal
+  frame (51.2 m and 102.4 m wide, the node a quarter along, facing the goal) and the no-map inputs: the strongest
+  readout of the map itself here, limited by neither a frozen encoder nor a linear head;
+- ``ratio-cnn-nomap``: the same network and training with the crops blanked, its control;
 - ``dead-end-known``: the probe's binary label (true cost through the node > 1.25 x the belief's), known exactly,
   as ``r = 1 + m`` for dead ends and 1 otherwise (``m``: the dead ends' mean excess): what perfect knowledge of
   that label alone is worth.
 
 Regressions are fitted on the probe data's 70 % training maps (held-out maps, never test maps; `macronav probe`'s
-split), with the ridge weight chosen on a fifth of those maps, and scored (R²) on the other 30 %. Each planner
-writes an evaluation folder (``episodes.csv``, ``summary.*``) under ``--out``, so that
-``python -m macronav.evaluation.report runs/optimistic-full-LIST OUT/PLANNER-LIST --paired`` pairs it with the
-planner on the same episodes.
+split), with the ridge weight (the CNN's epoch) chosen on a fifth of those maps, and scored (R²) on the other 30 %.
+They are fitted once and then used on every list of ``--episodes``. Each planner writes an evaluation folder
+(``episodes.csv``, ``summary.*``) under ``--out``, so that ``python -m macronav.evaluation.report
+runs/optimistic-full-LIST OUT/PLANNER-LIST --paired`` pairs it with the planner on the same episodes.
 
     python benchmarks/learning/map_readout_planner.py --data runs/probe/probe-data.npz \\
-        --encoder checkpoints/encoder-small.pt --episodes benchmarks/episodes/dungeon_test.json --spread 90 \\
-        --out runs/map-readout
+        --encoder checkpoints/encoder-small.pt --episodes benchmarks/episodes/dungeon_test.json \\
+        benchmarks/episodes/procedural_test.json --spread 90 --out runs/map-readout
 """
 
 from __future__ import annotations
@@ -38,9 +42,12 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import torch.nn.functional as F
+from torch import nn
 
 READOUTS = {"ratio-ssl": "ssl", "ratio-scratch": "vit-scratch", "ratio-pixels": "none", "ratio-nomap": None}
-PLANNERS = ("ratio-known", *READOUTS, "dead-end-known")
+CNN_READOUTS = {"ratio-cnn": True, "ratio-cnn-nomap": False}  # kind -> whether the CNN sees the map
+PLANNERS = ("ratio-known", *READOUTS, *CNN_READOUTS, "dead-end-known")
 RATIO_RANGE = (0.5, 10.0)  # log r is fitted on ratios clipped to this range (a node at the goal has ratio 0 / 0)
 RIDGE = (1e0, 1e1, 1e2, 1e3, 1e4, 1e5)
 
@@ -127,6 +134,124 @@ class Readout:
         return np.exp(np.clip(predict(self.model, x), *np.log(RATIO_RANGE)))
 
 
+CROP_PX = 64  # side of each crop of the CNN readout
+CROP_SCALES = (1.0, 2.0)  # context px per crop px: 51.2 m and 102.4 m at the 128 px / 102.4 m context
+CROP_BEHIND = 0.25  # the node sits this far along the crop's width, facing the goal
+
+
+def goal_frame_crops(contexts: np.ndarray, sample: np.ndarray, pix: np.ndarray, unit: np.ndarray,
+                     batch: int = 4096) -> torch.Tensor:
+    """``(n, 2 * len(CROP_SCALES), CROP_PX, CROP_PX)`` float32: per node, square crops of its context in the node's
+    goal frame, one per scale: the node at ``CROP_BEHIND`` of the width and mid-height, the goal direction along
+    +col. Channels per scale: the value (free +1, unknown 0, occupied -1) and its magnitude (known or not); outside
+    the context is unknown. ``contexts`` int8 ``(m, S, S)`` (:func:`macronav.ssl.data.quantize`), ``sample`` the
+    context of each node, ``pix`` its (col, row) in context px, ``unit`` its unit vector to the goal."""
+    from macronav.ssl import data as D  # noqa: PLC0415
+
+    size = contexts.shape[-1]
+    axis = (np.arange(CROP_PX) + 0.5) - CROP_PX * np.array([[CROP_BEHIND], [0.5]])  # (2, C): along, across
+    out = []
+    for lo in range(0, len(sample), batch):
+        u = unit[lo: lo + batch].astype(np.float64)
+        perp = np.stack([-u[:, 1], u[:, 0]], axis=1)
+        channels = []
+        for scale in CROP_SCALES:
+            # context px of crop pixel (row i, col j): pix + scale * (along_j * u + across_i * perp)
+            along, across = axis[0][None, None, :, None], axis[1][None, :, None, None]
+            pts = pix[lo: lo + batch, None, None, :] + scale * (along * u[:, None, None, :] + across * perp[:, None, None, :])
+            grid = torch.from_numpy(pts / size * 2.0 - 1.0).float()  # (b, C, C, 2) as (x=col, y=row)
+            ctx = torch.from_numpy(contexts[sample[lo: lo + batch]].astype(np.float32) / D.SCALE)[:, None]
+            value = F.grid_sample(ctx, grid, mode="bilinear", padding_mode="zeros", align_corners=False)
+            channels += [value, value.abs()]
+        out.append(torch.cat(channels, dim=1))
+    return torch.cat(out) if out else torch.zeros(0, 2 * len(CROP_SCALES), CROP_PX, CROP_PX)
+
+
+class RatioNet(nn.Module):
+    """``log r`` of a node from its goal-frame crops (:func:`goal_frame_crops`) and its no-map inputs."""
+
+    def __init__(self, scalars: int, channels: int = 2 * len(CROP_SCALES)) -> None:
+        super().__init__()
+        self.conv = nn.Sequential(
+            nn.Conv2d(channels, 32, 5, stride=2, padding=2), nn.ReLU(),
+            nn.Conv2d(32, 64, 3, stride=2, padding=1), nn.ReLU(),
+            nn.Conv2d(64, 64, 3, stride=2, padding=1), nn.ReLU(),
+            nn.Conv2d(64, 128, 3, stride=2, padding=1), nn.ReLU(), nn.Flatten())
+        self.head = nn.Sequential(nn.Linear(128 * (CROP_PX // 16) ** 2 + scalars, 256), nn.ReLU(), nn.Linear(256, 1))
+
+    def forward(self, crops: torch.Tensor, scalars: torch.Tensor) -> torch.Tensor:
+        """crops (n, 4, C, C), scalars (n, F) -> (n,)."""
+        return self.head(torch.cat([self.conv(crops), scalars], dim=1))[:, 0]
+
+
+class CnnReadout:
+    """``log r`` from a CNN trained, supervised, on the probe data's training maps: the strongest readout of the map
+    itself here, not limited by an encoder or a linear head. ``use_map=False`` zeroes the crops (the control: the
+    same network on the no-map inputs). The epoch is chosen on a fifth of the training maps; R² on the test maps."""
+
+    def __init__(self, data: dict, use_map: bool = True, epochs: int = 12, batch_size: int = 256, seed: int = 0,
+                 log=print) -> None:
+        from macronav.ssl import probe as P  # noqa: PLC0415
+
+        torch.manual_seed(seed)
+        self.use_map = use_map
+        self.size = data["context"].shape[-1]
+        self.px_per_m = float(data["px_per_m"])
+        crops = self.crops(data, data["context"])
+        scalars = self.scalars(data)
+        y = torch.from_numpy(log_ratio(data["node_ratio"])).float()
+        groups = data["group"][data["node_sample"]]
+        test = P.split_groups(data["group"], seed=0)[data["node_sample"]]
+        inner = np.isin(groups, np.unique(groups[~test])[::5]) & ~test
+        fit = np.flatnonzero(~test & ~inner)
+        self.mean, self.std = scalars[fit].mean(0), scalars[fit].std(0) + 1e-6
+        scalars = (scalars - self.mean) / self.std
+        self.net = RatioNet(scalars.shape[1])
+        opt = torch.optim.AdamW(self.net.parameters(), lr=1e-3, weight_decay=1e-4)
+        rng = np.random.default_rng(seed)
+        best, best_state = -np.inf, None
+        for epoch in range(epochs):
+            self.net.train()
+            order = torch.from_numpy(rng.permutation(fit))
+            for lo in range(0, len(order), batch_size):
+                idx = order[lo: lo + batch_size]
+                loss = F.mse_loss(self.net(crops[idx], scalars[idx]), y[idx])
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+            score = r_squared(y[inner].numpy(), self._predict(crops[inner], scalars[inner]))
+            log(f"  cnn{'' if use_map else '-nomap'} epoch {epoch + 1}: R² on the inner validation maps {score:.3f}")
+            if score > best:
+                best, best_state, self.epoch = score, {k: v.clone() for k, v in self.net.state_dict().items()}, epoch + 1
+        self.net.load_state_dict(best_state)
+        self.r2 = r_squared(y[test].numpy(), self._predict(crops[test], scalars[test]))
+
+    def crops(self, data: dict, contexts: np.ndarray) -> torch.Tensor:
+        crops = goal_frame_crops(contexts, data["node_sample"], data["node_pix"], data["node_dir"])
+        return crops if self.use_map else torch.zeros_like(crops)
+
+    def scalars(self, data: dict) -> torch.Tensor:
+        return torch.from_numpy(np.concatenate([data["node_goal"], position(data, self.size)], axis=1)).float()
+
+    @torch.no_grad()
+    def _predict(self, crops: torch.Tensor, scalars: torch.Tensor) -> np.ndarray:
+        self.net.eval()
+        return torch.cat([self.net(crops[lo: lo + 1024], scalars[lo: lo + 1024])
+                          for lo in range(0, len(crops), 1024)]).numpy()
+
+    def ratios(self, context: np.ndarray, goal: np.ndarray, pix: np.ndarray, unit: np.ndarray) -> np.ndarray:
+        """As :meth:`Readout.ratios`."""
+        from macronav.ssl import data as D  # noqa: PLC0415
+
+        if context.shape[-1] != self.size:
+            raise ValueError(f"the probe data has {self.size} px contexts, the environment {context.shape[-1]} px")
+        rows = {"node_sample": np.zeros(len(pix), np.int64), "node_pix": pix.astype(np.float32),
+                "node_dir": unit.astype(np.float32), "node_goal": np.repeat(goal[None].astype(np.float32), len(pix), 0)}
+        crops = self.crops(rows, D.quantize(context)[None])
+        pred = self._predict(crops, (self.scalars(rows) - self.mean) / self.std)
+        return np.exp(np.clip(pred, *np.log(RATIO_RANGE)))
+
+
 def make_planner(kind: str, readout: Readout | None = None, excess: float = 0.0):
     """The `optimistic` planner with ``kind``'s ratio on each candidate's belief cost (``readout`` for the fitted
     kinds, ``excess`` for ``dead-end-known``)."""
@@ -170,9 +295,11 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", required=True, help="probe data (`macronav probe --make-data N`)")
     parser.add_argument("--encoder", required=True, help="the SSL encoder (encoder.pt of `macronav pretrain`)")
-    parser.add_argument("--episodes", required=True, help="an episode list, as for `macronav eval`")
-    parser.add_argument("--spread", type=int, default=90, help="episodes spread over the list (as `eval --spread`)")
+    parser.add_argument("--episodes", required=True, nargs="+",
+                        help="one or more episode lists, as for `macronav eval` (the readouts are fitted once)")
+    parser.add_argument("--spread", type=int, default=90, help="episodes spread over each list (as `eval --spread`)")
     parser.add_argument("--planners", default=",".join(PLANNERS), help=f"comma-separated, from {PLANNERS}")
+    parser.add_argument("--cnn-epochs", type=int, default=12, help="training epochs of the CNN readouts")
     parser.add_argument("--out", required=True, help="one evaluation folder per planner: OUT/PLANNER-LIST/")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
@@ -182,6 +309,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--planners: unknown {bad or 'empty'}; choose from {PLANNERS}")
     if args.spread < 1:
         parser.error(f"--spread must be >= 1, got {args.spread}")
+    if args.cnn_epochs < 1:
+        parser.error(f"--cnn-epochs must be >= 1, got {args.cnn_epochs}")
 
     from macronav.envs import NavEnv  # noqa: PLC0415
     from macronav.evaluation.cli import _episode_source  # noqa: PLC0415
@@ -192,38 +321,47 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(1)
     try:
         data = load_probe_data(args.data)
-        nav, n, list_name = _episode_source(argparse.Namespace(episodes=args.episodes), {})
+        sources = [_episode_source(argparse.Namespace(episodes=path), {}) for path in args.episodes]
     except (OSError, ValueError) as exc:
         parser.error(str(exc))
-    if data["context"].shape[-1] != nav.context_size:
-        parser.error(f"--data: {args.data} has {data['context'].shape[-1]} px contexts, the environment "
-                     f"{nav.context_size} px: make the probe data with the same context")
+    for path, (nav, _, _) in zip(args.episodes, sources):
+        if data["context"].shape[-1] != nav.context_size:
+            parser.error(f"--data: {args.data} has {data['context'].shape[-1]} px contexts, {path}'s environment "
+                         f"{nav.context_size} px: make the probe data with the same context")
     train = ~split_groups(data["group"], seed=0)[data["node_sample"]]
     excess = excess_ratio(data, train)
     print(f"probe data: {len(data['node_ratio'])} nodes, {data['node_dead_end'].mean():.1%} dead ends, their mean "
           f"excess m = {excess:.3f}", flush=True)
-    indices = spread_indices(n, args.spread)
-    summary = {"episodes": args.episodes, "indices": indices, "excess": excess, "planners": {}}
-    env = NavEnv(nav)
-    for kind in planners:
+    readouts, fitted = {}, {}
+    for kind in planners:  # fitted once, for every list
         t0 = time.perf_counter()
-        readout = None
         if kind in READOUTS:
             spec = READOUTS[kind]
-            readout = Readout(f"ssl:{args.encoder}" if spec == "ssl" else spec, data, seed=args.seed)
-            print(f"{kind}: R² of log r on the held-out probe maps {readout.r2:.3f} (ridge {readout.weight:g})",
-                  flush=True)
-        policy = make_planner(kind, readout, excess)
-        results = [run_episode(env, policy, i, args.seed + i)[0] for i in indices]
-        out = Path(args.out) / f"{kind}-{list_name}"
-        options = EvalOptions(policy=kind, nav_config=nav, episode_indices=indices, out_dir=out,
-                              title=f"{kind} on {list_name}")
-        write_outputs(results, indices, out, options)
-        print(markdown_table(summarize(results), options.title), flush=True)
-        summary["planners"][kind] = {"seconds": round(time.perf_counter() - t0, 1),
-                                     "r2": None if readout is None else readout.r2,
-                                     "ridge": None if readout is None else readout.weight}
-    (Path(args.out) / f"summary-{list_name}.json").write_text(json.dumps(summary, indent=2))
+            readouts[kind] = Readout(f"ssl:{args.encoder}" if spec == "ssl" else spec, data, seed=args.seed)
+            chosen = f"ridge {readouts[kind].weight:g}"
+        elif kind in CNN_READOUTS:
+            readouts[kind] = CnnReadout(data, use_map=CNN_READOUTS[kind], epochs=args.cnn_epochs, seed=args.seed,
+                                        log=lambda line: print(line, flush=True))
+            chosen = f"epoch {readouts[kind].epoch}"
+        else:
+            continue
+        fitted[kind] = {"r2": readouts[kind].r2, "chosen": chosen, "fit_seconds": round(time.perf_counter() - t0, 1)}
+        print(f"{kind}: R² of log r on the held-out probe maps {readouts[kind].r2:.3f} ({chosen})", flush=True)
+    for path, (nav, n, list_name) in zip(args.episodes, sources):
+        indices = spread_indices(n, args.spread)
+        summary = {"episodes": path, "indices": indices, "excess": excess, "planners": {}}
+        env = NavEnv(nav)
+        for kind in planners:
+            t0 = time.perf_counter()
+            policy = make_planner(kind, readouts.get(kind), excess)
+            results = [run_episode(env, policy, i, args.seed + i)[0] for i in indices]
+            out = Path(args.out) / f"{kind}-{list_name}"
+            options = EvalOptions(policy=kind, nav_config=nav, episode_indices=indices, out_dir=out,
+                                  title=f"{kind} on {list_name}")
+            write_outputs(results, indices, out, options)
+            print(markdown_table(summarize(results), options.title), flush=True)
+            summary["planners"][kind] = {"seconds": round(time.perf_counter() - t0, 1), **fitted.get(kind, {})}
+        (Path(args.out) / f"summary-{list_name}.json").write_text(json.dumps(summary, indent=2))
     return 0
 
 

@@ -142,3 +142,51 @@ def test_the_script_writes_evaluation_folders_and_refuses_bad_arguments(tmp_path
                           (["--data", str(data), "--spread", "0"], "--spread")):
         refused = subprocess.run([*cmd, *extra], capture_output=True, text=True, timeout=60)
         assert refused.returncode == 2 and needle in refused.stderr
+
+
+def test_goal_frame_crops_put_the_node_a_quarter_along_facing_the_goal(mod):
+    size, c = 128, mod.CROP_PX
+    context = np.zeros((1, size, size), np.int8)
+    context[0, 40, 70] = -127  # occupied, 10 px from the node (a pixel corner: col 60, row 40) along +col
+    context[0, 30, 60] = 127  # free, 10 px from it along -row
+    pix = np.array([[60.0, 40.0], [60.0, 40.0]])
+    crops = mod.goal_frame_crops(context, np.zeros(2, np.int64), pix, np.array([[1.0, 0.0], [0.0, -1.0]])).numpy()
+    assert crops.shape == (2, 2 * len(mod.CROP_SCALES), c, c)
+    node_col = int(c * mod.CROP_BEHIND)  # crop column j samples (j + 0.5 - node_col) px ahead of the node
+    assert crops[0, 0, c // 2, node_col + 10] == pytest.approx(-1.0)  # goal along +col: the wall is ahead
+    assert crops[1, 0, c // 2, node_col + 9] == pytest.approx(1.0)  # goal along -row: the free pixel is
+    assert crops[1, 0, c // 2 + 10, node_col - 1] == pytest.approx(-1.0)  # and the wall is beside the node
+    assert np.count_nonzero(crops[:, 0]) == 4  # nothing else: both pixels fall on crop pixel centres
+    np.testing.assert_allclose(crops[:, 1], np.abs(crops[:, 0]))  # the known channel is the magnitude
+    # the second scale covers twice the distance: the wall is 5 crop px ahead there
+    assert crops[0, 2, c // 2 - 1: c // 2 + 1, node_col + 4: node_col + 6].min() < -0.2
+    # outside the context is unknown (0), not a copy of the border
+    far = mod.goal_frame_crops(np.full((1, size, size), 127, np.int8), np.zeros(1, np.int64),
+                               np.array([[size - 1.0, 64.0]]), np.array([[1.0, 0.0]])).numpy()
+    assert far[0, 0, :, node_col + 1:].max() == 0.0 and far[0, 0, c // 2, node_col - 4] == pytest.approx(1.0)
+
+
+def test_the_cnn_readout_learns_from_the_map_what_its_blanked_control_cannot(mod):
+    """log r = log 2 where a wall lies 3-9 px ahead of the node toward the goal, else 0: only the map tells."""
+    rng = np.random.default_rng(1)
+    n, per, size = 150, 8, 128
+    context = np.zeros((n, size, size), np.int8)
+    pix = rng.uniform(30, 98, (n * per, 2)).astype(np.float32)
+    angle = rng.uniform(0, 2 * np.pi, n * per)
+    unit = np.stack([np.cos(angle), np.sin(angle)], 1).astype(np.float32)
+    wall = rng.random(n * per) < 0.5
+    sample = np.repeat(np.arange(n), per)
+    for k in np.flatnonzero(wall):
+        for step in np.linspace(3, 9, 13):
+            col, row = (pix[k] + step * unit[k]).astype(int)
+            context[sample[k], row - 1: row + 2, col - 1: col + 2] = -127
+    data = {"context": context, "group": np.arange(n) // 3, "node_sample": sample, "node_pix": pix, "node_dir": unit,
+            "node_goal": np.zeros((n * per, 6), np.float32), "node_ratio": np.where(wall, 2.0, 1.0).astype(np.float32),
+            "px_per_m": np.array(1.25)}
+    lines = []
+    with_map = mod.CnnReadout(data, use_map=True, epochs=4, batch_size=32, log=lines.append)
+    blank = mod.CnnReadout(data, use_map=False, epochs=2, batch_size=32, log=lines.append)
+    assert len(lines) == 6 and with_map.epoch in range(1, 5)
+    assert with_map.r2 > 0.5 and blank.r2 < 0.1, (with_map.r2, blank.r2)
+    r = with_map.ratios(context[0].astype(np.float32) / 127, np.zeros(6), pix[:per], unit[:per])
+    assert r.shape == (per,) and np.all((r >= mod.RATIO_RANGE[0]) & (r <= mod.RATIO_RANGE[1]))
