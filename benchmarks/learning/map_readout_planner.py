@@ -167,30 +167,56 @@ def goal_frame_crops(contexts: np.ndarray, sample: np.ndarray, pix: np.ndarray, 
     return torch.cat(out) if out else torch.zeros(0, 2 * len(CROP_SCALES), CROP_PX, CROP_PX)
 
 
-class RatioNet(nn.Module):
-    """``log r`` of a node from its goal-frame crops (:func:`goal_frame_crops`) and its no-map inputs."""
+def goal_frame_scalars(data: dict, size: int) -> np.ndarray:
+    """``(n, 4)`` float32: the no-map inputs of the CNN readout, all in the node's goal frame so that nothing ties a
+    node to its snapshot (a network memorises the snapshots of the few training maps from their goal token or
+    absolute positions, and then fails on new maps): the robot's distance to the goal (clipped, as in the goal
+    token), whether the goal is inside the window, and the robot's offset from the node along and across the
+    node's direction to the goal, in half-windows."""
+    unit = data["node_dir"].astype(np.float64)
+    offset = (size / 2 - data["node_pix"]) / (size / 2)
+    along = (offset * unit).sum(1)
+    across = offset[:, 1] * unit[:, 0] - offset[:, 0] * unit[:, 1]
+    return np.stack([data["node_goal"][:, 4], data["node_goal"][:, 5], along, across], axis=1).astype(np.float32)
 
-    def __init__(self, scalars: int, channels: int = 2 * len(CROP_SCALES)) -> None:
+
+class RatioNet(nn.Module):
+    """``log r`` of a node from its goal-frame crops (:func:`goal_frame_crops`) and scalars
+    (:func:`goal_frame_scalars`)."""
+
+    def __init__(self, scalars: int = 4, channels: int = 2 * len(CROP_SCALES), dropout: float = 0.5) -> None:
         super().__init__()
         self.conv = nn.Sequential(
             nn.Conv2d(channels, 32, 5, stride=2, padding=2), nn.ReLU(),
             nn.Conv2d(32, 64, 3, stride=2, padding=1), nn.ReLU(),
             nn.Conv2d(64, 64, 3, stride=2, padding=1), nn.ReLU(),
             nn.Conv2d(64, 128, 3, stride=2, padding=1), nn.ReLU(), nn.Flatten())
-        self.head = nn.Sequential(nn.Linear(128 * (CROP_PX // 16) ** 2 + scalars, 256), nn.ReLU(), nn.Linear(256, 1))
+        self.head = nn.Sequential(nn.Dropout(dropout), nn.Linear(128 * (CROP_PX // 16) ** 2 + scalars, 256), nn.ReLU(),
+                                  nn.Linear(256, 1))
 
     def forward(self, crops: torch.Tensor, scalars: torch.Tensor) -> torch.Tensor:
-        """crops (n, 4, C, C), scalars (n, F) -> (n,)."""
+        """crops (n, 4, C, C), scalars (n, 4) -> (n,)."""
         return self.head(torch.cat([self.conv(crops), scalars], dim=1))[:, 0]
+
+
+def mirrored(crops: torch.Tensor, scalars: torch.Tensor, flip: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The nodes where ``flip`` holds, mirrored across their goal axis (the crops' rows reversed, the across offset
+    negated): an equally valid node, the augmentation of the CNN readout."""
+    crops = torch.where(flip[:, None, None, None], crops.flip(2), crops)
+    scalars = scalars.clone()
+    scalars[flip, 3] = -scalars[flip, 3]
+    return crops, scalars
 
 
 class CnnReadout:
     """``log r`` from a CNN trained, supervised, on the probe data's training maps: the strongest readout of the map
     itself here, not limited by an encoder or a linear head. ``use_map=False`` zeroes the crops (the control: the
-    same network on the no-map inputs). The epoch is chosen on a fifth of the training maps; R² on the test maps."""
+    same network on the no-map inputs). Trained with mirror augmentation, dropout and weight decay, and stopped
+    early: the network is scored on a fifth of the training maps four times per epoch and the best state kept
+    (it overfits the ~360 fitting maps within one or two epochs); R² on the test maps."""
 
-    def __init__(self, data: dict, use_map: bool = True, epochs: int = 12, batch_size: int = 256, seed: int = 0,
-                 log=print) -> None:
+    def __init__(self, data: dict, use_map: bool = True, epochs: int = 3, batch_size: int = 256, lr: float = 1e-4,
+                 seed: int = 0, log=print) -> None:
         from macronav.ssl import probe as P  # noqa: PLC0415
 
         torch.manual_seed(seed)
@@ -198,40 +224,41 @@ class CnnReadout:
         self.size = data["context"].shape[-1]
         self.px_per_m = float(data["px_per_m"])
         crops = self.crops(data, data["context"])
-        scalars = self.scalars(data)
+        scalars = torch.from_numpy(goal_frame_scalars(data, self.size))
         y = torch.from_numpy(log_ratio(data["node_ratio"])).float()
         groups = data["group"][data["node_sample"]]
         test = P.split_groups(data["group"], seed=0)[data["node_sample"]]
         inner = np.isin(groups, np.unique(groups[~test])[::5]) & ~test
         fit = np.flatnonzero(~test & ~inner)
-        self.mean, self.std = scalars[fit].mean(0), scalars[fit].std(0) + 1e-6
-        scalars = (scalars - self.mean) / self.std
-        self.net = RatioNet(scalars.shape[1])
-        opt = torch.optim.AdamW(self.net.parameters(), lr=1e-3, weight_decay=1e-4)
+        self.net = RatioNet()
+        opt = torch.optim.AdamW(self.net.parameters(), lr=lr, weight_decay=1e-2)
         rng = np.random.default_rng(seed)
-        best, best_state = -np.inf, None
+        steps = max(1, -(-len(fit) // batch_size))
+        checks = {int(round(steps * q / 4)) for q in (1, 2, 3, 4)}
+        best, best_state, self.epoch = -np.inf, None, 0.0
         for epoch in range(epochs):
-            self.net.train()
             order = torch.from_numpy(rng.permutation(fit))
-            for lo in range(0, len(order), batch_size):
-                idx = order[lo: lo + batch_size]
-                loss = F.mse_loss(self.net(crops[idx], scalars[idx]), y[idx])
+            for step in range(steps):
+                self.net.train()
+                idx = order[step * batch_size: (step + 1) * batch_size]
+                c, s = mirrored(crops[idx], scalars[idx], torch.from_numpy(rng.random(len(idx)) < 0.5))
+                loss = F.mse_loss(self.net(c, s), y[idx])
                 opt.zero_grad()
                 loss.backward()
                 opt.step()
-            score = r_squared(y[inner].numpy(), self._predict(crops[inner], scalars[inner]))
-            log(f"  cnn{'' if use_map else '-nomap'} epoch {epoch + 1}: R² on the inner validation maps {score:.3f}")
-            if score > best:
-                best, best_state, self.epoch = score, {k: v.clone() for k, v in self.net.state_dict().items()}, epoch + 1
+                if step + 1 in checks:
+                    score = r_squared(y[inner].numpy(), self._predict(crops[inner], scalars[inner]))
+                    at = epoch + (step + 1) / steps
+                    log(f"  cnn{'' if use_map else '-nomap'} epoch {at:.2f}: R² on the inner validation maps {score:.3f}")
+                    if score > best:
+                        best, self.epoch = score, at
+                        best_state = {k: v.clone() for k, v in self.net.state_dict().items()}
         self.net.load_state_dict(best_state)
         self.r2 = r_squared(y[test].numpy(), self._predict(crops[test], scalars[test]))
 
     def crops(self, data: dict, contexts: np.ndarray) -> torch.Tensor:
         crops = goal_frame_crops(contexts, data["node_sample"], data["node_pix"], data["node_dir"])
         return crops if self.use_map else torch.zeros_like(crops)
-
-    def scalars(self, data: dict) -> torch.Tensor:
-        return torch.from_numpy(np.concatenate([data["node_goal"], position(data, self.size)], axis=1)).float()
 
     @torch.no_grad()
     def _predict(self, crops: torch.Tensor, scalars: torch.Tensor) -> np.ndarray:
@@ -247,8 +274,8 @@ class CnnReadout:
             raise ValueError(f"the probe data has {self.size} px contexts, the environment {context.shape[-1]} px")
         rows = {"node_sample": np.zeros(len(pix), np.int64), "node_pix": pix.astype(np.float32),
                 "node_dir": unit.astype(np.float32), "node_goal": np.repeat(goal[None].astype(np.float32), len(pix), 0)}
-        crops = self.crops(rows, D.quantize(context)[None])
-        pred = self._predict(crops, (self.scalars(rows) - self.mean) / self.std)
+        scalars = torch.from_numpy(goal_frame_scalars(rows, self.size))
+        pred = self._predict(self.crops(rows, D.quantize(context)[None]), scalars)
         return np.exp(np.clip(pred, *np.log(RATIO_RANGE)))
 
 
@@ -299,7 +326,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="one or more episode lists, as for `macronav eval` (the readouts are fitted once)")
     parser.add_argument("--spread", type=int, default=90, help="episodes spread over each list (as `eval --spread`)")
     parser.add_argument("--planners", default=",".join(PLANNERS), help=f"comma-separated, from {PLANNERS}")
-    parser.add_argument("--cnn-epochs", type=int, default=12, help="training epochs of the CNN readouts")
+    parser.add_argument("--cnn-epochs", type=int, default=3,
+                        help="most training epochs of the CNN readouts (they stop early, on held-out training maps)")
     parser.add_argument("--out", required=True, help="one evaluation folder per planner: OUT/PLANNER-LIST/")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
@@ -342,7 +370,7 @@ def main(argv: list[str] | None = None) -> int:
         elif kind in CNN_READOUTS:
             readouts[kind] = CnnReadout(data, use_map=CNN_READOUTS[kind], epochs=args.cnn_epochs, seed=args.seed,
                                         log=lambda line: print(line, flush=True))
-            chosen = f"epoch {readouts[kind].epoch}"
+            chosen = f"epoch {readouts[kind].epoch:.2f}"
         else:
             continue
         fitted[kind] = {"r2": readouts[kind].r2, "chosen": chosen, "fit_seconds": round(time.perf_counter() - t0, 1)}

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "benchmarks" / "learning" / "map_readout_planner.py"
@@ -158,6 +159,12 @@ def test_goal_frame_crops_put_the_node_a_quarter_along_facing_the_goal(mod):
     assert crops[1, 0, c // 2 + 10, node_col - 1] == pytest.approx(-1.0)  # and the wall is beside the node
     assert np.count_nonzero(crops[:, 0]) == 4  # nothing else: both pixels fall on crop pixel centres
     np.testing.assert_allclose(crops[:, 1], np.abs(crops[:, 0]))  # the known channel is the magnitude
+    # mirrored across the goal axis: the wall beside the node changes side, the across offset its sign
+    scalars = torch.tensor([[0.5, 1.0, 0.2, 0.3], [0.5, 1.0, 0.2, 0.3]])
+    flipped, flipped_scalars = mod.mirrored(torch.from_numpy(crops), scalars, torch.tensor([False, True]))
+    assert flipped[1, 0, c // 2 - 11, node_col - 1] == pytest.approx(-1.0)
+    np.testing.assert_array_equal(flipped[0].numpy(), crops[0])
+    assert flipped_scalars[:, 3].tolist() == pytest.approx([0.3, -0.3]) and scalars[1, 3] == pytest.approx(0.3)
     # the second scale covers twice the distance: the wall is 5 crop px ahead there
     assert crops[0, 2, c // 2 - 1: c // 2 + 1, node_col + 4: node_col + 6].min() < -0.2
     # outside the context is unknown (0), not a copy of the border
@@ -184,9 +191,28 @@ def test_the_cnn_readout_learns_from_the_map_what_its_blanked_control_cannot(mod
             "node_goal": np.zeros((n * per, 6), np.float32), "node_ratio": np.where(wall, 2.0, 1.0).astype(np.float32),
             "px_per_m": np.array(1.25)}
     lines = []
-    with_map = mod.CnnReadout(data, use_map=True, epochs=4, batch_size=32, log=lines.append)
-    blank = mod.CnnReadout(data, use_map=False, epochs=2, batch_size=32, log=lines.append)
-    assert len(lines) == 6 and with_map.epoch in range(1, 5)
+    with_map = mod.CnnReadout(data, use_map=True, epochs=4, batch_size=32, lr=1e-3, log=lines.append)
+    blank = mod.CnnReadout(data, use_map=False, epochs=2, batch_size=32, lr=1e-3, log=lines.append)
+    assert len(lines) == 4 * (4 + 2) and 0 < with_map.epoch <= 4
     assert with_map.r2 > 0.5 and blank.r2 < 0.1, (with_map.r2, blank.r2)
     r = with_map.ratios(context[0].astype(np.float32) / 127, np.zeros(6), pix[:per], unit[:per])
     assert r.shape == (per,) and np.all((r >= mod.RATIO_RANGE[0]) & (r <= mod.RATIO_RANGE[1]))
+
+
+def test_the_cnn_scalars_are_in_the_node_goal_frame(mod):
+    """Turning the whole scene about the robot leaves a node's scalars unchanged; they hold no absolute position."""
+    size = 128
+    pix = np.array([[80.0, 64.0]], np.float32)  # 16 px east of the robot, the goal due north of the node
+    unit = np.array([[0.0, -1.0]], np.float32)
+    goal = np.array([[0.1, -0.4, 0.0, -1.0, 0.3, 1.0]], np.float32)
+    base = mod.goal_frame_scalars({"node_pix": pix, "node_dir": unit, "node_goal": goal}, size)
+    turned = mod.goal_frame_scalars({"node_pix": np.array([[64.0, 48.0]], np.float32),  # 90 degrees about the robot
+                                     "node_dir": np.array([[-1.0, 0.0]], np.float32), "node_goal": goal}, size)
+    np.testing.assert_allclose(base, turned, atol=1e-6)
+    np.testing.assert_allclose(base[0], [0.3, 1.0, 0.0, -0.25], atol=1e-6)  # the robot lies beside the node
+    # ... on the side where the crop shows it: a wall on the robot's pixel sits 16 crop rows above the node's
+    context = np.zeros((1, size, size), np.int8)
+    context[0, 64, 64] = -127
+    crop = mod.goal_frame_crops(context, np.zeros(1, np.int64), pix, unit).numpy()[0, 0]
+    node_row, node_col = mod.CROP_PX // 2, int(mod.CROP_PX * mod.CROP_BEHIND)
+    assert crop[node_row + int(base[0, 3] * size / 2), node_col - 1] == pytest.approx(-1.0)
