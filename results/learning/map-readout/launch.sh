@@ -1,6 +1,6 @@
 #!/bin/bash
 # session 10: the readout planners on 90 episodes spread over each test list (benchmarks/learning/map_readout_planner.py);
-# stopped after dungeon_test to leave the CPU to the seed runs, so procedural_test has no result
+# stopped after dungeon_test to leave the CPU to the seed runs; procedural_test ran in session 11 (launch-s11.sh)
 cd /work/main
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 for list in dungeon_test procedural_test; do
