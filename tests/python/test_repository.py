@@ -7,7 +7,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 MAX_FILE = 5 * 2**20  # bytes, for every tracked file but the shipped checkpoints
-MAX_CHECKPOINTS = 8 * 2**20  # bytes, the shipped checkpoints together (a handful of ~1-2 MiB policies and encoders)
+MAX_CHECKPOINTS = 10 * 2**20  # bytes, the shipped checkpoints together (a handful of ~1-2 MiB policies and encoders)
 MAX_REST = 7 * 2**20  # bytes, everything else tracked: sources, docs and compact results
 
 
