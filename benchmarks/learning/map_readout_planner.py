@@ -83,7 +83,41 @@ def r_squared(y: np.ndarray, pred: np.ndarray) -> float:
     return float(1.0 - np.sum((y - pred) ** 2) / max(np.sum((y - y.mean()) ** 2), 1e-12))
 
 
-class Readout:
+def probe_split(data: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Per node: ``(test, inner)``, the probe's test maps (`macronav probe`'s split) and a fifth of its training
+    maps, on which a readout's ridge weight or stopping point is chosen; it is fitted on the rest."""
+    from macronav.ssl.probe import split_groups  # noqa: PLC0415
+
+    groups = data["group"][data["node_sample"]]
+    test = split_groups(data["group"], seed=0)[data["node_sample"]]
+    return test, np.isin(groups, np.unique(groups[~test])[::5]) & ~test
+
+
+class FittedReadout:
+    """What both readouts share: ``r`` of candidate nodes at decision time from the fitted ``log r``
+    (:meth:`log_ratios`, implemented by each)."""
+
+    size: int
+    px_per_m: float
+
+    def log_ratios(self, rows: dict, contexts: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    @torch.no_grad()
+    def ratios(self, context: np.ndarray, goal: np.ndarray, pix: np.ndarray, unit: np.ndarray) -> np.ndarray:
+        """Estimated ``r`` of nodes at context pixels ``pix`` (col, row), with unit vectors ``unit`` to the goal,
+        for one context image ``(S, S)`` in [-1, 1] and its goal token."""
+        from macronav.ssl import data as D  # noqa: PLC0415
+
+        if context.shape[-1] != self.size:
+            raise ValueError(f"the probe data has {self.size} px contexts, the environment {context.shape[-1]} px")
+        rows = {"node_sample": np.zeros(len(pix), np.int64), "node_pix": pix.astype(np.float32),
+                "node_dir": unit.astype(np.float32), "px_per_m": np.array(self.px_per_m),
+                "node_goal": np.repeat(goal[None].astype(np.float32), len(pix), axis=0)}
+        return np.exp(np.clip(self.log_ratios(rows, D.quantize(context)[None]), *np.log(RATIO_RANGE)))
+
+
+class Readout(FittedReadout):
     """``log r`` from an encoder's tokens (``spec``: ``ssl:PATH``, ``vit-scratch``, ``none`` = raw pixels) or, with
     ``spec=None``, from the no-map inputs alone; fitted on the probe data's training maps."""
 
@@ -98,9 +132,7 @@ class Readout:
         self.patch = 8 if self.encoder is None else self.encoder.patch_size
         x = self.features(data, data["context"])
         y = log_ratio(data["node_ratio"])
-        groups = data["group"][data["node_sample"]]
-        test = P.split_groups(data["group"], seed=0)[data["node_sample"]]
-        inner = np.isin(groups, np.unique(groups[~test])[::5]) & ~test  # a fifth of the training maps
+        test, inner = probe_split(data)
         scores = {}
         for weight in RIDGE:
             model = fit_ridge(x[~test & ~inner], y[~test & ~inner], weight)
@@ -118,20 +150,8 @@ class Readout:
             probe = self.P.node_features(self.P.feature_map(self.encoder, contexts, self.patch), data, self.patch).numpy()
         return np.concatenate([probe, position(data, self.size)], axis=1).astype(np.float64)
 
-    def ratios(self, context: np.ndarray, goal: np.ndarray, pix: np.ndarray, unit: np.ndarray) -> np.ndarray:
-        """Estimated ``r`` of nodes at context pixels ``pix`` (col, row), with unit vectors ``unit`` to the goal,
-        for one context image ``(S, S)`` in [-1, 1] and its goal token."""
-        from macronav.ssl import data as D  # noqa: PLC0415
-
-        if context.shape[-1] != self.size:
-            raise ValueError(f"the probe data has {self.size} px contexts, the environment {context.shape[-1]} px")
-        ctx = D.quantize(context)[None]
-        rows = {"node_sample": np.zeros(len(pix), np.int64), "node_pix": pix.astype(np.float32),
-                "node_dir": unit.astype(np.float32), "px_per_m": np.array(self.px_per_m),
-                "node_goal": np.repeat(goal[None].astype(np.float32), len(pix), axis=0)}
-        with torch.no_grad():
-            x = self.features(rows, ctx)
-        return np.exp(np.clip(predict(self.model, x), *np.log(RATIO_RANGE)))
+    def log_ratios(self, rows: dict, contexts: np.ndarray) -> np.ndarray:
+        return predict(self.model, self.features(rows, contexts))
 
 
 CROP_PX = 64  # side of each crop of the CNN readout
@@ -149,18 +169,19 @@ def goal_frame_crops(contexts: np.ndarray, sample: np.ndarray, pix: np.ndarray, 
     from macronav.ssl import data as D  # noqa: PLC0415
 
     size = contexts.shape[-1]
-    axis = (np.arange(CROP_PX) + 0.5) - CROP_PX * np.array([[CROP_BEHIND], [0.5]])  # (2, C): along, across
+    centres = np.arange(CROP_PX) + 0.5
+    along = (centres - CROP_PX * CROP_BEHIND)[None, None, :, None]  # crop column j, ahead of the node
+    across = (centres - CROP_PX * 0.5)[None, :, None, None]  # crop row i, beside it
     out = []
     for lo in range(0, len(sample), batch):
-        u = unit[lo: lo + batch].astype(np.float64)
-        perp = np.stack([-u[:, 1], u[:, 0]], axis=1)
+        u = unit[lo: lo + batch].astype(np.float64)[:, None, None, :]
+        perp = np.stack([-u[..., 1], u[..., 0]], axis=-1)
+        ctx = torch.from_numpy(contexts[sample[lo: lo + batch]].astype(np.float32) / D.SCALE)[:, None]
         channels = []
         for scale in CROP_SCALES:
             # context px of crop pixel (row i, col j): pix + scale * (along_j * u + across_i * perp)
-            along, across = axis[0][None, None, :, None], axis[1][None, :, None, None]
-            pts = pix[lo: lo + batch, None, None, :] + scale * (along * u[:, None, None, :] + across * perp[:, None, None, :])
+            pts = pix[lo: lo + batch, None, None, :] + scale * (along * u + across * perp)
             grid = torch.from_numpy(pts / size * 2.0 - 1.0).float()  # (b, C, C, 2) as (x=col, y=row)
-            ctx = torch.from_numpy(contexts[sample[lo: lo + batch]].astype(np.float32) / D.SCALE)[:, None]
             value = F.grid_sample(ctx, grid, mode="bilinear", padding_mode="zeros", align_corners=False)
             channels += [value, value.abs()]
         out.append(torch.cat(channels, dim=1))
@@ -208,7 +229,7 @@ def mirrored(crops: torch.Tensor, scalars: torch.Tensor, flip: torch.Tensor) -> 
     return crops, scalars
 
 
-class CnnReadout:
+class CnnReadout(FittedReadout):
     """``log r`` from a CNN trained, supervised, on the probe data's training maps: the strongest readout of the map
     itself here, not limited by an encoder or a linear head. ``use_map=False`` zeroes the crops (the control: the
     same network on the no-map inputs). Trained with mirror augmentation, dropout and weight decay, and stopped
@@ -217,8 +238,6 @@ class CnnReadout:
 
     def __init__(self, data: dict, use_map: bool = True, epochs: int = 3, batch_size: int = 256, lr: float = 1e-4,
                  seed: int = 0, log=print) -> None:
-        from macronav.ssl import probe as P  # noqa: PLC0415
-
         torch.manual_seed(seed)
         self.use_map = use_map
         self.size = data["context"].shape[-1]
@@ -226,9 +245,7 @@ class CnnReadout:
         crops = self.crops(data, data["context"])
         scalars = torch.from_numpy(goal_frame_scalars(data, self.size))
         y = torch.from_numpy(log_ratio(data["node_ratio"])).float()
-        groups = data["group"][data["node_sample"]]
-        test = P.split_groups(data["group"], seed=0)[data["node_sample"]]
-        inner = np.isin(groups, np.unique(groups[~test])[::5]) & ~test
+        test, inner = probe_split(data)
         fit = np.flatnonzero(~test & ~inner)
         self.net = RatioNet()
         opt = torch.optim.AdamW(self.net.parameters(), lr=lr, weight_decay=1e-2)
@@ -266,20 +283,11 @@ class CnnReadout:
         return torch.cat([self.net(crops[lo: lo + 1024], scalars[lo: lo + 1024])
                           for lo in range(0, len(crops), 1024)]).numpy()
 
-    def ratios(self, context: np.ndarray, goal: np.ndarray, pix: np.ndarray, unit: np.ndarray) -> np.ndarray:
-        """As :meth:`Readout.ratios`."""
-        from macronav.ssl import data as D  # noqa: PLC0415
-
-        if context.shape[-1] != self.size:
-            raise ValueError(f"the probe data has {self.size} px contexts, the environment {context.shape[-1]} px")
-        rows = {"node_sample": np.zeros(len(pix), np.int64), "node_pix": pix.astype(np.float32),
-                "node_dir": unit.astype(np.float32), "node_goal": np.repeat(goal[None].astype(np.float32), len(pix), 0)}
-        scalars = torch.from_numpy(goal_frame_scalars(rows, self.size))
-        pred = self._predict(self.crops(rows, D.quantize(context)[None]), scalars)
-        return np.exp(np.clip(pred, *np.log(RATIO_RANGE)))
+    def log_ratios(self, rows: dict, contexts: np.ndarray) -> np.ndarray:
+        return self._predict(self.crops(rows, contexts), torch.from_numpy(goal_frame_scalars(rows, self.size)))
 
 
-def make_planner(kind: str, readout: Readout | None = None, excess: float = 0.0):
+def make_planner(kind: str, readout: FittedReadout | None = None, excess: float = 0.0):
     """The `optimistic` planner with ``kind``'s ratio on each candidate's belief cost (``readout`` for the fitted
     kinds, ``excess`` for ``dead-end-known``)."""
     from macronav.baselines.policies import OptimisticPolicy, _step_lengths  # noqa: PLC0415
@@ -344,7 +352,7 @@ def main(argv: list[str] | None = None) -> int:
     from macronav.evaluation.cli import _episode_source  # noqa: PLC0415
     from macronav.evaluation.metrics import markdown_table, spread_indices, summarize  # noqa: PLC0415
     from macronav.evaluation.runner import EvalOptions, run_episode, write_outputs  # noqa: PLC0415
-    from macronav.ssl.probe import load_probe_data, split_groups  # noqa: PLC0415
+    from macronav.ssl.probe import load_probe_data  # noqa: PLC0415
 
     torch.set_num_threads(1)
     try:
@@ -356,8 +364,7 @@ def main(argv: list[str] | None = None) -> int:
         if data["context"].shape[-1] != nav.context_size:
             parser.error(f"--data: {args.data} has {data['context'].shape[-1]} px contexts, {path}'s environment "
                          f"{nav.context_size} px: make the probe data with the same context")
-    train = ~split_groups(data["group"], seed=0)[data["node_sample"]]
-    excess = excess_ratio(data, train)
+    excess = excess_ratio(data, ~probe_split(data)[0])
     print(f"probe data: {len(data['node_ratio'])} nodes, {data['node_dead_end'].mean():.1%} dead ends, their mean "
           f"excess m = {excess:.3f}", flush=True)
     readouts, fitted = {}, {}
