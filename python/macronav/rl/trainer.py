@@ -15,6 +15,8 @@ Run folder layout (``--out RUN``):
 - ``final.pt``: policy-only checkpoint of the last weights.
 - ``train.csv`` (one row per round), ``validation.csv`` (one row per validation), ``tb/`` (TensorBoard:
   ``losses/*``, ``charts/*``, ``validation/*``), ``config.json``, ``commands.txt``.
+- ``.lock``: held by the process training in the folder (``macronav._runlock``); a second ``macronav train`` on the
+  same folder stops with an error instead of interleaving its files with the first's.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ import numpy as np
 import torch
 
 from macronav._atomic import atomic_write
+from macronav._runlock import RunLock
 from macronav.envs.config import PRIVILEGED_FEATURES
 from macronav.envs.episode import run_episode, spl_term
 from macronav.models.checkpoint import atomic_torch_save
@@ -442,6 +445,8 @@ class Trainer:
                 config.val_env, config.val_seeds = new_validation
         self.config = config
         self.out.mkdir(parents=True, exist_ok=True)
+        # one process per folder from here on: a second run would interleave checkpoints, logs and replay files
+        self._lock = RunLock(self.out)
         torch.set_num_threads(max(1, config.learner_threads))
         torch.manual_seed(config.seed)
         sizes = probe_env(config.env)
@@ -566,6 +571,7 @@ class Trainer:
         from tqdm import tqdm
 
         cfg, sac = self.config, self.config.sac
+        self._lock.acquire()  # held since __init__; again if an earlier run() released it
         writer = SummaryWriter(str(self.out / "tb"))
         round_log = CsvLog(self.out / "train.csv", ROUND_FIELDS)
         val_log = CsvLog(self.out / "validation.csv", VAL_FIELDS)
@@ -686,6 +692,7 @@ class Trainer:
             writer.close()
             round_log.close()
             val_log.close()
+            self._lock.release()
         summary["best_validation"] = {"sr": self.best[0], "spl": self.best[1]} if self.best[0] >= 0 else None
         return summary
 

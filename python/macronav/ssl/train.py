@@ -11,7 +11,8 @@ Speed (2 CPU cores): the next step's batch (int8 gather from memory-mapped shard
 batched numpy) is assembled in a background thread while the current step computes, and AdamW runs fused.
 
 Run folder: ``last.pt`` (atomic checkpoint), ``encoder.pt`` (encoder alone), ``train.csv`` and ``val.csv`` (logs),
-``tb/`` (TensorBoard), ``metrics.json`` (``{"fov", "spm", "mae"}`` validation MSE, beside ``"trivial"``: the MSE
+``tb/`` (TensorBoard), ``.lock`` (held while a process trains there: a second one stops with an error),
+``metrics.json`` (``{"fov", "spm", "mae"}`` validation MSE, beside ``"trivial"``: the MSE
 of predicting "all unknown" (0) on the same masks and maps, and ``"ratio"`` = MSE / trivial), ``summary.json``,
 ``figures/``.
 """
@@ -29,6 +30,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from macronav._runlock import RunLock
 from macronav.models.checkpoint import atomic_torch_save, read_checkpoint
 from macronav.models.encoder import ContextEncoder, PRESETS, encoder_from_payload, encoder_payload, save_encoder
 from macronav.ssl import augment
@@ -363,11 +365,15 @@ class Pretrainer:
 
     def run(self) -> dict[str, float]:
         """Train to ``config.steps`` (or ``max_minutes``), checkpointing and logging; returns the final validation."""
+        self.out.mkdir(parents=True, exist_ok=True)
+        with RunLock(self.out):  # one process per folder: two would interleave checkpoints and logs
+            return self._run_locked()
+
+    def _run_locked(self) -> dict[str, float]:
         from torch.utils.tensorboard import SummaryWriter  # noqa: PLC0415
         from tqdm import tqdm  # noqa: PLC0415
 
         c = self.config
-        self.out.mkdir(parents=True, exist_ok=True)
         last = self.out / "last.pt"
         if c.resume and last.exists():
             self.load(last)
