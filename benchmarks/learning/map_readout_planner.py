@@ -93,6 +93,18 @@ def probe_split(data: dict) -> tuple[np.ndarray, np.ndarray]:
     return test, np.isin(groups, np.unique(groups[~test])[::5]) & ~test
 
 
+def fit_ridge_readout(x: np.ndarray, y: np.ndarray, test: np.ndarray, inner: np.ndarray,
+                      fit: np.ndarray | None = None, weights: tuple[float, ...] = RIDGE):
+    """A ridge readout of ``y`` from ``x`` (rows: nodes): the weight that scores best (R²) on the ``inner`` rows
+    when fitted on the ``fit`` rows (default: every row in neither ``test`` nor ``inner``), then refitted on
+    ``fit | inner``. Returns ``(weight, model, R² on the test rows)``."""
+    fit = ~test & ~inner if fit is None else fit & ~test & ~inner
+    scores = {w: r_squared(y[inner], predict(fit_ridge(x[fit], y[fit], w), x[inner])) for w in weights}
+    weight = max(scores, key=scores.get)
+    model = fit_ridge(x[fit | inner], y[fit | inner], weight)
+    return weight, model, r_squared(y[test], predict(model, x[test]))
+
+
 class FittedReadout:
     """What both readouts share: ``r`` of candidate nodes at decision time from the fitted ``log r``
     (:meth:`log_ratios`, implemented by each)."""
@@ -121,7 +133,8 @@ class Readout(FittedReadout):
     """``log r`` from an encoder's tokens (``spec``: ``ssl:PATH``, ``vit-scratch``, ``none`` = raw pixels) or, with
     ``spec=None``, from the no-map inputs alone; fitted on the probe data's training maps."""
 
-    def __init__(self, spec: str | None, data: dict, seed: int = 0) -> None:
+    def __init__(self, spec: str | None, data: dict, seed: int = 0, fit: bool = True) -> None:
+        """``fit=False``: load the encoder only (for :meth:`features`), fit nothing."""
         from macronav.ssl import probe as P  # noqa: PLC0415
 
         self.P = P
@@ -130,16 +143,9 @@ class Readout(FittedReadout):
         self.px_per_m = float(data["px_per_m"])
         self.encoder = None if spec is None else P.load_probe_encoder(spec, seed=seed)
         self.patch = 8 if self.encoder is None else self.encoder.patch_size
-        x = self.features(data, data["context"])
-        y = log_ratio(data["node_ratio"])
-        test, inner = probe_split(data)
-        scores = {}
-        for weight in RIDGE:
-            model = fit_ridge(x[~test & ~inner], y[~test & ~inner], weight)
-            scores[weight] = r_squared(y[inner], predict(model, x[inner]))
-        self.weight = max(scores, key=scores.get)
-        self.model = fit_ridge(x[~test], y[~test], self.weight)
-        self.r2 = r_squared(y[test], predict(self.model, x[test]))
+        if fit:
+            x = self.features(data, data["context"])
+            self.weight, self.model, self.r2 = fit_ridge_readout(x, log_ratio(data["node_ratio"]), *probe_split(data))
 
     def features(self, data: dict, contexts: np.ndarray) -> np.ndarray:
         """The probe's node features (map samples and goal token; the goal token alone without a map), then
@@ -237,16 +243,18 @@ class CnnReadout(FittedReadout):
     (it overfits the ~360 fitting maps within one or two epochs); R² on the test maps."""
 
     def __init__(self, data: dict, use_map: bool = True, epochs: int = 3, batch_size: int = 256, lr: float = 1e-4,
-                 seed: int = 0, log=print) -> None:
+                 seed: int = 0, log=print, fit: np.ndarray | None = None, crops: torch.Tensor | None = None) -> None:
+        """``fit``: the nodes to train on (default: every training map outside the inner fifth); ``crops``: this
+        readout's :meth:`crops` of ``data``, when the caller has them already."""
         torch.manual_seed(seed)
         self.use_map = use_map
         self.size = data["context"].shape[-1]
         self.px_per_m = float(data["px_per_m"])
-        crops = self.crops(data, data["context"])
+        crops = self.crops(data, data["context"]) if crops is None else crops
         scalars = torch.from_numpy(goal_frame_scalars(data, self.size))
         y = torch.from_numpy(log_ratio(data["node_ratio"])).float()
         test, inner = probe_split(data)
-        fit = np.flatnonzero(~test & ~inner)
+        fit = np.flatnonzero(~test & ~inner & (True if fit is None else fit))
         self.net = RatioNet()
         opt = torch.optim.AdamW(self.net.parameters(), lr=lr, weight_decay=1e-2)
         rng = np.random.default_rng(seed)
