@@ -1,7 +1,6 @@
 """benchmarks/learning/map_readout_planner.py: the optimistic planner with a ratio on each candidate's belief cost."""
 
 import csv
-import importlib.util
 import subprocess
 import sys
 from pathlib import Path
@@ -10,16 +9,15 @@ import numpy as np
 import pytest
 import torch
 
+from conftest import load_benchmark
+
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "benchmarks" / "learning" / "map_readout_planner.py"
 
 
 @pytest.fixture(scope="module")
 def mod():
-    spec = importlib.util.spec_from_file_location("map_readout_planner", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("learning/map_readout_planner.py")
 
 
 class ConstantReadout:

@@ -1,6 +1,5 @@
 """benchmarks/learning/readout_scaling.py: a readout's held-out R² against the number of probe maps it is fitted on."""
 
-import importlib.util
 import json
 import subprocess
 import sys
@@ -9,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import load_benchmark
 from test_map_readout_planner import synthetic_probe_data
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -17,10 +17,7 @@ SCRIPT = ROOT / "benchmarks" / "learning" / "readout_scaling.py"
 
 @pytest.fixture(scope="module")
 def mod():
-    spec = importlib.util.spec_from_file_location("readout_scaling", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("learning/readout_scaling.py")
 
 
 def probe_like(n_maps: int = 60, per_map: int = 3, nodes: int = 4) -> dict:
