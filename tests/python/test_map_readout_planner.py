@@ -106,7 +106,7 @@ def test_ridge_recovers_a_linear_target_and_r_squared_is_one_minus_the_unexplain
 def synthetic_probe_data(path: Path, n: int = 40, size: int = 128) -> None:
     rng = np.random.default_rng(0)
     nodes = 6 * n
-    np.savez(path, format=np.array("macronav-probe-data"),
+    np.savez(path, format=np.array("macronav-probe-data-2"),
              context=rng.integers(-100, 101, (n, size, size)).astype(np.int8),
              truth=rng.integers(-100, 101, (n, size, size)).astype(np.int8),
              group=np.arange(n) // 2, node_sample=np.repeat(np.arange(n), 6),

@@ -143,3 +143,30 @@ def test_run_probes_and_cli(probe_data, tmp_path):
             assert np.isnan(m["auc"]) or 0 <= m["auc"] <= 1
     with pytest.raises(ValueError, match="ssl:PATH, vit-scratch or none"):
         P.load_probe_encoder("resnet18")
+
+
+def test_probe_groups_are_maps_when_episodes_reuse_a_map(tmp_path):
+    """The plan reuses each held-out dungeon map for several episodes; their snapshots must share one group, so that
+    a split by group never puts one map on both sides (the first probe-data format grouped by episode)."""
+    from macronav import core
+    from macronav.maps import GridMap
+    from macronav.maps.files import write_dungeon
+
+    folder = tmp_path / "dungeon" / "train"
+    folder.mkdir(parents=True)
+    for i in range(1, 41):  # 40 maps: the last 2 are the held-out (val) ones
+        grid = core.generate_map(160, 120, D.TRAIN_SEED_BASE + i, "dungeon")
+        free = np.argwhere(grid == 0)[:, ::-1].astype(float)  # (x, y) cells
+        write_dungeon(folder / f"{i}.png", GridMap(grid), free[0] + 0.5, free[-1] + 0.5)
+    d = P.make_probe_data([str(tmp_path / "dungeon")], 24, TINY, seed=3, max_per_map=4)
+    assert len(d["context"]) == 24  # >= 6 episodes (at most 4 snapshots each) on the 2 val maps
+    assert len(np.unique(d["group"])) <= 2
+    saved = tmp_path / "probe.npz"
+    np.savez_compressed(saved, **d)
+    assert P.load_probe_data(saved)["group"].tolist() == d["group"].tolist()
+    old = {**d, "format": np.array("macronav-probe-data")}  # the first format: refused with the reason
+    np.savez_compressed(tmp_path / "old.npz", **old)
+    with pytest.raises(ValueError, match="groups are episodes"):
+        P.load_probe_data(tmp_path / "old.npz")
+    with pytest.raises(ValueError, match="not a regular file"):
+        P.load_probe_data(tmp_path)

@@ -45,7 +45,7 @@ import torch.nn.functional as F
 from macronav.models.checkpoint import sha256_file
 from macronav.ssl import data as D
 
-PROBE_FORMAT = "macronav-probe-data"
+PROBE_FORMAT = "macronav-probe-data-2"  # 2: ``group`` is the map; the first format's was the episode
 DEAD_END_FACTOR = 1.25
 LOOKAHEAD_M = (4.0, 12.0, 24.0)
 PROBES = ("completion", "completion_all", "dead_end")
@@ -77,6 +77,9 @@ def make_probe_data(sources: list[str], n_samples: int, config: D.DataConfig, se
     jobs = D.plan_jobs(sources, -(-n_samples * config.samples_per_map // max(1, min(max_per_map, config.samples_per_map))),
                        "val", config, seed)
     s = config.size
+    # A snapshot's group is its map (dungeon file or procedural seed), not its episode: the plan reuses each of the
+    # ~100 held-out dungeon maps for several episodes, and a split by episode would put one map on both sides.
+    map_ids = {ref: i for i, ref in enumerate(sorted({(job.kind, job.ref) for job in jobs}))}
     ctx, truth, group = [], [], []
     node_rows: list[tuple] = []
     for gi, job in enumerate(jobs):
@@ -87,7 +90,7 @@ def make_probe_data(sources: list[str], n_samples: int, config: D.DataConfig, se
         last = [None]
         first = len(ctx)
 
-        def visit(env, obs, step, gi=gi, rng=rng, cost=cost, last=last, first=first):
+        def visit(env, obs, step, job=job, rng=rng, cost=cost, last=last, first=first):
             if len(ctx) >= n_samples or len(ctx) - first >= max_per_map:
                 return
             robot = env.robot_xy
@@ -99,7 +102,7 @@ def make_probe_data(sources: list[str], n_samples: int, config: D.DataConfig, se
             k = len(ctx)
             ctx.append(D.quantize(obs["context"][0]))
             truth.append(D.quantize(core.render_context(env.truth, robot, context_window_cells(env), s)))
-            group.append(gi)
+            group.append(map_ids[job.kind, job.ref])
             mask = np.asarray(obs["action_mask"], dtype=bool).copy()
             mask[0] = False
             slots = np.flatnonzero(mask)
@@ -135,9 +138,16 @@ def make_probe_data(sources: list[str], n_samples: int, config: D.DataConfig, se
 
 
 def load_probe_data(path: str | Path) -> dict[str, np.ndarray]:
+    if not Path(path).is_file():
+        raise ValueError(f"{path}: not a regular file (write probe data with `macronav probe --make-data N`)")
     with np.load(path, allow_pickle=False) as f:
         data = {k: f[k] for k in f.files}
-    if str(data.get("format")) != PROBE_FORMAT:
+    found = str(data.get("format"))
+    if found == "macronav-probe-data":
+        raise ValueError(f"{path}: probe data of the first format, whose groups are episodes, not maps (a held-out "
+                         "dungeon map can then be on both sides of the train/test split): remake it with "
+                         "`macronav probe --make-data N`")
+    if found != PROBE_FORMAT:
         raise ValueError(f"{path}: not a {PROBE_FORMAT} file (write one with `macronav probe --make-data N`)")
     return data
 
