@@ -29,3 +29,13 @@ S=$D/readout_scaling.py
 [ -f $D/scaling-cnn.json ] || nice -n 5 $PY $S --data $D/probe-data.npz --encoder checkpoints/encoder-small.pt \
   --kinds nomap --cnn --fractions 0.25,0.5,1 --repeats 2 --out $D/scaling-cnn.json
 echo done-probe2
+# then the planners with readouts fitted on the corrected split (the CNN first: its fit is the cost, its planner cheap)
+P=$D/map_readout_planner.py
+for k in ratio-cnn ratio-ssl; do
+  [ -f runs/map-readout-v2/summary-procedural_test-$k.json ] && continue
+  nice -n 5 $PY $P --data $D/probe-data.npz --encoder checkpoints/encoder-small.pt \
+    --episodes benchmarks/episodes/dungeon_test.json benchmarks/episodes/procedural_test.json --spread 90 \
+    --planners $k --out runs/map-readout-v2
+  for l in dungeon_test procedural_test; do cp runs/map-readout-v2/summary-$l.json runs/map-readout-v2/summary-$l-$k.json; done
+done
+echo done-probe2-planners
