@@ -10,7 +10,7 @@ PACKAGE = Path(__file__).resolve().parents[2] / "python" / "macronav"
 # ("__init__": the version and the Gymnasium registration by string) stays at the bottom, since every import of a
 # submodule runs it first.
 LAYERS = [
-    {"__init__", "_core", "core", "seeds", "_atomic", "config_cli"},
+    {"__init__", "_core", "core", "seeds", "_atomic", "_runlock", "config_cli"},
     {"maps"},
     {"envs"},
     {"baselines"},
