@@ -35,13 +35,18 @@ RIDGE_KINDS = {"ssl": "ssl", "scratch": "vit-scratch", "pixels": "none", "nomap"
 FRACTIONS = (0.125, 0.25, 0.5, 1.0)
 
 
+def maps_drawn(fraction: float, n_fitting: int) -> int:
+    """How many of the ``n_fitting`` fitting maps a draw at ``fraction`` takes (at least one)."""
+    return max(1, int(round(fraction * n_fitting)))
+
+
 def map_subsets(data: dict, fraction: float, repeats: int, seed: int) -> list[np.ndarray]:
-    """Node masks, one per draw: the nodes of ``round(fraction * n)`` of the ``n`` fitting maps (the training maps
-    outside the inner fifth), drawn without replacement; one draw (all of them) at fraction 1."""
+    """Node masks, one per draw: the nodes of :func:`maps_drawn` of the fitting maps (the training maps outside the
+    inner fifth), drawn without replacement; one draw (all of them) at fraction 1."""
     test, inner = M.probe_split(data)
     groups = data["group"][data["node_sample"]]
     fitting = np.unique(groups[~test & ~inner])
-    k = max(1, int(round(fraction * len(fitting))))
+    k = maps_drawn(fraction, len(fitting))
     draws = 1 if k == len(fitting) else repeats
     out = []
     for r in range(draws):
@@ -103,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
         for f in fractions:
             for mask in subsets[f]:
                 weight, _, r2 = M.fit_ridge_readout(x, y, test, inner, fit=mask, weights=RIDGE_WIDE)
-                rows.append({"fraction": f, "maps": int(round(f * n_maps)) if f < 1 else n_maps, "r2": r2,
+                rows.append({"fraction": f, "maps": maps_drawn(f, n_maps), "r2": r2,
                              "chosen": weight})
         results["readouts"][kind] = {"rows": rows, "seconds": round(time.perf_counter() - t0, 1)}
         print(f"{kind}: " + "; ".join(f"{r['maps']} maps R² {r['r2']:.3f} (ridge {r['chosen']:g})" for r in rows),
@@ -116,14 +121,14 @@ def main(argv: list[str] | None = None) -> int:
             for mask in subsets[f]:
                 cnn = M.CnnReadout(data, epochs=args.cnn_epochs, seed=args.seed, fit=mask, crops=crops,
                                    log=lambda line: None)
-                rows.append({"fraction": f, "maps": int(round(f * n_maps)) if f < 1 else n_maps, "r2": cnn.r2,
+                rows.append({"fraction": f, "maps": maps_drawn(f, n_maps), "r2": cnn.r2,
                              "chosen": cnn.epoch})
                 print(f"cnn: {rows[-1]['maps']} maps R² {cnn.r2:.3f} (epoch {cnn.epoch:.2f})", flush=True)
         results["readouts"]["cnn"] = {"rows": rows, "seconds": round(time.perf_counter() - t0, 1)}
 
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(results, indent=2))
-    maps = [int(round(f * n_maps)) if f < 1 else n_maps for f in fractions]
+    maps = [maps_drawn(f, n_maps) for f in fractions]
     print(f"\nR² of log r on the probe's test maps, by fitting maps (mean [min, max] over {args.repeats} draws; "
           "chosen ridge weights or CNN epochs in brackets)\n")
     print("| readout | " + " | ".join(f"{m} maps" for m in maps) + " |")

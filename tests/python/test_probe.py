@@ -164,7 +164,7 @@ def test_probe_groups_are_maps_when_episodes_reuse_a_map(tmp_path):
     saved = tmp_path / "probe.npz"
     np.savez_compressed(saved, **d)
     assert P.load_probe_data(saved)["group"].tolist() == d["group"].tolist()
-    old = {**d, "format": np.array("macronav-probe-data")}  # the first format: refused with the reason
+    old = {**d, "format": np.array(P.FIRST_PROBE_FORMAT)}  # the first format: refused with the reason
     np.savez_compressed(tmp_path / "old.npz", **old)
     with pytest.raises(ValueError, match="groups are episodes"):
         P.load_probe_data(tmp_path / "old.npz")

@@ -45,7 +45,8 @@ import torch.nn.functional as F
 from macronav.models.checkpoint import sha256_file
 from macronav.ssl import data as D
 
-PROBE_FORMAT = "macronav-probe-data-2"  # 2: ``group`` is the map; the first format's was the episode
+PROBE_FORMAT = "macronav-probe-data-2"  # 2: ``group`` is the map
+FIRST_PROBE_FORMAT = "macronav-probe-data"  # ``group`` was the episode: refused
 DEAD_END_FACTOR = 1.25
 LOOKAHEAD_M = (4.0, 12.0, 24.0)
 PROBES = ("completion", "completion_all", "dead_end")
@@ -143,7 +144,7 @@ def load_probe_data(path: str | Path) -> dict[str, np.ndarray]:
     with np.load(path, allow_pickle=False) as f:
         data = {k: f[k] for k in f.files}
     found = str(data.get("format"))
-    if found == "macronav-probe-data":
+    if found == FIRST_PROBE_FORMAT:
         raise ValueError(f"{path}: probe data of the first format, whose groups are episodes, not maps (a held-out "
                          "dungeon map can then be on both sides of the train/test split): remake it with "
                          "`macronav probe --make-data N`")
