@@ -312,6 +312,62 @@ def test_seed_table_groups_folders_by_label(tmp_path, capsys):
     assert "--seeds needs --labels" in capsys.readouterr().err
 
 
+def test_seed_table_reads_compact_summaries_like_the_episodes(tmp_path, capsys):
+    import json
+
+    from macronav.evaluation import report
+    from macronav.evaluation.metrics import summarize
+
+    rows_by_seed = {
+        "a0": [["e1", "easy", 1, 10.0, 10.0, 3], ["h1", "hard", 1, 12.0, 10.0, 3], ["h2", "hard", 0, 20.0, 10.0, 3]],
+        "a1": [["e1", "easy", 1, 11.0, 10.0, 3], ["h1", "hard", 1, 10.0, 10.0, 3], ["h2", "hard", 1, 25.0, 10.0, 3]],
+        "b0": [["e1", "easy", 0, 10.0, 10.0, 3], ["h1", "hard", 1, 10.0, 10.0, 3], ["h2", "hard", 0, 20.0, 10.0, 3]],
+    }
+    full, compact = [], []
+    for name, rows in rows_by_seed.items():
+        _write_episodes_csv(tmp_path / "full" / name, rows)
+        full.append(tmp_path / "full" / name)
+        # the compact copy: summary.json alone, as macronav eval writes it
+        (tmp_path / "compact" / name).mkdir(parents=True)
+        summary = summarize(report.read_results(tmp_path / "full" / name))
+        (tmp_path / "compact" / name / "summary.json").write_text(json.dumps(summary))
+        compact.append(tmp_path / "compact" / name)
+        assert report.read_summary(compact[-1]) == summary
+    labels = ["A", "A", "B"]
+    assert report.seed_table(compact, labels, paired=True) == report.seed_table(full, labels, paired=True)
+    assert report.main([str(f) for f in compact] + ["--labels", *labels, "--seeds", "--paired"]) == 0
+    assert "| B − A |" in capsys.readouterr().out
+
+    # relabelling needs the episodes; a folder with neither file, or a hostile summary, is one clear error
+    with pytest.raises(ValueError, match="keeps only summary.json"):
+        report.read_summary(compact[0], {"h1": "easy"})
+    with pytest.raises(FileNotFoundError, match="neither episodes.csv nor summary.json"):
+        report.read_summary(tmp_path)
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    good = json.loads((compact[0] / "summary.json").read_text())
+    cases = {
+        "not JSON": b"{",
+        "expected an object": b"[1, 2]",
+        "'medium' is missing": json.dumps({k: v for k, v in good.items() if k != "medium"}).encode(),
+        "sr must be a fraction": json.dumps({**good, "hard": {"sr": 1.5, "spl": 0.5, "n": 2}}).encode(),
+        "spl must be a fraction": json.dumps({**good, "all": {"sr": 1.0, "spl": float("nan"), "n": 3}}).encode(),
+        "n must be a non-negative integer": json.dumps({**good, "easy": {"sr": 1.0, "spl": 1.0, "n": -1}}).encode(),
+        "more than a summary.json": b" " * (report.SUMMARY_MAX_BYTES + 1),
+    }
+    for message, content in cases.items():
+        (bad / "summary.json").write_bytes(content)
+        with pytest.raises(ValueError, match=message):
+            report.read_summary(bad)
+    (bad / "summary.json").unlink()
+    (bad / "summary.json").symlink_to(compact[0] / "summary.json")
+    with pytest.raises(ValueError, match="regular file"):
+        report.read_summary(bad)
+    assert report.main([str(bad), str(compact[0]), "--labels", "A", "A", "--seeds"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("macronav: error:") and err.count("\n") == 1
+
+
 def test_spread_indices_cover_the_list_evenly():
     from macronav.evaluation.metrics import spread_indices
 

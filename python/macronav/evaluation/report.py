@@ -17,13 +17,19 @@ difficulty cancels).
 
 ``--seeds`` treats folders that share a label as seeds of one arm (one training run each): per level, the mean SR /
 SPL over the seeds with a 95 % Student-t interval over them (the seed is the unit, not the episode), and with
-``--paired`` each arm's difference to the first arm with a Welch interval over the seeds.
+``--paired`` each arm's difference to the first arm with a Welch interval over the seeds. It needs only each
+folder's per-level figures, so a folder that keeps ``summary.json`` without ``episodes.csv`` (the compact copies
+under ``results/``) counts as a seed too; ``--levels-from`` then needs the episodes and refuses it.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import json
+import math
+import os
+import stat
 import sys
 from pathlib import Path
 
@@ -53,6 +59,63 @@ def read_results(folder: Path, levels: dict[str, str] | None = None) -> list[Epi
         ]
     except (KeyError, TypeError, ValueError) as exc:
         raise ValueError(f"{path}: not an episodes.csv written by macronav eval ({type(exc).__name__}: {exc})") from None
+
+
+SUMMARY_MAX_BYTES = 64 * 1024  # a summary.json is a few hundred bytes; bound what a stranger's file may make us read
+
+
+def read_summary(folder: Path, levels: dict[str, str] | None = None) -> dict[str, dict[str, float | int | None]]:
+    """The per-level SR / SPL of one ``macronav eval`` folder, as :func:`summarize` gives them.
+
+    From ``episodes.csv`` when the folder has it; otherwise from its ``summary.json`` (a regular file of at most
+    ``SUMMARY_MAX_BYTES``, every level with ``sr`` and ``spl`` in [0, 1], or null with ``n = 0``). Relabelling by
+    ``levels`` needs the episodes. FileNotFoundError with neither file; ValueError naming the file otherwise."""
+    folder = Path(folder)
+    if (folder / "episodes.csv").exists():
+        return summarize(read_results(folder, levels))
+    path = folder / "summary.json"
+    if not path.exists():
+        raise FileNotFoundError(f"{folder}: holds neither episodes.csv nor summary.json (not a macronav eval --out folder)")
+    if levels is not None:
+        raise ValueError(f"{folder}: --levels-from relabels episodes, and this folder keeps only summary.json")
+    flags = os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0)
+    try:
+        fd = os.open(path, flags)
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot be opened as a regular file ({exc.strerror})") from None
+    with os.fdopen(fd, "rb") as f:
+        info = os.fstat(f.fileno())
+        if not stat.S_ISREG(info.st_mode):
+            raise ValueError(f"{path}: not a regular file")
+        if info.st_size > SUMMARY_MAX_BYTES:
+            raise ValueError(f"{path}: {info.st_size} bytes, more than a summary.json's {SUMMARY_MAX_BYTES}")
+        raw = f.read(SUMMARY_MAX_BYTES + 1)
+    try:
+        data = json.loads(raw)
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{path}: not JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: not a summary.json written by macronav eval (expected an object of levels)")
+    out: dict[str, dict[str, float | int | None]] = {}
+    for level in (*LEVELS, "all"):
+        row = data.get(level)
+        if not isinstance(row, dict):
+            raise ValueError(f"{path}: level '{level}' is missing or not an object")
+        n = row.get("n")
+        if not isinstance(n, int) or isinstance(n, bool) or n < 0:
+            raise ValueError(f"{path}: level '{level}': n must be a non-negative integer, got {n!r}")
+        cell: dict[str, float | int | None] = {"n": n}
+        for key in ("sr", "spl"):
+            value = row.get(key)
+            if n == 0 and value is None:
+                cell[key] = None
+                continue
+            if (not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value)
+                    or not 0.0 <= value <= 1.0):
+                raise ValueError(f"{path}: level '{level}': {key} must be a fraction in [0, 1], got {value!r}")
+            cell[key] = float(value)
+        out[level] = cell
+    return out
 
 
 def _cell(row: dict) -> str:
@@ -185,7 +248,7 @@ def seed_table(folders: list[Path], labels: list[str], levels: dict[str, str] | 
     95 % t-interval over them; with ``paired``, each later arm minus the first with a Welch interval."""
     arms: dict[str, list[dict]] = {}
     for folder, label in zip(folders, labels):
-        arms.setdefault(label, []).append(summarize(read_results(folder, levels)))
+        arms.setdefault(label, []).append(read_summary(folder, levels))
     names = (*LEVELS, "all")
     lines = ["Mean over seeds, SR / SPL in %, with a 95 % t-interval over the seeds (none with one seed)", "",
              "| arm | seeds | " + " | ".join(names) + " |", "|---|---:|" + "---|" * len(names)]
