@@ -40,6 +40,7 @@ INT_MINIMUMS: dict[str, dict[str, int]] = {
     "pretrain": {"steps": 1, "batch_size": 1, "warmup_steps": 0, "threads": 0, "val_every": 0, "ckpt_every": 0,
                  "val_samples": 1, "seed": 0},
     "diagnose": {"limit": 0, "seed": 0},
+    "export": {"check": 0},
     "train": {"total_steps": 1, "workers": 0, "envs_per_worker": 1, "steps_per_round": 1, "val_episodes": 0,
               "eval_every": 0, "checkpoint_every": 0, "learner_threads": 1, "batch_size": 1, "seq_len": 1,
               "burn_in": 0, "n_step": 1, "replay_capacity": 1, "learning_starts": 0, "token_pool": 1,

@@ -255,7 +255,20 @@ def test_export_cli(tmp_path, capsys):
     assert main(["export", "--policy", f"checkpoint:{CHECKPOINT}", "--out", str(tmp_path), "--check", "5"]) == 0
     assert (tmp_path / MANIFEST).is_file()
     assert "greedy actions equal: True" in capsys.readouterr().out
-    assert main(["export", "--policy", "optimistic", "--out", str(tmp_path / "x")]) == 2
+    capsys.readouterr()
+    # each input error: one line on stderr, exit 2, nothing written
+    for argv, message in [
+        (["--policy", "optimistic"], "--policy must be checkpoint:PATH"),
+        (["--policy", f"checkpoint:{CHECKPOINT}", "--opset", "3"], "--opset must be an integer in 18.."),
+        (["--policy", f"checkpoint:{CHECKPOINT}", "--check", "-1"], "--check must be >= 0"),
+        (["--policy", "checkpoint:/dev/null"], "not a regular file"),
+        (["--policy", f"checkpoint:{tmp_path / 'missing.pt'}"], "missing.pt"),
+    ]:
+        assert main(["export", *argv, "--out", str(tmp_path / "x")]) == 2
+        captured = capsys.readouterr()
+        assert captured.out == "" and captured.err.startswith("macronav: error:") and message in captured.err
+        assert captured.err.count("\n") == 1
+    assert not (tmp_path / "x" / MANIFEST).exists()
 
 
 def test_bench_decide_smoke(capsys):

@@ -254,14 +254,13 @@ def test_ros_cli_runs_the_node(tmp_path):
 
 
 def test_ros_cli_without_ros_says_what_to_install(monkeypatch, capsys):
-    import argparse
-
+    from macronav.cli import main
     from macronav.deploy import ros_node
 
     monkeypatch.setattr(ros_node, "_ros_available", lambda: False)
-    args = argparse.Namespace(policy="optimistic", params=None, name="macronav", duration=0.0)
-    assert ros_node.run(args) == 2
-    assert "macronav[ros]" in capsys.readouterr().out
+    assert main(["ros", "--policy", "optimistic"]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and captured.err.startswith("macronav: error:") and "macronav[ros]" in captured.err
 
 
 def test_pose_topic_and_fixed_rate(ros, exported):

@@ -33,6 +33,7 @@ MANIFEST = "macronav-policy.json"
 ONNX_FILE = "macronav-policy.onnx"
 FORMAT = "macronav-policy-onnx-v1"
 OPSET = 18
+MIN_OPSET = 18  # torch's exporter writes opset 18 natively; lower ones go through onnx's converter, which fails here
 STATE_INPUTS = ("state_h", "state_c")
 STATE_OUTPUTS = ("state_h_out", "state_c_out")
 # NavConfig fields the observation builder reads beyond macronav.envs.config.OBSERVATION_FIELDS.
@@ -123,13 +124,18 @@ def torch_inputs(obs: dict[str, np.ndarray], fields: list[str]) -> list[Any]:
 
 def export_model(model: Any, nav_config: Any, out_dir: str | Path, *, encoder_label: str = "",
                  source: str | Path | None = None, opset: int = OPSET) -> dict[str, Any]:
-    """Export ``model`` (a ``PolicyModel``) for observations of ``nav_config``; returns the manifest written."""
+    """Export ``model`` (a ``PolicyModel``) for observations of ``nav_config``; returns the manifest written.
+
+    ValueError for an opset outside ``MIN_OPSET`` .. onnx's newest, or when the graph written is not of that opset."""
     import onnx  # noqa: PLC0415
     import torch  # noqa: PLC0415
 
     from macronav.envs.config import GOAL_FEATURES, NODE_FEATURE_SETS  # noqa: PLC0415
     from macronav.models.checkpoint import sha256_file  # noqa: PLC0415
 
+    newest = onnx.defs.onnx_opset_version()
+    if isinstance(opset, bool) or not isinstance(opset, int) or not MIN_OPSET <= opset <= newest:
+        raise ValueError(f"--opset must be an integer in {MIN_OPSET}..{newest} (this onnx's newest), got {opset!r}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     model = model.eval()
@@ -149,6 +155,9 @@ def export_model(model: Any, nav_config: Any, out_dir: str | Path, *, encoder_la
                           optimize=True, verify=False, verbose=False)
     graph = onnx.load(str(out / ONNX_FILE))
     onnx.checker.check_model(graph)
+    written = [o.version for o in graph.opset_import if o.domain in ("", "ai.onnx")]
+    if written != [opset]:  # the manifest must name the opset the graph really has
+        raise ValueError(f"the exporter wrote opset {written}, not the requested {opset}")
     kept = {i.name for i in graph.graph.input}
     np_dtype = {torch.float32: "float32", torch.bool: "bool", torch.int64: "int64"}
     specs = [{"name": n, "shape": list(t.shape), "dtype": np_dtype[t.dtype], "used": n in kept}
@@ -216,16 +225,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Input errors raise ValueError or OSError, which ``macronav.cli`` prints as one line on stderr (exit 2)."""
     spec = args.policy
     if not spec.startswith("checkpoint:"):
-        print(f"error: --policy must be checkpoint:PATH, got {spec!r}")
-        return 2
+        raise ValueError(f"--policy must be checkpoint:PATH, got {spec!r}")
     path = spec.split(":", 1)[1]
-    try:
-        manifest = export_checkpoint(path, args.out, opset=args.opset)
-    except (ValueError, FileNotFoundError) as exc:
-        print(f"error: {exc}")
-        return 2
+    manifest = export_checkpoint(path, args.out, opset=args.opset)
     print(f"wrote {args.out / manifest['onnx']} and {args.out / MANIFEST} (opset {manifest['opset']}, "
           f"encoder: {manifest['encoder_label'] or 'none'})")
     if args.check > 0:

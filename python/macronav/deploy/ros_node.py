@@ -326,8 +326,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if not _ros_available():
-        print("error: macronav ros needs ROS 2 (rclpy and the message packages): pip install 'macronav[ros]'")
-        return 2
+        raise ImportError("macronav ros needs ROS 2 (rclpy and the message packages): pip install 'macronav[ros]'")
     import rclpy  # noqa: PLC0415
 
     params = load_params(args.params)
