@@ -362,6 +362,49 @@ def test_run_arms_planner_recipe_keeps_the_prior_and_gives_the_kl_only_to_sac(tm
         assert words[words.index("--prior-kind") + 1] == "optimistic"
 
 
+def test_eval_and_gather_scripts_evaluate_once_and_keep_only_the_compact_record(tmp_path):
+    """eval_run.sh runs the four evaluations once (a second call skips what exists); gather_run.sh copies the
+    compact record, thins train.csv to every 8th round plus the last, and leaves replay and resume files out."""
+    import subprocess
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    fake = tmp_path / "fake-macronav"  # writes what eval / diagnose would, and logs each call
+    fake.write_text('#!/bin/bash\necho "$1" >> "$CALLS"\nwhile [ $# -gt 0 ]; do [ "$1" = --out ] && out=$2; shift; '
+                    'done\nmkdir -p "$out"\nfor f in summary.json summary.md diagnose.json diagnose.md episodes.csv; '
+                    'do echo x > "$out/$f"; done\n')
+    fake.chmod(0o755)
+    runs = tmp_path / "runs"
+    run = runs / "rl-x-s0"
+    run.mkdir(parents=True)
+    for name in ("best.pt", "last.pt", "replay.npz", "commands.txt", "config.json", "validation.csv"):
+        (run / name).write_text(name)
+    (run / "train.csv").write_text("env_steps\n" + "".join(f"{i}\n" for i in range(1, 21)))
+    env = {"PATH": "/usr/bin:/bin", "RUNS": str(runs), "MACRONAV": str(fake), "CALLS": str(tmp_path / "calls")}
+    script = root / "benchmarks" / "learning"
+    for _ in range(2):
+        done = subprocess.run(["bash", str(script / "eval_run.sh"), "rl-x-s0", "x"], capture_output=True, text=True,
+                              timeout=60, env=env, cwd=tmp_path)
+        assert done.returncode == 0, done.stderr
+    assert (tmp_path / "calls").read_text().split() == ["eval", "eval", "diagnose", "diagnose"]
+    done = subprocess.run(["bash", str(script / "gather_run.sh"), "rl-x-s0", "x"], capture_output=True, text=True,
+                          timeout=60, env=env, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    kept = tmp_path / "results" / "learning" / "rl-x-s0"
+    files = sorted(str(f.relative_to(kept)) for f in kept.rglob("*") if f.is_file())
+    assert files == sorted(["best.pt", "commands.txt", "config.json", "validation.csv", "train-every8.csv",
+                            *(f"eval/best-{li}/summary.{e}" for li in ("dungeon_test", "procedural_test")
+                              for e in ("json", "md")),
+                            *(f"diagnose-{li}/diagnose.{e}" for li in ("dungeon_test", "procedural_test")
+                              for e in ("json", "md"))])
+    assert (kept / "train-every8.csv").read_text().split() == ["env_steps", "1", "9", "17", "20"]
+    for script_name, args in (("eval_run.sh", ["rl-missing", "x"]), ("gather_run.sh", ["rl-missing", "x"]),
+                              ("eval_run.sh", ["only-one"])):
+        done = subprocess.run(["bash", str(script / script_name), *args], capture_output=True, text=True, timeout=60,
+                              env=env, cwd=tmp_path)
+        assert done.returncode == 2 and done.stderr.startswith(f"{script_name}: ")
+
+
 def test_planner_prior_settings_are_checked_and_scaled_from_the_environment():
     from macronav.envs import NavConfig
     from macronav.rl.trainer import prior_step_scale

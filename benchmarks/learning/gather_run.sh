@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Copy the compact record of one finished training run into results/learning/RUN/: its commands, config, validation
+# log, every 8th logging round of train.csv (and the last), its best checkpoint (small: the policy's weights, so
+# that a later machine can evaluate it again), and the evaluations made by benchmarks/learning/eval_run.sh.
+# Replay files, resume states and event files stay out.
+#
+#   benchmarks/learning/gather_run.sh RUN NAME     # RUN under $RUNS (default runs/), NAME its evaluations' prefix
+set -euo pipefail
+usage="usage: gather_run.sh RUN NAME"
+[ $# -eq 2 ] || { echo "gather_run.sh: expected 2 arguments, got $#" >&2; echo "$usage" >&2; exit 2; }
+run=$1; name=$2; runs=${RUNS:-runs}
+src=$runs/$run; dst=results/learning/$run
+[ -f "$src/best.pt" ] || { echo "gather_run.sh: $src/best.pt: no such file" >&2; exit 2; }
+mkdir -p "$dst/eval"
+cp "$src/commands.txt" "$src/config.json" "$src/validation.csv" "$src/best.pt" "$dst/"
+awk -F, 'NR == 1 || (NR - 2) % 8 == 0 { print; last = NR } END { if (NR != last) print prev } { prev = $0 }' \
+  "$src/train.csv" > "$dst/train-every8.csv"
+for list in dungeon_test procedural_test; do
+  ev=$runs/evals/$name-$list
+  if [ -f "$ev/summary.json" ]; then
+    mkdir -p "$dst/eval/best-$list"
+    cp "$ev/summary.json" "$ev/summary.md" "$dst/eval/best-$list/"
+  fi
+  dg=$runs/evals/$name-diagnose-$list
+  if [ -f "$dg/diagnose.json" ]; then
+    mkdir -p "$dst/diagnose-$list"
+    cp "$dg/diagnose.json" "$dg/diagnose.md" "$dst/diagnose-$list/"
+  fi
+done
+echo "gathered $src into $dst"
