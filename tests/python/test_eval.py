@@ -368,6 +368,46 @@ def test_seed_table_reads_compact_summaries_like_the_episodes(tmp_path, capsys):
     assert err.startswith("macronav: error:") and err.count("\n") == 1
 
 
+def test_seed_tables_group_committed_run_folders_into_arms(tmp_path, capsys):
+    import json
+
+    from conftest import load_benchmark
+
+    seed_tables = load_benchmark("learning/seed_tables.py")
+
+    def summary(hard_spl):
+        row = {"sr": 1.0, "spl": 0.9, "n": 2}
+        return {"easy": row, "medium": row, "hard": {"sr": 1.0, "spl": hard_spl, "n": 2}, "all": row}
+
+    def put(run, folder, hard_spl):
+        path = tmp_path / run / "eval" / folder
+        path.mkdir(parents=True)
+        (path / "summary.json").write_text(json.dumps(summary(hard_spl)))
+
+    put("rl-ssl-frozen-extended-planner-oracle-s0", "best-50k-dungeon_test", 0.90)
+    put("rl-ssl-frozen-extended-planner-oracle-s0", "best-50k-blank-dungeon_test", 0.80)
+    put("rl-ssl-frozen-extended-planner-oracle-s1", "best-dungeon_test", 0.92)
+    put("rl-none-extended-planner-oracle-s3", "best-dungeon_test", 0.88)
+    put("rl-ppo-none-extended-planner-s0", "best-dungeon_test", 0.70)
+    put("rl-ppo-none-extended-planner-s0", "best-procedural_test", 0.60)
+    (tmp_path / "map-readout").mkdir()  # not a run folder: ignored
+    arms = seed_tables.find_seeds(tmp_path, "dungeon_test")
+    assert list(arms) == ["sac ssl-frozen extended-planner-oracle", "sac ssl-frozen extended-planner-oracle, map blanked",
+                          "ppo none extended-planner", "sac none extended-planner-oracle"]
+    assert [f.parent.parent.name[-2:] for f in arms["sac ssl-frozen extended-planner-oracle"]] == ["s0", "s1"]
+    assert list(seed_tables.find_seeds(tmp_path, "procedural_test")) == ["ppo none extended-planner"]
+    assert seed_tables.main(["--results", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    # the SSL arm's hard SPL: mean of 90 and 92; the PPO arm's difference to it: 70 - 91
+    assert "| sac ssl-frozen extended-planner-oracle | 2 |" in out and "/ 91.0 [" in out
+    assert "| ppo none extended-planner − sac ssl-frozen extended-planner-oracle |" in out and "/ -21.0 |" in out
+    put("rl-ssl-frozen-extended-planner-oracle-s1", "best-60k-dungeon_test", 0.91)  # two best evals of one seed
+    assert seed_tables.main(["--results", str(tmp_path)]) == 2
+    assert "2 evaluations count as" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        seed_tables.main(["--results", str(tmp_path), "--reference", "optimistic=no-pattern"])
+
+
 def test_spread_indices_cover_the_list_evenly():
     from macronav.evaluation.metrics import spread_indices
 
