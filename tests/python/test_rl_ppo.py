@@ -171,6 +171,79 @@ def test_no_probability_or_gradient_on_invalid_nodes():
     assert torch.all(torch.isfinite(out["total"]))
 
 
+def test_prior_kl_adds_the_kl_to_the_fixed_prior_on_real_steps_only():
+    """``prior_kl`` λ adds λ · KL(π || π₀) to PPO's loss, averaged over real steps (padding has no weight), with no
+    gradient on invalid nodes; the other terms are unchanged, and a strong KL pulls the policy toward the prior."""
+    from macronav.envs.config import NODE_FEATURE_SETS
+    from macronav.models.policy import masked_log_softmax
+    from macronav.rl.sac import obs_to_tensors
+
+    k, f_ext, p, t = 6, len(NODE_FEATURE_SETS["extended"]), 3, 4  # 3 segments, the longest of 4 steps
+    rng = np.random.default_rng(5)
+    action_mask = rng.random((p, t + 1, k)) < 0.6
+    action_mask[..., 0], action_mask[..., 1] = False, True
+    obs = {"nodes": rng.uniform(-0.5, 0.5, (p, t + 1, k, f_ext)).astype(np.float32),
+           "node_mask": np.ones((p, t + 1, k), bool), "action_mask": action_mask,
+           "adjacency": np.ones((p, t + 1, k, k), bool), "robot_index": np.zeros((p, t + 1), np.int64),
+           "goal": rng.uniform(-1, 1, (p, t + 1, 6)).astype(np.float32)}
+    valid = np.ones((p, t), bool)
+    valid[1, 2:], valid[2, 1:] = False, False  # padded segments
+    pc = policy_config("small", **TINY, prior_weight=4.0, prior_kind="optimistic", prior_step_scale=8.0)
+
+    def learner_with(kl: float) -> PPOLearner:
+        torch.manual_seed(0)
+        model = PolicyModel(pc, f_ext, k, 16, None)
+        return PPOLearner(model, SACConfig(gamma=0.9, reward_scale=0.5, prior_kl=kl), PPOConfig())
+
+    def batch_for(learner: PPOLearner) -> dict:
+        batch = {"obs": obs_to_tensors(obs), "action": torch.ones((p, t), dtype=torch.long),
+                 "valid": torch.as_tensor(valid), "advantage": torch.as_tensor(rng.standard_normal((p, t)),
+                                                                               dtype=torch.float32),
+                 "returns": torch.zeros((p, t)), "h0": torch.zeros((p, 16)), "c0": torch.zeros((p, 16))}
+        with torch.no_grad():
+            _, log_probs, _ = learner.evaluate(batch["obs"], learner._state(batch))
+        batch["old_log_prob"] = log_probs[:, :-1].gather(-1, batch["action"].unsqueeze(-1)).squeeze(-1)
+        return batch
+
+    plain_learner, learner = learner_with(0.0), learner_with(0.7)
+    batch = batch_for(learner)
+    plain, regularised = plain_learner.losses(batch), learner.losses(batch)
+    assert "prior_kl" not in plain
+    with torch.no_grad():
+        logits, _, _ = learner.evaluate(batch["obs"], learner._state(batch))
+    mask = batch["obs"]["action_mask"][:, :-1]
+    log_pi = masked_log_softmax(logits[:, :-1], mask)
+    log_prior = masked_log_softmax(4.0 * learner.policy.actor.prior_score(batch["obs"]["nodes"][:, :-1]), mask)
+    per_step = torch.where(mask, log_pi.exp() * (log_pi - log_prior), torch.zeros(())).sum(-1)  # by hand
+    kl = per_step[torch.as_tensor(valid)].mean()  # real steps only
+    torch.testing.assert_close(regularised["prior_kl"], kl, rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(regularised["total"], plain["total"] + 0.7 * kl, rtol=1e-5, atol=1e-6)
+    for key in ("actor", "critic", "entropy"):
+        torch.testing.assert_close(regularised[key], plain[key])
+    captured = {}
+    pointer = learner.policy.actor.pointer
+
+    def keep(h2, z_n, nodes):
+        out = pointer(h2, z_n, nodes)
+        out.retain_grad()
+        captured["logits"] = out
+        return out
+
+    learner.policy.actor.pointer = keep
+    learner.losses(batch)["prior_kl"].backward()
+    grad = captured["logits"].grad[:, :-1]
+    assert torch.count_nonzero(grad[~mask]) == 0 and torch.count_nonzero(grad[mask]) > 0
+    learner.policy.actor.pointer = pointer
+    strong = learner_with(50.0)
+    first = float(strong.losses(batch)["prior_kl"].detach())
+    for _ in range(20):
+        out = strong.losses(batch)
+        strong.opt.zero_grad()
+        out["total"].backward()
+        strong.opt.step()
+    assert float(strong.losses(batch)["prior_kl"].detach()) < 0.5 * first
+
+
 def test_detach_actor_keeps_the_policy_loss_off_the_trunk():
     learner = make_learner(detach_actor=True)
     worker, segments, _ = collect_segments(learner, rounds=1)

@@ -23,6 +23,10 @@
 - **Clipped objective.** ``L_clip = -mean min(ρ A, clip(ρ, 1-ε, 1+ε) A)`` with ``ρ = π(a|o) / π_old(a|o)``; the value
   loss is the mean squared error to ``R_t`` (no value clipping); the entropy bonus ``H`` is the mean entropy of the
   masked categorical over the valid candidates. All means run over the real (unpadded) steps.
+- **KL to the prior** (``SACConfig.prior_kl`` λ, ``--prior-kl``, as SAC's). With ``--prior-weight`` the initial
+  policy is the classical planner's, and the loss gains ``λ · mean KL(π || π₀)`` over the rollout's real steps,
+  ``π₀`` the prior at its initial weight: without it, PPO's first rollouts, whose advantages come from a value head
+  still near its initialisation, move the policy off the planner and it does not come back (session 7, 13).
 - **Masks.** Invalid candidates get probability exactly 0 (``masked_probs_and_log_probs``), so they carry neither
   probability nor gradient; padding steps (segments are padded to one length) have weight 0.
 """
@@ -37,7 +41,9 @@ import torch
 from torch import nn
 
 from macronav.models.policy import masked_probs_and_log_probs
-from macronav.rl.sac import PolicyModel, SACConfig, branch_tokens, obs_to_tensors, require_at_least
+from macronav.rl.sac import (
+    PolicyModel, SACConfig, branch_tokens, obs_to_tensors, prior_kl_divergence, require_at_least,
+)
 
 
 @dataclass
@@ -229,8 +235,15 @@ class PPOLearner:
         probs = probs * obs["action_mask"][:, :-1]
         entropy = ((-(probs * log_probs).sum(-1)) * weight).sum() / norm
         total = policy_loss + cfg.value_coef * value_loss - cfg.entropy_coef * entropy
-        return {"total": total, "actor": policy_loss, "critic": value_loss, "entropy": entropy, "approx_kl": kl,
-                "clip_fraction": clipped, "value_mean": ((values.detach() * weight).sum() / norm)}
+        out = {"actor": policy_loss, "critic": value_loss, "entropy": entropy, "approx_kl": kl,
+               "clip_fraction": clipped, "value_mean": ((values.detach() * weight).sum() / norm)}
+        if self.sac.prior_kl > 0:
+            mask = obs["action_mask"][:, :-1]
+            step_kl = prior_kl_divergence(self.policy.actor, obs["nodes"][:, :-1], mask, probs, log_probs)
+            prior_kl = (step_kl * weight).sum() / norm
+            total = total + self.sac.prior_kl * prior_kl
+            out["prior_kl"] = prior_kl
+        return {"total": total, **out}
 
     @staticmethod
     def select(batch: dict[str, Any], index: torch.Tensor) -> dict[str, Any]:
