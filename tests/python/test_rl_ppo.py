@@ -79,6 +79,22 @@ def collect_segments(learner: PPOLearner, rounds: int = 3, steps: int = 15, envs
     return worker, segments, episodes
 
 
+def keep_pointer_logits(learner: PPOLearner) -> dict:
+    """Wraps the learner's pointer head so that the next pass keeps its logits, with their gradient, in the dict
+    returned (key ``"logits"``)."""
+    captured = {}
+    pointer = learner.policy.actor.pointer
+
+    def keep(h2, z_n, nodes):
+        logits = pointer(h2, z_n, nodes)
+        logits.retain_grad()
+        captured["logits"] = logits
+        return logits
+
+    learner.policy.actor.pointer = keep
+    return captured
+
+
 def test_segments_cover_every_step_and_their_lstm_states_reproduce_the_behaviour_log_probs():
     learner = make_learner()
     worker, segments, episodes = collect_segments(learner)
@@ -151,16 +167,7 @@ def test_no_probability_or_gradient_on_invalid_nodes():
     learner = make_learner()
     worker, segments, _ = collect_segments(learner, rounds=1)
     batch = learner.prepare(pad_segments(segments, worker.fields))
-    captured = {}
-    pointer = learner.policy.actor.pointer
-
-    def keep(h2, z_n, nodes):
-        logits = pointer(h2, z_n, nodes)
-        logits.retain_grad()
-        captured["logits"] = logits
-        return logits
-
-    learner.policy.actor.pointer = keep
+    captured = keep_pointer_logits(learner)
     out = learner.losses(batch)
     out["total"].backward()
     grad, mask = captured["logits"].grad, batch["obs"]["action_mask"]
@@ -220,20 +227,10 @@ def test_prior_kl_adds_the_kl_to_the_fixed_prior_on_real_steps_only():
     torch.testing.assert_close(regularised["total"], plain["total"] + 0.7 * kl, rtol=1e-5, atol=1e-6)
     for key in ("actor", "critic", "entropy"):
         torch.testing.assert_close(regularised[key], plain[key])
-    captured = {}
-    pointer = learner.policy.actor.pointer
-
-    def keep(h2, z_n, nodes):
-        out = pointer(h2, z_n, nodes)
-        out.retain_grad()
-        captured["logits"] = out
-        return out
-
-    learner.policy.actor.pointer = keep
+    captured = keep_pointer_logits(learner)
     learner.losses(batch)["prior_kl"].backward()
     grad = captured["logits"].grad[:, :-1]
     assert torch.count_nonzero(grad[~mask]) == 0 and torch.count_nonzero(grad[mask]) > 0
-    learner.policy.actor.pointer = pointer
     strong = learner_with(50.0)
     first = float(strong.losses(batch)["prior_kl"].detach())
     for _ in range(20):
