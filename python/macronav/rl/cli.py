@@ -32,7 +32,7 @@ VALIDATION_SEED_BASE = 900_000
 RESUMABLE = ("total_steps", "backend", "workers", "learner_threads", "eval_every", "checkpoint_every", "device")
 # The SACConfig fields PPO reads (PPOConfig's docstring), the TrainConfig fields it ignores (TrainConfig.algo), and
 # SAC's temperature, which TD3 has none of.
-PPO_READS_SAC = ("gamma", "reward_scale", "grad_clip", "encoder_lr")
+PPO_READS_SAC = ("gamma", "reward_scale", "grad_clip", "encoder_lr", "prior_kl")
 PPO_IGNORES = ("learning_starts", "updates_per_step", "replay_capacity", "steps_per_round")
 SAC_TEMPERATURE = ("alpha_lr", "init_alpha", "target_entropy_frac")
 

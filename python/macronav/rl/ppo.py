@@ -48,9 +48,9 @@ from macronav.rl.sac import (
 
 @dataclass
 class PPOConfig:
-    """Hyper-parameters of the PPO update (``--algo ppo``). The discount, the reward scale, the gradient clip and the
-    encoder's learning rate are ``SACConfig``'s (``--gamma``, ``--reward-scale``, ``--grad-clip``, ``--encoder-lr``),
-    shared by the three algorithms.
+    """Hyper-parameters of the PPO update (``--algo ppo``). The discount, the reward scale, the gradient clip, the
+    encoder's learning rate and the KL to the prior are ``SACConfig``'s (``--gamma``, ``--reward-scale``,
+    ``--grad-clip``, ``--encoder-lr``, ``--prior-kl``), shared with the other algorithms.
 
     Attributes:
         rollout_steps: environment steps per worker in one rollout (one round; replaces ``steps_per_round``).
