@@ -6,7 +6,8 @@ best checkpoint (``best-LIST`` or ``best-TAG-LIST``, a ``summary.json``) is one 
 of its own. For each test list this prints the mean SR / SPL per level over the seeds with a 95 % t-interval over
 them, and each arm's difference to the first (the SSL arm of the oracle-teacher recipe) with a Welch interval
 (``macronav.evaluation.report.seed_table``). Reference folders (``--reference NAME=FOLDER_PATTERN``, ``LIST`` in the
-pattern replaced by each list) are added as arms of one seed.
+pattern replaced by each list; default ``optimistic=RESULTS/reference/optimistic-LIST``, the classical planner) are
+added as arms of one seed.
 
     python benchmarks/learning/seed_tables.py [--results results/learning] [--out results/learning/seed-tables.md]
 """
@@ -82,7 +83,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not args.results.is_dir():
         parser.error(f"--results: {args.results}: not a folder")
-    references = {}
+    # default: the classical planner's full-list evaluations kept beside the runs
+    references = {} if args.reference else {"optimistic": str(args.results / "reference" / "optimistic-LIST")}
     for item in args.reference:
         name, sep, pattern = item.partition("=")
         if not sep or not name or "LIST" not in pattern:
