@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Copy the compact record of one finished training run into results/learning/RUN/: its commands, config, validation
-# log, every 8th logging round of train.csv (and the last), its best checkpoint (small: the policy's weights, so
-# that a later machine can evaluate it again), and the evaluations made by benchmarks/learning/eval_run.sh.
-# Replay files, resume states and event files stay out.
+# log, every 8th logging round of train.csv (and the last), and the summaries of the evaluations made by
+# benchmarks/learning/eval_run.sh. Checkpoints (0.8-2.2 MiB each; the repository's size budget takes one shipped
+# policy per arm, in checkpoints/), replay files, resume states, event files and per-episode results stay out.
 #
 #   benchmarks/learning/gather_run.sh RUN NAME     # RUN under $RUNS (default runs/), NAME its evaluations' prefix
 set -euo pipefail
@@ -12,7 +12,7 @@ run=$1; name=$2; runs=${RUNS:-runs}
 src=$runs/$run; dst=results/learning/$run
 [ -f "$src/best.pt" ] || { echo "gather_run.sh: $src/best.pt: no such file" >&2; exit 2; }
 mkdir -p "$dst/eval"
-cp "$src/commands.txt" "$src/config.json" "$src/validation.csv" "$src/best.pt" "$dst/"
+cp "$src/commands.txt" "$src/config.json" "$src/validation.csv" "$dst/"
 awk -F, 'NR == 1 || (NR - 2) % 8 == 0 { print; last = NR } END { if (NR != last) print prev } { prev = $0 }' \
   "$src/train.csv" > "$dst/train-every8.csv"
 for list in dungeon_test procedural_test; do

@@ -370,7 +370,8 @@ def test_run_arms_planner_recipe_keeps_the_prior_and_gives_the_kl_only_to_sac(tm
 
 def test_eval_and_gather_scripts_evaluate_once_and_keep_only_the_compact_record(tmp_path):
     """eval_run.sh runs the four evaluations once (a second call skips what exists); gather_run.sh copies the
-    compact record, thins train.csv to every 8th round plus the last, and leaves replay and resume files out."""
+    compact record, thins train.csv to every 8th round plus the last, and leaves checkpoints, replay and resume
+    files and per-episode results out."""
     import subprocess
     from pathlib import Path
 
@@ -398,7 +399,7 @@ def test_eval_and_gather_scripts_evaluate_once_and_keep_only_the_compact_record(
     assert done.returncode == 0, done.stderr
     kept = tmp_path / "results" / "learning" / "rl-x-s0"
     files = sorted(str(f.relative_to(kept)) for f in kept.rglob("*") if f.is_file())
-    assert files == sorted(["best.pt", "commands.txt", "config.json", "validation.csv", "train-every8.csv",
+    assert files == sorted(["commands.txt", "config.json", "validation.csv", "train-every8.csv",
                             *(f"eval/best-{li}/summary.{e}" for li in ("dungeon_test", "procedural_test")
                               for e in ("json", "md")),
                             *(f"diagnose-{li}/diagnose.{e}" for li in ("dungeon_test", "procedural_test")
