@@ -390,10 +390,12 @@ def test_seed_tables_group_committed_run_folders_into_arms(tmp_path, capsys):
     put("rl-none-extended-planner-oracle-s3", "best-dungeon_test", 0.88)
     put("rl-ppo-none-extended-planner-s0", "best-dungeon_test", 0.70)
     put("rl-ppo-none-extended-planner-s0", "best-procedural_test", 0.60)
+    put("rl-ppo-none-extended-planner-kl-s0", "best-dungeon_test", 0.85)  # PRIOR_KL set: an arm of its own
     (tmp_path / "map-readout").mkdir()  # not a run folder: ignored
     arms = seed_tables.find_seeds(tmp_path, "dungeon_test")
     assert list(arms) == ["sac ssl-frozen extended-planner-oracle", "sac ssl-frozen extended-planner-oracle, map blanked",
-                          "ppo none extended-planner", "sac none extended-planner-oracle"]
+                          "ppo none extended-planner", "ppo none extended-planner-kl",
+                          "sac none extended-planner-oracle"]
     assert [f.parent.parent.name[-2:] for f in arms["sac ssl-frozen extended-planner-oracle"]] == ["s0", "s1"]
     assert list(seed_tables.find_seeds(tmp_path, "procedural_test")) == ["ppo none extended-planner"]
     assert seed_tables.main(["--results", str(tmp_path)]) == 0
