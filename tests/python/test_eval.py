@@ -354,6 +354,9 @@ def test_seed_table_reads_compact_summaries_like_the_episodes(tmp_path, capsys):
         "spl must be a fraction": json.dumps({**good, "all": {"sr": 1.0, "spl": float("nan"), "n": 3}}).encode(),
         "n must be a non-negative integer": json.dumps({**good, "easy": {"sr": 1.0, "spl": 1.0, "n": -1}}).encode(),
         "more than a summary.json": b" " * (report.SUMMARY_MAX_BYTES + 1),
+        "RecursionError": b"[" * 30_000 + b"]" * 30_000,  # within the size bound, nested too deep
+        "sr must be a fraction in .0, 1., got 1000": json.dumps(
+            {**good, "medium": {"sr": 10**400, "spl": 0.5, "n": 1}}).encode(),
     }
     for message, content in cases.items():
         (bad / "summary.json").write_bytes(content)

@@ -27,9 +27,6 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import math
-import os
-import stat
 import sys
 from pathlib import Path
 
@@ -78,22 +75,15 @@ def read_summary(folder: Path, levels: dict[str, str] | None = None) -> dict[str
         raise FileNotFoundError(f"{folder}: holds neither episodes.csv nor summary.json (not a macronav eval --out folder)")
     if levels is not None:
         raise ValueError(f"{folder}: --levels-from relabels episodes, and this folder keeps only summary.json")
-    flags = os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0)
+    if path.is_symlink() or not path.is_file():  # a FIFO would block the read, a device never end it
+        raise ValueError(f"{path}: not a regular file")
+    size = path.stat().st_size
+    if size > SUMMARY_MAX_BYTES:
+        raise ValueError(f"{path}: {size} bytes, more than a summary.json's {SUMMARY_MAX_BYTES}")
     try:
-        fd = os.open(path, flags)
-    except OSError as exc:
-        raise ValueError(f"{path}: cannot be opened as a regular file ({exc.strerror})") from None
-    with os.fdopen(fd, "rb") as f:
-        info = os.fstat(f.fileno())
-        if not stat.S_ISREG(info.st_mode):
-            raise ValueError(f"{path}: not a regular file")
-        if info.st_size > SUMMARY_MAX_BYTES:
-            raise ValueError(f"{path}: {info.st_size} bytes, more than a summary.json's {SUMMARY_MAX_BYTES}")
-        raw = f.read(SUMMARY_MAX_BYTES + 1)
-    try:
-        data = json.loads(raw)
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{path}: not JSON ({exc})") from None
+        data = json.loads(path.read_bytes())
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:  # RecursionError: nested absurdly deep
+        raise ValueError(f"{path}: not JSON ({type(exc).__name__}: {exc})") from None
     if not isinstance(data, dict):
         raise ValueError(f"{path}: not a summary.json written by macronav eval (expected an object of levels)")
     out: dict[str, dict[str, float | int | None]] = {}
@@ -110,8 +100,8 @@ def read_summary(folder: Path, levels: dict[str, str] | None = None) -> dict[str
             if n == 0 and value is None:
                 cell[key] = None
                 continue
-            if (not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value)
-                    or not 0.0 <= value <= 1.0):
+            # the range test also refuses NaN and infinities (their comparisons fail), and huge integers
+            if not isinstance(value, (int, float)) or isinstance(value, bool) or not 0.0 <= value <= 1.0:
                 raise ValueError(f"{path}: level '{level}': {key} must be a fraction in [0, 1], got {value!r}")
             cell[key] = float(value)
         out[level] = cell
