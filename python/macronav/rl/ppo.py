@@ -231,19 +231,18 @@ class PPOLearner:
         policy_loss, kl, clipped = clipped_policy_loss(new_log_prob, batch["old_log_prob"], batch["advantage"],
                                                        weight, cfg.clip_ratio)
         value_loss = (((values - batch["returns"]) ** 2) * weight).sum() / norm
-        probs = log_probs.exp()  # 0 on invalid candidates (their log-probs are 0 by convention, exp -> 1: mask it)
-        probs = probs * obs["action_mask"][:, :-1]
+        mask = obs["action_mask"][:, :-1]
+        probs = log_probs.exp() * mask  # 0 on invalid candidates (their log-probs are 0 by convention, exp -> 1)
         entropy = ((-(probs * log_probs).sum(-1)) * weight).sum() / norm
         total = policy_loss + cfg.value_coef * value_loss - cfg.entropy_coef * entropy
         out = {"actor": policy_loss, "critic": value_loss, "entropy": entropy, "approx_kl": kl,
                "clip_fraction": clipped, "value_mean": ((values.detach() * weight).sum() / norm)}
         if self.sac.prior_kl > 0:
-            mask = obs["action_mask"][:, :-1]
             step_kl = prior_kl_divergence(self.policy.actor, obs["nodes"][:, :-1], mask, probs, log_probs)
-            prior_kl = (step_kl * weight).sum() / norm
-            total = total + self.sac.prior_kl * prior_kl
-            out["prior_kl"] = prior_kl
-        return {"total": total, **out}
+            out["prior_kl"] = (step_kl * weight).sum() / norm
+            total = total + self.sac.prior_kl * out["prior_kl"]
+        out["total"] = total
+        return out
 
     @staticmethod
     def select(batch: dict[str, Any], index: torch.Tensor) -> dict[str, Any]:
