@@ -4,9 +4,11 @@
 # settings, a larger --total-steps), so calling this again after a stop picks every run up where it was.
 #
 #   benchmarks/learning/run_arms.sh ARM FEATURES SEED [TOTAL_STEPS [ALGO]]
-#     ARM       none | ssl-frozen | ssl-finetuned | vit-scratch | vit-scratch-frozen | resnet18 | resnet34
+#     ARM       none | ssl-frozen | ssl-finetuned | vit-scratch | vit-scratch-frozen | resnet18 | resnet34 |
+#               resnet18-frozen | resnet34-frozen
 #               (vit-scratch-frozen: the SSL encoder's architecture, random init, frozen: the control of ssl-frozen;
-#               resnet18 / resnet34: random init, fine-tuned)
+#               resnet18 / resnet34: random init, fine-tuned; resnet18-frozen / resnet34-frozen: random init, frozen,
+#               the ResNet counterparts of vit-scratch-frozen, trained through the token cache)
 #     FEATURES  paper | extended | extended-prior (extended features and the classical prior in the actor's
 #               logits, --prior-weight $PRIOR_WEIGHT, default 10) | extended-planner (as extended-prior, but the
 #               prior is the optimistic planner's criterion, --prior-kind optimistic, and the actor is held near
@@ -54,7 +56,8 @@ case "$arm" in
   vit-scratch) flags=(--encoder vit-scratch) ;;
   vit-scratch-frozen) flags=(--encoder vit-scratch --freeze-encoder) ;;
   resnet18|resnet34) flags=(--encoder "$arm") ;;
-  *) fail "unknown arm '$arm' (none | ssl-frozen | ssl-finetuned | vit-scratch | vit-scratch-frozen | resnet18 | resnet34)" ;;
+  resnet18-frozen|resnet34-frozen) flags=(--encoder "${arm%-frozen}" --freeze-encoder) ;;
+  *) fail "unknown arm '$arm' (none | ssl-frozen | ssl-finetuned | vit-scratch | vit-scratch-frozen | resnet18 | resnet34 | resnet18-frozen | resnet34-frozen)" ;;
 esac
 prior_flags=(--node-features extended --prior-weight "${PRIOR_WEIGHT:-10}")
 planner_flags=("${prior_flags[@]}" --prior-kind optimistic)

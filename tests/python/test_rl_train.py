@@ -331,6 +331,31 @@ def test_run_arms_script_refuses_bad_arguments_with_one_error(tmp_path, args, me
     assert not (tmp_path / "runs").exists()  # nothing started
 
 
+@pytest.mark.parametrize(("arm", "encoder", "frozen"), [
+    ("none", "none", False), ("ssl-frozen", "ssl:checkpoints/encoder-small.pt", True),
+    ("ssl-finetuned", "ssl:checkpoints/encoder-small.pt", False), ("vit-scratch", "vit-scratch", False),
+    ("vit-scratch-frozen", "vit-scratch", True), ("resnet18", "resnet18", False), ("resnet34", "resnet34", False),
+    ("resnet18-frozen", "resnet18", True), ("resnet34-frozen", "resnet34", True),
+])
+def test_run_arms_maps_each_arm_to_its_encoder_and_freezing(tmp_path, arm, encoder, frozen):
+    import subprocess
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[2] / "benchmarks" / "learning" / "run_arms.sh"
+    fake = tmp_path / "fake-macronav"
+    fake.write_text('#!/bin/bash\nprintf "%s\\n" "$@" > "$ARGS_FILE"\n')
+    fake.chmod(0o755)
+    env = {"PATH": "/usr/bin:/bin", "RUNS": str(tmp_path / "runs"), "MACRONAV": str(fake),
+           "ARGS_FILE": str(tmp_path / "args")}
+    done = subprocess.run(["bash", str(script), arm, "extended-planner-oracle", "0", "100"], capture_output=True,
+                          text=True, timeout=30, env=env)
+    assert done.returncode == 0, done.stderr
+    words = (tmp_path / "args").read_text().split()
+    assert words[words.index("--encoder") + 1] == encoder
+    assert ("--freeze-encoder" in words) == frozen
+    assert words[words.index("--out") + 1] == str(tmp_path / "runs" / f"rl-{arm}-extended-planner-oracle-s0")
+
+
 @pytest.mark.parametrize(("algo", "has_kl"), [("sac", True), ("td3", False), ("ppo", False)])
 def test_run_arms_planner_recipe_keeps_the_prior_and_gives_the_kl_only_to_sac(tmp_path, algo, has_kl):
     import subprocess
