@@ -138,8 +138,9 @@ def test_load_encoder_errors_name_the_file(tmp_path):
         load_encoder(tmp_path / "missing.pt")
     junk = tmp_path / "junk.pt"
     junk.write_bytes(b"not a checkpoint at all" * 10)
-    with pytest.raises(ValueError, match="junk.pt.*not a readable checkpoint"):
+    with pytest.raises(ValueError, match="junk.pt.*not a readable checkpoint") as err:
         load_encoder(junk)
+    assert "not a torch checkpoint file (Unsupported operand" in str(err.value) and "()" not in str(err.value)
     good = tmp_path / "good.pt"
     save_encoder(tiny(), good)
     truncated = tmp_path / "truncated.pt"

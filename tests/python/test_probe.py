@@ -170,3 +170,47 @@ def test_probe_groups_are_maps_when_episodes_reuse_a_map(tmp_path):
         P.load_probe_data(tmp_path / "old.npz")
     with pytest.raises(ValueError, match="not a regular file"):
         P.load_probe_data(tmp_path)
+
+
+def test_load_probe_data_refuses_hostile_files_with_one_error_naming_them(probe_data, tmp_path):
+    """A stranger's probe file: each defect is one ValueError naming the file, raised before numpy allocates what a
+    header declares; a well-formed file round-trips."""
+    import io
+    import zipfile
+
+    good = tmp_path / "good.npz"
+    np.savez_compressed(good, **probe_data)
+    loaded = P.load_probe_data(good)
+    assert set(loaded) == set(P.PROBE_ARRAYS)
+    np.testing.assert_array_equal(loaded["context"], probe_data["context"])
+
+    def saved(name, **changes):
+        out = tmp_path / name
+        arrays = {k: v for k, v in {**probe_data, **changes}.items() if v is not None}
+        np.savez_compressed(out, **arrays)
+        return out
+
+    (tmp_path / "text.npz").write_text("not an archive\n")
+    bomb = tmp_path / "bomb.npz"  # a header declaring 8 TB over a few bytes
+    member = io.BytesIO()
+    np.lib.format.write_array_header_1_0(member, {"descr": "<f8", "fortran_order": False, "shape": (10**12,)})
+    member.write(b"\0" * 64)
+    with zipfile.ZipFile(bomb, "w") as archive:
+        archive.writestr("context.npy", member.getvalue())
+    n = len(probe_data["context"])
+    cases = [
+        (tmp_path / "text.npz", "not usable probe data"),
+        (bomb, "declares shape"),
+        (saved("no-truth.npz", truth=None), "missing array 'truth'"),
+        (saved("object.npz", group=np.array([object()] * n, dtype=object)), "not usable probe data"),
+        (saved("short-group.npz", group=probe_data["group"][:-1]), "'group' has"),
+        (saved("flat-context.npz", context=probe_data["context"].reshape(n, -1)), "'context' has"),
+        (saved("wide-goal.npz", node_goal=np.zeros((len(probe_data["node_sample"]), 7), np.float32)), "node_goal"),
+        (saved("bad-index.npz", node_sample=probe_data["node_sample"] + n), "node_sample indices"),
+        (saved("bad-scale.npz", px_per_m=np.array(-1.0)), "px_per_m"),
+        (saved("other-format.npz", format=np.array("something-else")), "'something-else'"),
+    ]
+    for path, message in cases:
+        with pytest.raises(ValueError, match=message) as err:
+            P.load_probe_data(path)
+        assert str(err.value).startswith(f"{path}: ") and "\n" not in str(err.value)

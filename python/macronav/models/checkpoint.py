@@ -36,10 +36,15 @@ def atomic_torch_save(obj: object, path: str | Path) -> None:
 def _short_reason(err: BaseException) -> str:
     """One line for a failed load; torch's weights-only refusal is a page of advice around one useful line."""
     text = str(err)
-    for line in text.splitlines():
+    lines = text.splitlines()
+    for i, line in enumerate(lines):
         if "WeightsUnpickler error:" in line:
             reason = line.split("WeightsUnpickler error:", 1)[1].strip().split(". Please use", 1)[0]
-            return f"refused by the weights-only loader, it holds more than tensors and plain data: {reason}"
+            if not reason:  # the reason can be on the next non-empty line
+                reason = next((rest.strip() for rest in lines[i + 1:] if rest.strip()), "")
+            if reason.startswith("Unsupported operand"):  # not a pickle stream at all: text, another format
+                return f"not a torch checkpoint file ({reason[:200]})"
+            return f"refused by the weights-only loader, it holds more than tensors and plain data: {reason[:300]}"
     first = text.strip().splitlines()[0] if text.strip() else ""
     first = first.split(". ", 1)[0]  # torch's long explanations follow the first sentence
     return f"{type(err).__name__}: {first[:300]}"

@@ -138,18 +138,97 @@ def make_probe_data(sources: list[str], n_samples: int, config: D.DataConfig, se
     }
 
 
+# Largest probe data file read, and largest total of its arrays once loaded (bytes): 4,000 snapshots at 128 px are
+# ~130 MB of arrays, so a hundred times that still loads, and a member whose header declares more is refused before
+# numpy allocates it.
+MAX_PROBE_FILE_BYTES = 8 << 30
+MAX_PROBE_ARRAY_BYTES = 16 << 30
+# name -> (dtype kind, rank, the dimension it shares: "n" snapshots, "m" nodes, None for a scalar)
+PROBE_ARRAYS = {
+    "format": ("U", 0, None), "context": ("i", 3, "n"), "truth": ("i", 3, "n"), "group": ("i", 1, "n"),
+    "node_sample": ("i", 1, "m"), "node_pix": ("f", 2, "m"), "node_dir": ("f", 2, "m"), "node_goal": ("f", 2, "m"),
+    "node_dead_end": ("b", 1, "m"), "node_ratio": ("f", 1, "m"), "px_per_m": ("f", 0, None),
+}
+
+
+def _npz_member_headers(archive) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
+    """(shape, dtype) of every ``.npy`` member, read from its header alone; ValueError for a member that declares
+    more bytes than it holds, or all of them together more than MAX_PROBE_ARRAY_BYTES."""
+    fmt = np.lib.format
+    headers, total = {}, 0
+    for info in archive.infolist():
+        if not info.filename.endswith(".npy"):
+            continue
+        with archive.open(info) as member:
+            version = fmt.read_magic(member)
+            read_header = fmt.read_array_header_1_0 if version == (1, 0) else fmt.read_array_header_2_0
+            shape, _, dtype = read_header(member, max_header_size=1 << 16)
+        nbytes = int(np.prod(shape, dtype=object)) * dtype.itemsize
+        if nbytes > info.file_size:
+            raise ValueError(f"array {info.filename[:-4]!r} declares shape {shape} ({nbytes} bytes) but holds "
+                             f"{info.file_size}: truncated or corrupt")
+        total += nbytes
+        if total > MAX_PROBE_ARRAY_BYTES:
+            raise ValueError(f"its arrays hold more than the limit of {MAX_PROBE_ARRAY_BYTES} bytes")
+        headers[info.filename[:-4]] = (tuple(shape), dtype)
+    return headers
+
+
 def load_probe_data(path: str | Path) -> dict[str, np.ndarray]:
-    if not Path(path).is_file():
-        raise ValueError(f"{path}: not a regular file (write probe data with `macronav probe --make-data N`)")
-    with np.load(path, allow_pickle=False) as f:
-        data = {k: f[k] for k in f.files}
-    found = str(data.get("format"))
-    if found == FIRST_PROBE_FORMAT:
-        raise ValueError(f"{path}: probe data of the first format, whose groups are episodes, not maps (a held-out "
-                         "dungeon map can then be on both sides of the train/test split): remake it with "
-                         "`macronav probe --make-data N`")
-    if found != PROBE_FORMAT:
-        raise ValueError(f"{path}: not a {PROBE_FORMAT} file (write one with `macronav probe --make-data N`)")
+    """The arrays of a file written by ``macronav probe --make-data N``, every one checked against
+    :data:`PROBE_ARRAYS` (dtype kind, rank, shared lengths) from its header before anything is allocated, and every
+    ``node_sample`` index inside the snapshots. ValueError naming ``path`` for anything else: a directory, device or
+    FIFO, a file over MAX_PROBE_FILE_BYTES, a corrupt archive, object arrays, a missing or malformed array, or probe
+    data of the first format (grouped by episode)."""
+    import zipfile  # noqa: PLC0415
+
+    path = Path(path)
+    hint = "write probe data with `macronav probe --make-data N`"
+    if not path.is_file():
+        raise ValueError(f"{path}: not a regular file ({hint})")
+    if path.stat().st_size > MAX_PROBE_FILE_BYTES:
+        raise ValueError(f"{path}: {path.stat().st_size} bytes, over the probe data limit of {MAX_PROBE_FILE_BYTES}")
+    try:
+        with zipfile.ZipFile(path) as archive:
+            headers = _npz_member_headers(archive)
+        found = headers.get("format")
+        if found is None or found[1].kind != "U" or found[0] != ():
+            raise ValueError(f"no 'format' entry naming a {PROBE_FORMAT} file")
+        with np.load(path, allow_pickle=False) as f:
+            fmt_name = str(f["format"])
+            if fmt_name == FIRST_PROBE_FORMAT:
+                raise ValueError("probe data of the first format, whose groups are episodes, not maps (a held-out "
+                                 "dungeon map can then be on both sides of the train/test split): remake it")
+            if fmt_name != PROBE_FORMAT:
+                raise ValueError(f"format {fmt_name[:80]!r}, not {PROBE_FORMAT!r}")
+            lengths: dict[str, int] = {}
+            for name, (kind, rank, dim) in PROBE_ARRAYS.items():
+                if name not in headers:
+                    raise ValueError(f"missing array {name!r}")
+                shape, dtype = headers[name]
+                kind_ok = dtype.kind == kind or (kind == "f" and dtype.kind == "i")  # integer positions are fine
+                if not kind_ok or len(shape) != rank:
+                    raise ValueError(f"array {name!r} has dtype {dtype} and shape {shape}; expected rank {rank}, "
+                                     f"kind {kind!r}")
+                if dim is not None and lengths.setdefault(dim, shape[0]) != shape[0]:
+                    raise ValueError(f"array {name!r} has {shape[0]} rows, the others {lengths[dim]}")
+            c, t = headers["context"][0], headers["truth"][0]
+            if c != t or c[1] != c[2] or c[1] < 8 or c[0] < 1:
+                raise ValueError(f"context {c} and truth {t} must be equal (n, S, S) stacks of S >= 8")
+            widths = {"node_pix": 2, "node_dir": 2, "node_goal": 6}
+            for name, width in widths.items():
+                if headers[name][0][1] != width:
+                    raise ValueError(f"array {name!r} has shape {headers[name][0]}, expected (m, {width})")
+            data = {name: f[name] for name in PROBE_ARRAYS}
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile, KeyError, TypeError, SyntaxError) as err:
+        text = str(err).splitlines()[0][:300] if str(err) else type(err).__name__
+        raise ValueError(f"{path}: not usable probe data ({text}; {hint})") from None
+    k = data["node_sample"]
+    if len(k) and (k.min() < 0 or k.max() >= len(data["context"])):
+        raise ValueError(f"{path}: not usable probe data (node_sample indices outside the {len(data['context'])} "
+                         f"snapshots; {hint})")
+    if not np.isfinite(float(data["px_per_m"])) or float(data["px_per_m"]) <= 0:
+        raise ValueError(f"{path}: not usable probe data (px_per_m must be a positive number; {hint})")
     return data
 
 
