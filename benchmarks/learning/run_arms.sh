@@ -16,8 +16,8 @@
 #               asymmetric critic that also reads the ground-truth cost-to-go of every node, --privileged-critic,
 #               on a trunk of its own, --no-shared-trunk, with --critic-trunks $CRITIC_TRUNKS, default 1: twin Q
 #               heads on one critic trunk). With --algo ppo or td3, extended-planner puts the same prior in
-#               the actor's logits but has no KL term by default (the first PPO runs had none; TD3's actor is
-#               deterministic, so PRIOR_KL is refused with td3); PRIOR_KL=λ gives PPO SAC's --prior-kl λ.
+#               the actor's logits but has no KL term by default (the first PPO and TD3 runs had none);
+#               PRIOR_KL=λ gives either SAC's --prior-kl λ (TD3: KL of its simplex action to the prior).
 #               extended-planner-privileged is refused with ppo (it has no Q critic) |
 #               extended-planner-oracle (SAC only: the optimistic prior in the logits, and the oracle planner as a
 #               privileged teacher of the actor, --oracle-imitation $ORACLE_IMITATION, default 1, on an actor
@@ -92,14 +92,13 @@ fi
   fail "extended-planner-oracle's teacher is a SAC actor term; algorithm '$algo' has none"
 if [ -n "${PRIOR_KL:-}" ]; then
   [[ "$PRIOR_KL" =~ ^[0-9]+([.][0-9]+)?$ ]] || fail "PRIOR_KL must be a non-negative number, got '$PRIOR_KL'"
-  [ "$algo" != td3 ] || fail "PRIOR_KL is a term of SAC's and PPO's stochastic actors; TD3 has none"
 fi
 [ "$features" != extended-planner-privileged ] || [ "$algo" != ppo ] || \
   fail "extended-planner-privileged needs a Q critic (sac | td3), not '$algo'"
-# SAC's planner recipes carry the KL by default; PPO's only when PRIOR_KL is set (its first runs had none)
+# SAC's planner recipes carry the KL by default; PPO's and TD3's only when PRIOR_KL is set (their first runs had none)
 if [ "$algo" = sac ]; then
   recipe_flags+=("${kl_flags[@]}")
-elif [ "$algo" = ppo ] && [ -n "${PRIOR_KL:-}" ]; then
+elif [ -n "${PRIOR_KL:-}" ]; then
   recipe_flags+=(--prior-kl "$PRIOR_KL")
 fi
 if [ "$algo" = sac ]; then

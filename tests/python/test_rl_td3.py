@@ -146,6 +146,70 @@ def test_no_probability_or_gradient_on_invalid_nodes():
         assert np.all(ep.observations["action_mask"][np.arange(ep.length), ep.actions] == 1)
 
 
+def test_prior_kl_holds_the_simplex_action_near_the_prior():
+    """``prior_kl`` λ adds λ · KL(μ || π₀) to TD3's actor loss (μ the simplex action, π₀ the fixed prior), by hand on
+    a batch; the critic loss is unchanged, no gradient reaches invalid nodes, a strong λ pulls μ to π₀, and the
+    actor's optimum over the simplex, μ ∝ π₀ exp(Q1 / λ), is a stationary point of the loss."""
+    from macronav.envs.config import NODE_FEATURE_SETS
+    from macronav.models.policy import masked_log_softmax
+
+    f_ext = len(NODE_FEATURE_SETS["extended"])
+    pc = policy_config("small", **TINY, prior_weight=4.0, prior_kind="optimistic", prior_step_scale=8.0)
+
+    def learner_with(kl: float) -> TD3Learner:
+        torch.manual_seed(0)
+        config = SACConfig(n_step=1, reward_scale=1.0, shared_trunk=True, prior_kl=kl, actor_lr=0.05)
+        return TD3Learner(PolicyModel(pc, f_ext, K, 32, None), config, TD3Config(target_noise=0.0))
+
+    rng = np.random.default_rng(6)
+    batch = make_batch(seed=6)
+    batch["obs"]["nodes"] = rng.uniform(-0.5, 0.5, batch["obs"]["nodes"].shape[:-1] + (f_ext,)).astype(np.float32)
+    batch["loss_mask"][1, :2] = False  # steps without a loss carry no KL either
+    plain_learner, learner = learner_with(0.0), learner_with(0.7)
+    plain, regularised = plain_learner.losses(batch), learner.losses(batch)
+    assert "prior_kl" not in plain
+    obs = obs_to_tensors(batch["obs"])
+    with torch.no_grad():
+        logits, _ = learner.policy(obs)
+    mask = obs["action_mask"][:, :-1]
+    log_mu = masked_log_softmax(logits[:, :-1], mask)
+    log_prior = masked_log_softmax(4.0 * learner.policy.actor.prior_score(obs["nodes"][:, :-1]), mask)
+    per_step = torch.where(mask, log_mu.exp() * (log_mu - log_prior), torch.zeros(())).sum(-1)  # by hand
+    kl = per_step[torch.as_tensor(batch["loss_mask"])].mean()
+    torch.testing.assert_close(regularised["prior_kl"], kl, rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(regularised["actor"], plain["actor"] + 0.7 * kl, rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(regularised["critic"], plain["critic"])
+
+    captured = {}
+    pointer = learner.policy.actor.pointer
+
+    def keep(h2, z_n, nodes):
+        out = pointer(h2, z_n, nodes)
+        if out.requires_grad:
+            out.retain_grad()
+            captured.setdefault("logits", out)
+        return out
+
+    learner.policy.actor.pointer = keep
+    learner.losses(batch)["prior_kl"].backward()
+    grad = captured["logits"].grad[:, : mask.shape[1]]
+    assert torch.count_nonzero(grad[~mask]) == 0 and torch.count_nonzero(grad[mask]) > 0
+
+    # the closed-form optimum: with logits log π₀ + Q / λ, the gradient of -Σ μ Q + λ KL(μ || π₀) vanishes
+    q = torch.randn(mask.shape)
+    at_optimum = (log_prior + q / 0.7).masked_fill(~mask, -1e9).requires_grad_(True)
+    mu, log_mu_opt = masked_probs_and_log_probs(at_optimum, mask)
+    loss = (-(mu * q).sum(-1) + 0.7 * (mu * (log_mu_opt - log_prior.masked_fill(~mask, 0.0))).sum(-1)).sum()
+    (g,) = torch.autograd.grad(loss, at_optimum)
+    assert g[mask].abs().max() < 1e-5
+
+    strong = learner_with(50.0)
+    first = float(strong.losses(batch)["prior_kl"].detach())
+    for _ in range(30):
+        strong.update(batch)
+    assert float(strong.losses(batch)["prior_kl"].detach()) < 0.5 * first
+
+
 def td3_config(**changes) -> TrainConfig:
     toy = ToyNavConfig(num_candidates=6, max_steps=12, context_size=16)
     val = ToyNavConfig(num_candidates=6, max_steps=12, context_size=16, episode_seeds=[7, 8, 9])

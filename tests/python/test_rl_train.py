@@ -310,7 +310,6 @@ def test_resume_can_switch_the_validation_set(tmp_path):
     (["none", "extended", "0", "100", "sac", "ACTOR_STARTS=x"], "ACTOR_STARTS must be a non-negative integer"),
     (["none", "extended-planner", "0", "100", "sac", "PRIOR_KL=-1"], "PRIOR_KL must be a non-negative number"),
     (["none", "extended-planner-privileged", "0", "100", "sac", "CRITIC_TRUNKS=3"], "CRITIC_TRUNKS must be 1 or 2"),
-    (["none", "extended-planner", "0", "100", "td3", "PRIOR_KL=0.5"], "TD3 has none"),
     (["none", "extended-planner-privileged", "0", "100", "ppo"], "needs a Q critic"),
     (["none", "extended", "0", "100", "ppo", "ACTOR_STARTS=10"], "PPO has none"),
     (["none", "extended-planner-oracle", "0", "100", "td3"], "teacher is a SAC actor term"),
@@ -357,7 +356,7 @@ def test_run_arms_maps_each_arm_to_its_encoder_and_freezing(tmp_path, arm, encod
 
 
 @pytest.mark.parametrize(("algo", "has_kl"), [("sac", True), ("td3", False), ("ppo", False)])
-def test_run_arms_planner_recipe_keeps_the_prior_and_gives_the_kl_only_to_sac(tmp_path, algo, has_kl):
+def test_run_arms_planner_recipe_keeps_the_prior_and_gives_the_kl_by_default_only_to_sac(tmp_path, algo, has_kl):
     import subprocess
     from pathlib import Path
 
@@ -377,12 +376,12 @@ def test_run_arms_planner_recipe_keeps_the_prior_and_gives_the_kl_only_to_sac(tm
     assert ("--prior-kl" in words) == has_kl
     if has_kl:
         assert words[words.index("--prior-kl") + 1] == "0.5"
-    if algo == "ppo":  # PPO takes the KL only when asked
-        done = subprocess.run(["bash", str(script), "none", "extended-planner", "1", "100", "ppo"],
+    if algo != "sac":  # PPO and TD3 take the KL only when asked
+        done = subprocess.run(["bash", str(script), "none", "extended-planner", "1", "100", algo],
                               capture_output=True, text=True, timeout=30, env={**env, "PRIOR_KL": "0.25"})
         assert done.returncode == 0, done.stderr
         words = (tmp_path / "args").read_text().split()
-        assert words[words.index("--prior-kl") + 1] == "0.25" and words[words.index("--algo") + 1] == "ppo"
+        assert words[words.index("--prior-kl") + 1] == "0.25" and words[words.index("--algo") + 1] == algo
     if algo == "sac":
         done = subprocess.run(["bash", str(script), "none", "extended-planner-oracle", "1", "100"], capture_output=True,
                               text=True, timeout=30, env={**env, "ORACLE_IMITATION": "2"})
@@ -447,8 +446,9 @@ def test_planner_prior_settings_are_checked_and_scaled_from_the_environment():
     assert prior_step_scale(EnvSpec("toy", {})) == 0.0
     with pytest.raises(ValueError, match="prior_kl .* needs prior_weight"):
         TrainConfig(node_features="extended", sac=SACConfig(prior_kl=0.5))
-    with pytest.raises(ValueError, match="TD3's deterministic actor has no distribution"):
-        TrainConfig(algo="td3", node_features="extended", prior_weight=10.0, sac=SACConfig(prior_kl=0.5))
+    assert TrainConfig(algo="td3", node_features="extended", prior_weight=10.0, sac=SACConfig(prior_kl=0.5)).sac.prior_kl == 0.5
+    with pytest.raises(ValueError, match="prior_kl .* needs prior_weight"):
+        TrainConfig(algo="td3", node_features="extended", sac=SACConfig(prior_kl=0.5))
     with pytest.raises(ValueError, match="prior_kind"):
         TrainConfig(node_features="extended", prior_weight=10.0, prior_kind="astar")
 

@@ -71,8 +71,9 @@ class SACConfig:
         prior_kl: weight ``λ`` of ``KL(π || π₀)`` in the actor loss, ``π₀ = softmax(β₀ · p)`` the classical prior
             as a policy (``--prior-weight β₀``, fixed at its initial weight). It keeps the actor near the planner
             where the critic's differences between candidates are still noise, and lets it move where they are
-            consistent: behaviour-regularised policy improvement. 0 (default) = off. SAC and PPO (``--algo ppo``
-            adds the same term to its loss); TD3's deterministic actor has no distribution to hold near it.
+            consistent: behaviour-regularised policy improvement. 0 (default) = off. All three algorithms: PPO adds
+            the same term to its loss, and TD3 holds its deterministic simplex action ``μ`` near ``π₀`` by
+            ``λ · KL(μ || π₀)``, TD3+BC's behaviour term with the prior as the behaviour (``macronav.rl.td3``).
         privileged_critic: an asymmetric critic (Pinto et al. 2018): each critic reads, besides the observation,
             every node's ground-truth cost-to-go (``obs["privileged"]``, ``NavConfig.privileged_features``, which
             the trainer switches on for its rollouts). The critic then knows which candidates lead into dead ends
@@ -411,7 +412,7 @@ def twin_critic_loss(
 def prior_kl_divergence(actor: Actor, nodes: torch.Tensor, mask: torch.Tensor, probs: torch.Tensor,
                         log_probs: torch.Tensor) -> torch.Tensor:
     """``KL(π || π₀)`` per step over the valid nodes, ``π₀`` the actor's prior at its initial weight (the reference
-    of ``prior_kl``, SAC's and PPO's): nodes (B, T, K, F), mask (B, T, K), probs / log_probs (B, T, K) of ``π`` (0 on
+    of ``prior_kl``, SAC's, PPO's and TD3's): nodes (B, T, K, F), mask (B, T, K), probs / log_probs (B, T, K) of ``π`` (0 on
     invalid nodes) -> (B, T)."""
     prior_log_probs = masked_log_softmax(actor.initial_prior_logits(nodes), mask)
     return (probs * (log_probs - prior_log_probs.masked_fill(~mask, 0.0))).sum(-1)

@@ -19,6 +19,14 @@ which are the only actions ever executed and stored. Then TD3's three parts keep
 - **Delayed actor updates**: the actor, and all target networks, move once every ``policy_delay`` critic updates. The
   actor ascends ``Q1(o, μ(o)) = Σ_i μ_i(o) Q1(o, i)``, the deterministic policy gradient through the linear critic.
 
+**Held near the prior** (``--prior-kl λ``, off by default). TD3's actor drifts off a prior-initialised start as
+PPO's does (docs/learning.md §8). With ``λ > 0`` the actor loss is ``-Q1(o, μ(o)) + λ · KL(μ(o) || π₀(o))``, ``π₀`` the
+classical prior as a point of the simplex (``softmax`` of the actor's initial prior logits, as SAC's and PPO's
+``prior_kl``): TD3+BC's behaviour term (Fujimoto & Gu 2021), with the prior in place of the data's actions and the
+simplex's own divergence in place of the squared distance. Over the simplex this objective is minimised by
+``μ ∝ π₀ · exp(Q1 / λ)``, so the node executed, ``argmax μ``, is ``argmax(log π₀ + Q1 / λ)``: the prior, moved by the
+critic's differences in units of ``λ``.
+
 Exploration adds ``N(0, σ)`` (``action_noise``) to ``μ(o)`` and snaps (``RolloutWorker.collect(action_noise=σ)``), as
 TD3 adds Gaussian noise to its action. The alternatives are worse fits: a continuous waypoint snapped to the nearest
 candidate would need a critic of continuous actions and a regressing actor, i.e. another architecture whose greedy
@@ -119,7 +127,7 @@ class TD3Learner(SACLearner):
 
         self.policy.train()
         q1, q2, logits = self.online_outputs(obs, loss_extent(batch["loss_mask"]))
-        mu, _ = masked_probs_and_log_probs(logits, mask)  # the deterministic simplex action
+        mu, log_mu = masked_probs_and_log_probs(logits, mask)  # the deterministic simplex action
 
         with torch.no_grad():
             tq1, tq2, features = self.target_outputs(obs)
@@ -135,12 +143,18 @@ class TD3Learner(SACLearner):
         norm = weight.sum().clamp_min(1.0)
         critic_loss, q1_a = twin_critic_loss(q1, q2, action, target, weight)
         actor_loss = -((mu[:, :-1] * q1[:, :-1].detach()).sum(-1) * weight).sum() / norm
+        stats = {}
+        if cfg.prior_kl > 0:
+            kl = self.prior_kl_divergence(obs["nodes"][:, :-1], mask[:, :-1], mu[:, :-1], log_mu[:, :-1])
+            stats["prior_kl"] = (kl * weight).sum() / norm
+            actor_loss = actor_loss + cfg.prior_kl * stats["prior_kl"]
         return {
             "critic": critic_loss,
             "actor": actor_loss,
             "q_mean": (q1_a.detach() * weight).sum() / norm,
             "target_mean": (target * weight).sum() / norm,
             "max_prob": ((mu[:, :-1].detach().max(-1).values * weight).sum() / norm),
+            **stats,
         }
 
     def update(self, batch: dict[str, Any]) -> dict[str, float]:
@@ -172,6 +186,8 @@ class TD3Learner(SACLearner):
             if self.encoder_trained:
                 polyak_update(self.target_branch, self.policy.branch, rate)
         stats = {k: float(v.detach()) for k, v in out.items()}
+        if self.policy.actor.has_prior:
+            stats["prior_weight"] = float(self.policy.actor.log_prior_weight.detach().exp())
         stats.update(actor_step=float(actor_step), grad_norm_critic=float(grad_critic), grad_norm_actor=grad_actor,
                      critic_clipped=float(float(grad_critic) > cfg.grad_clip))
         return stats

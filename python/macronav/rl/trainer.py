@@ -182,9 +182,6 @@ class TrainConfig:
             raise ValueError(f"prior_kind must be one of {PRIOR_KINDS}, got {self.prior_kind!r}")
         if self.sac.prior_kl and not self.prior_weight:
             raise ValueError(f"prior_kl {self.sac.prior_kl} needs prior_weight > 0 (it is the KL to the prior)")
-        if self.sac.prior_kl and self.algo == "td3":
-            raise ValueError("prior_kl is a term of SAC's and PPO's stochastic actors; TD3's deterministic actor "
-                             "has no distribution to hold near the prior")
         if self.sac.oracle_imitation and (self.algo != "sac" or self.env.kind != "nav"):
             raise ValueError(f"oracle_imitation is a SAC actor term on NavEnv's ground truth (algo 'sac' and env "
                              f"kind 'nav'), got algo {self.algo!r} and env kind {self.env.kind!r}")
