@@ -22,7 +22,7 @@ from pathlib import Path
 from macronav.evaluation.report import seed_table
 
 LISTS = ("dungeon_test", "procedural_test")
-# extended-planner-kl: PPO on the planner recipe with PRIOR_KL set (run_arms.sh), kept apart from the runs without
+# extended-planner-kl: PPO or TD3 on the planner recipe with PRIOR_KL set (run_arms.sh), kept apart from the runs without
 RUN_NAME = re.compile(r"^rl-(?:(?P<algo>ppo|td3)-)?(?P<arm>.+?)-(?P<recipe>paper|extended(?:-prior|-planner"
                       r"(?:-oracle|-privileged|-kl)?)?)-s(?P<seed>\d+)$")
 FIRST_ARM = "sac ssl-frozen extended-planner-oracle"
