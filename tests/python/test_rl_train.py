@@ -418,6 +418,16 @@ def test_eval_and_gather_scripts_evaluate_once_and_keep_only_the_compact_record(
                               timeout=60, env=env, cwd=tmp_path)
         assert done.returncode == 0, done.stderr
     assert (tmp_path / "calls").read_text().split() == ["eval", "eval", "diagnose", "diagnose"]
+    parallel = {**env, "RUNS": str(tmp_path / "runs2"), "CALLS": str(tmp_path / "calls2"), "JOBS": "2"}
+    (tmp_path / "runs2").mkdir()
+    (tmp_path / "runs2" / "rl-x-s0").symlink_to(run)
+    for _ in range(2):  # the two lists side by side: the same four calls, the evaluations before the diagnoses
+        done = subprocess.run(["bash", str(script / "eval_run.sh"), "rl-x-s0", "x"], capture_output=True, text=True,
+                              timeout=60, env=parallel, cwd=tmp_path)
+        assert done.returncode == 0, done.stderr
+    assert (tmp_path / "calls2").read_text().split() == ["eval", "eval", "diagnose", "diagnose"]
+    assert sorted(p.name for p in (tmp_path / "runs2" / "evals").iterdir() if p.is_dir()) == sorted(
+        p.name for p in (runs / "evals").iterdir() if p.is_dir())
     done = subprocess.run(["bash", str(script / "gather_run.sh"), "rl-x-s0", "x"], capture_output=True, text=True,
                           timeout=60, env=env, cwd=tmp_path)
     assert done.returncode == 0, done.stderr
@@ -429,10 +439,10 @@ def test_eval_and_gather_scripts_evaluate_once_and_keep_only_the_compact_record(
                             *(f"diagnose-{li}/diagnose.{e}" for li in ("dungeon_test", "procedural_test")
                               for e in ("json", "md"))])
     assert (kept / "train-every8.csv").read_text().split() == ["env_steps", "1", "9", "17", "20"]
-    for script_name, args in (("eval_run.sh", ["rl-missing", "x"]), ("gather_run.sh", ["rl-missing", "x"]),
-                              ("eval_run.sh", ["only-one"])):
+    for script_name, args, extra in (("eval_run.sh", ["rl-missing", "x"], {}), ("gather_run.sh", ["rl-missing", "x"], {}),
+                                     ("eval_run.sh", ["only-one"], {}), ("eval_run.sh", ["rl-x-s0", "x"], {"JOBS": "3"})):
         done = subprocess.run(["bash", str(script / script_name), *args], capture_output=True, text=True, timeout=60,
-                              env=env, cwd=tmp_path)
+                              env={**env, **extra}, cwd=tmp_path)
         assert done.returncode == 2 and done.stderr.startswith(f"{script_name}: ")
 
 
