@@ -330,6 +330,18 @@ def test_run_arms_script_refuses_bad_arguments_with_one_error(tmp_path, args, me
     assert not (tmp_path / "runs").exists()  # nothing started
 
 
+def run_arms_with_fake_macronav(tmp_path):
+    """run_arms.sh's path, and an environment whose ``macronav`` writes its arguments to ``tmp_path/args``."""
+    from pathlib import Path
+
+    fake = tmp_path / "fake-macronav"
+    fake.write_text('#!/bin/bash\nprintf "%s\\n" "$@" > "$ARGS_FILE"\n')
+    fake.chmod(0o755)
+    env = {"PATH": "/usr/bin:/bin", "RUNS": str(tmp_path / "runs"), "MACRONAV": str(fake),
+           "ARGS_FILE": str(tmp_path / "args")}
+    return Path(__file__).resolve().parents[2] / "benchmarks" / "learning" / "run_arms.sh", env
+
+
 @pytest.mark.parametrize(("arm", "encoder", "frozen"), [
     ("none", "none", False), ("ssl-frozen", "ssl:checkpoints/encoder-small.pt", True),
     ("ssl-finetuned", "ssl:checkpoints/encoder-small.pt", False), ("vit-scratch", "vit-scratch", False),
@@ -338,14 +350,8 @@ def test_run_arms_script_refuses_bad_arguments_with_one_error(tmp_path, args, me
 ])
 def test_run_arms_maps_each_arm_to_its_encoder_and_freezing(tmp_path, arm, encoder, frozen):
     import subprocess
-    from pathlib import Path
 
-    script = Path(__file__).resolve().parents[2] / "benchmarks" / "learning" / "run_arms.sh"
-    fake = tmp_path / "fake-macronav"
-    fake.write_text('#!/bin/bash\nprintf "%s\\n" "$@" > "$ARGS_FILE"\n')
-    fake.chmod(0o755)
-    env = {"PATH": "/usr/bin:/bin", "RUNS": str(tmp_path / "runs"), "MACRONAV": str(fake),
-           "ARGS_FILE": str(tmp_path / "args")}
+    script, env = run_arms_with_fake_macronav(tmp_path)
     done = subprocess.run(["bash", str(script), arm, "extended-planner-oracle", "0", "100"], capture_output=True,
                           text=True, timeout=30, env=env)
     assert done.returncode == 0, done.stderr
@@ -358,14 +364,8 @@ def test_run_arms_maps_each_arm_to_its_encoder_and_freezing(tmp_path, arm, encod
 @pytest.mark.parametrize(("algo", "has_kl"), [("sac", True), ("td3", False), ("ppo", False)])
 def test_run_arms_planner_recipe_keeps_the_prior_and_gives_the_kl_by_default_only_to_sac(tmp_path, algo, has_kl):
     import subprocess
-    from pathlib import Path
 
-    script = Path(__file__).resolve().parents[2] / "benchmarks" / "learning" / "run_arms.sh"
-    fake = tmp_path / "fake-macronav"
-    fake.write_text('#!/bin/bash\nprintf "%s\\n" "$@" > "$ARGS_FILE"\n')
-    fake.chmod(0o755)
-    env = {"PATH": "/usr/bin:/bin", "RUNS": str(tmp_path / "runs"), "MACRONAV": str(fake),
-           "ARGS_FILE": str(tmp_path / "args")}
+    script, env = run_arms_with_fake_macronav(tmp_path)
     done = subprocess.run(["bash", str(script), "none", "extended-planner", "0", "100", algo], capture_output=True,
                           text=True, timeout=30, env=env)
     assert done.returncode == 0, done.stderr
