@@ -4,12 +4,15 @@
 # benchmarks/learning/eval_run.sh. Checkpoints (0.8-2.2 MiB each; the repository's size budget takes one shipped
 # policy per arm, in checkpoints/), replay files, resume states, event files and per-episode results stay out.
 #
-#   benchmarks/learning/gather_run.sh RUN NAME     # RUN under $RUNS (default runs/), NAME its evaluations' prefix
+#   benchmarks/learning/gather_run.sh RUN NAME [RECORD]
+#     RUN under $RUNS (default runs/), NAME its evaluations' prefix, RECORD the folder under results/learning/
+#     (default RUN; e.g. rl-ppo-ssl-frozen-extended-planner-kl-s1 for a run trained with PRIOR_KL in runs/ppo-kl)
 set -euo pipefail
-usage="usage: gather_run.sh RUN NAME"
-[ $# -eq 2 ] || { echo "gather_run.sh: expected 2 arguments, got $#" >&2; echo "$usage" >&2; exit 2; }
-run=$1; name=$2; runs=${RUNS:-runs}
-src=$runs/$run; dst=results/learning/$run
+usage="usage: gather_run.sh RUN NAME [RECORD]"
+[ $# -eq 2 ] || [ $# -eq 3 ] || { echo "gather_run.sh: expected 2 or 3 arguments, got $#" >&2; echo "$usage" >&2; exit 2; }
+run=$1; name=$2; record=${3:-$1}; runs=${RUNS:-runs}
+[[ "$record" =~ ^[A-Za-z0-9._-]+$ ]] || { echo "gather_run.sh: RECORD must be a plain folder name, got '$record'" >&2; exit 2; }
+src=$runs/$run; dst=results/learning/$record
 [ -f "$src/best.pt" ] || { echo "gather_run.sh: $src/best.pt: no such file" >&2; exit 2; }
 mkdir -p "$dst/eval"
 cp "$src/commands.txt" "$src/config.json" "$src/validation.csv" "$dst/"

@@ -439,8 +439,14 @@ def test_eval_and_gather_scripts_evaluate_once_and_keep_only_the_compact_record(
                             *(f"diagnose-{li}/diagnose.{e}" for li in ("dungeon_test", "procedural_test")
                               for e in ("json", "md"))])
     assert (kept / "train-every8.csv").read_text().split() == ["env_steps", "1", "9", "17", "20"]
+    done = subprocess.run(["bash", str(script / "gather_run.sh"), "rl-x-s0", "x", "rl-x-kl-s0"], capture_output=True,
+                          text=True, timeout=60, env=env, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr  # under another record name: the same files
+    renamed = tmp_path / "results" / "learning" / "rl-x-kl-s0"
+    assert sorted(str(f.relative_to(renamed)) for f in renamed.rglob("*") if f.is_file()) == files
     for script_name, args, extra in (("eval_run.sh", ["rl-missing", "x"], {}), ("gather_run.sh", ["rl-missing", "x"], {}),
-                                     ("eval_run.sh", ["only-one"], {}), ("eval_run.sh", ["rl-x-s0", "x"], {"JOBS": "3"})):
+                                     ("eval_run.sh", ["only-one"], {}), ("eval_run.sh", ["rl-x-s0", "x"], {"JOBS": "3"}),
+                                     ("gather_run.sh", ["rl-x-s0", "x", "../escape"], {})):
         done = subprocess.run(["bash", str(script / script_name), *args], capture_output=True, text=True, timeout=60,
                               env={**env, **extra}, cwd=tmp_path)
         assert done.returncode == 2 and done.stderr.startswith(f"{script_name}: ")
