@@ -47,6 +47,17 @@ INT_MINIMUMS: dict[str, dict[str, int]] = {
               "target_copy_every": 0, "seed": 0},
 }
 
+# Largest accepted value of the options that start processes or threads: `--workers 100000` would fork until the
+# machine stops answering. Far above any real machine's cores.
+MAX_PROCESSES = 256
+INT_MAXIMUMS: dict[str, dict[str, int]] = {
+    "demo": {"workers": MAX_PROCESSES},
+    "eval": {"workers": MAX_PROCESSES},
+    "ssl-data": {"workers": MAX_PROCESSES},
+    "pretrain": {"threads": MAX_PROCESSES},
+    "train": {"workers": MAX_PROCESSES, "envs_per_worker": MAX_PROCESSES, "learner_threads": MAX_PROCESSES},
+}
+
 # Exceptions that mean "bad input", not "bug": one line and exit 2. (MapFileError and JSON errors are ValueErrors;
 # a missing, unreadable or wrong-kind file is an OSError, as is the evaluation's EvaluationError, a failed or dead
 # worker process; an ImportError is a missing optional dependency such as onnxruntime.)
@@ -80,6 +91,10 @@ def _check_ints(command: str, args: argparse.Namespace) -> None:
         value = getattr(args, dest, None)
         if isinstance(value, int) and not isinstance(value, bool) and value < low:
             raise ValueError(f"--{dest.replace('_', '-')} must be >= {low}, got {value}")
+    for dest, high in INT_MAXIMUMS.get(command, {}).items():
+        value = getattr(args, dest, None)
+        if isinstance(value, int) and not isinstance(value, bool) and value > high:
+            raise ValueError(f"--{dest.replace('_', '-')} must be <= {high}, got {value}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -101,6 +116,8 @@ def main(argv: list[str] | None = None) -> int:
         text = str(exc) or type(exc).__name__
         if isinstance(exc, OSError) and exc.filename is not None and exc.strerror:  # "[Errno 2] ...: 'x'" -> "x: ..."
             text = f"{exc.filename}: {exc.strerror}"
+            if isinstance(exc, FileExistsError):  # mkdir(exist_ok=True) on a path that is a file
+                text = f"{exc.filename}: exists and is not a folder"
         return print_error(text)
 
 

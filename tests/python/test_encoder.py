@@ -140,7 +140,15 @@ def test_load_encoder_errors_name_the_file(tmp_path):
     junk.write_bytes(b"not a checkpoint at all" * 10)
     with pytest.raises(ValueError, match="junk.pt.*not a readable checkpoint") as err:
         load_encoder(junk)
-    assert "not a torch checkpoint file (Unsupported operand" in str(err.value) and "()" not in str(err.value)
+    assert "not a torch checkpoint file: it starts with b'not '" in str(err.value) and "()" not in str(err.value)
+    text = tmp_path / "passwd.pt"  # torch itself says only "IndexError: list index out of range" on this one
+    text.write_text("root:x:0:0:root:/root:/bin/bash\n")
+    with pytest.raises(ValueError, match="passwd.pt.*not a torch checkpoint file: it starts with b'root'"):
+        load_encoder(text)
+    empty = tmp_path / "empty.pt"
+    empty.write_bytes(b"")
+    with pytest.raises(ValueError, match="empty.pt.*an empty file"):
+        load_encoder(empty)
     good = tmp_path / "good.pt"
     save_encoder(tiny(), good)
     truncated = tmp_path / "truncated.pt"

@@ -459,6 +459,14 @@ def test_bad_episode_lists(tmp_path):
     (["eval", "--policy", "optimistic", "--episodes", "procedural:3", "--limit", "-1"], "--limit"),
     (["eval", "--policy", "optimistic", "--episodes", "procedural:3:-5"], "offset"),
     (["eval", "--policy", "optimistic", "--episodes", "procedural:3", "--workers", "0"], "--workers"),
+    (["eval", "--policy", "optimistic", "--episodes", "procedural:3", "--workers", "100000"],
+     "--workers must be <= 256, got 100000"),
+    (["demo", "--workers", "100000"], "--workers must be <= 256"),
+    (["ssl-data", "--maps", "procedural", "--n", "1", "--workers", "999", "--out", "{tmp}/s"], "--workers must be <="),
+    (["train", "--workers", "300", "--out", "{tmp}/t"], "--workers must be <= 256"),
+    (["train", "--envs-per-worker", "100000", "--out", "{tmp}/t"], "--envs-per-worker must be <= 256"),
+    (["train", "--out", "{tmp}/bad.json"], "bad.json: exists and is not a folder"),
+    (["train", "--resume", "--out", "{tmp}/textrun"], "not a torch checkpoint file: it starts with b'text'"),
     (["eval", "--policy", "optimistic", "--episodes", "procedural:3", "--config", "{tmp}/deep.json"], "deep.json"),
     (["eval", "--policy", "optimistic", "--episodes", "procedural:3", "--config", "{tmp}/none.json"], "none.json"),
     (["eval", "--policy", "optimistic", "--episodes", "procedural:3", "--config", "{tmp}/bad.json"], "bad.json"),
@@ -508,6 +516,8 @@ def test_cli_mistakes_print_one_line_and_exit_2(tmp_path, args, fragment):
     (tmp_path / "inf.json").write_text('{"sensor_range_m": Infinity}')
     (tmp_path / "deep.json").write_text("[" * 100_000 + "]" * 100_000)
     os.mkfifo(tmp_path / "fifo.pt")
+    (tmp_path / "textrun").mkdir()
+    (tmp_path / "textrun" / "last.pt").write_text("text, not a training state")
     (tmp_path / "truncated.pt").write_bytes((REPO / "checkpoints" / "small-none.pt").read_bytes()[:5000])
     args = [a.replace("{tmp}", str(tmp_path)) for a in args]
     proc = run_cli(args, tmp_path)

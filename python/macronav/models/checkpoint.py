@@ -65,6 +65,10 @@ def check_checkpoint_file(path: str | Path, what: str = "checkpoint") -> Path:
     return path
 
 
+# torch.save writes a zip archive; files of torch < 1.6 are a pickle stream (protocol 2 starts with 0x80).
+_TORCH_FILE_HEADS = (b"PK\x03\x04", b"\x80")
+
+
 def read_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") -> dict:
     """Load a checkpoint dict with ``weights_only=True`` (no arbitrary code runs).
 
@@ -72,6 +76,12 @@ def read_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
     MAX_CHECKPOINT_BYTES, is corrupt, holds anything but tensors and plain data, or is not a dict.
     """
     path = check_checkpoint_file(path)
+    with path.open("rb") as f:
+        head = f.read(4)
+    if not head.startswith(_TORCH_FILE_HEADS):  # before torch, whose errors on other formats say nothing useful
+        found = "an empty file" if not head else f"it starts with {head!r}"
+        raise ValueError(f"{path}: not a readable checkpoint (not a torch checkpoint file: {found}, "
+                         f"neither a zip archive nor a pickle stream)")
     try:
         data = torch.load(path, map_location=map_location, weights_only=True)
     except (RuntimeError, EOFError, pickle.UnpicklingError, zipfile.BadZipFile, ValueError, OSError, KeyError,

@@ -38,7 +38,7 @@ from macronav._atomic import atomic_write
 from macronav._runlock import RunLock
 from macronav.envs.config import PRIVILEGED_FEATURES
 from macronav.envs.episode import run_episode, spl_term
-from macronav.models.checkpoint import atomic_torch_save
+from macronav.models.checkpoint import atomic_torch_save, read_checkpoint
 from macronav.models.policy import PRIOR_KINDS, policy_config
 from macronav.models.registry import build_context_branch
 from macronav.rl.ppo import PPOConfig, PPOLearner
@@ -424,12 +424,10 @@ class Trainer:
         if resume:
             if not last.exists():
                 raise FileNotFoundError(f"--resume: no {last}")
-            if not last.is_file():
-                raise ValueError(f"--resume: {last} is not a regular file")
-            try:
-                state = torch.load(last, map_location="cpu", weights_only=True)  # never unpickle code
-            except Exception as exc:
-                raise ValueError(f"--resume: cannot read {last} as a weights-only training state ({exc})") from None
+            try:  # weights-only, a regular file, bounded in size: never unpickle code
+                state = read_checkpoint(last)
+            except ValueError as exc:
+                raise ValueError(f"--resume: {exc}") from None
             if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT or state.get("kind") != "train-state":
                 raise ValueError(f"{last}: not a {CHECKPOINT_FORMAT} training state")
             stored = TrainConfig.from_dict(state["train_config"])
