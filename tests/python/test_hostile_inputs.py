@@ -699,3 +699,56 @@ check_env(env.unwrapped, skip_render_check=True)
 print("ok", env.unwrapped.config.record_timings)
 """, tmp_path)
     assert out.strip() == "ok False"
+
+
+@pytest.mark.parametrize("text, fragment", [
+    ("a: [\n", "invalid YAML"),
+    ("x: &a [1]\ny: *a\n", "aliases"),
+    ("macronav:\n  ros__parameters: [1, 2]\n", "must be a mapping"),
+    ("rate_hz: fast\n", "rate_hz = 'fast': must be a number"),
+    ("rate_hz: -1\n", "rate_hz = -1: must be >= 0"),
+    ("rate_hz: .inf\n", "must be finite"),
+    ("goal_tolerance_m: 0\n", "goal_tolerance_m = 0: must be > 0"),
+    ("max_decisions: 2.5\n", "must be an integer"),
+    ("max_decisions: 0\n", "must be >= 1"),
+    ("seed: true\n", "seed = True: must be a number"),
+    ("map_topic: 5\n", "must be a string"),
+    ("frame_id: ''\n", "must not be empty"),
+    ("[1, 2]\n", "expected a mapping"),
+])
+def test_bad_ros_parameter_files_name_the_file_and_the_parameter(tmp_path, text, fragment):
+    from macronav.deploy.ros_node import load_params
+
+    path = tmp_path / "params.yaml"
+    path.write_text(text)
+    with pytest.raises(ValueError, match="params.yaml") as err:
+        load_params(path)
+    assert fragment in str(err.value)
+
+
+def test_ros_parameter_files_must_be_regular_and_small(tmp_path):
+    from macronav.deploy.ros_node import load_params
+
+    with pytest.raises(ValueError, match="is a directory"):
+        load_params(tmp_path)
+    os.mkfifo(tmp_path / "fifo.yaml")
+    with pytest.raises(ValueError, match="not a regular file"):
+        load_params(tmp_path / "fifo.yaml")
+    big = tmp_path / "big.yaml"
+    big.write_text("# " + "x" * (2 << 20))
+    with pytest.raises(ValueError, match="exceeds the limit"):
+        load_params(big)
+    with pytest.raises(FileNotFoundError, match="missing.yaml"):
+        load_params(tmp_path / "missing.yaml")
+    ok = tmp_path / "ok.yaml"
+    ok.write_text("rate_hz: 2\npose_topic: ''\nmax_decisions: 10\n")
+    params = load_params(ok)
+    assert params == {"rate_hz": 2.0, "pose_topic": "", "max_decisions": 10}
+    assert isinstance(params["rate_hz"], float)  # ROS declares rate_hz a double: an int would be refused
+
+
+def test_ros_cli_bad_parameter_file_is_one_line(tmp_path):
+    pytest.importorskip("rclpy")
+    (tmp_path / "bad.yaml").write_text("a: [\n")
+    proc = run_cli(["ros", "--policy", "optimistic", "--params", str(tmp_path / "bad.yaml")], tmp_path)
+    assert_one_error_line(proc, "bad.yaml: invalid YAML")

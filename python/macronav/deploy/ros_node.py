@@ -59,23 +59,54 @@ def _ros_available() -> bool:
 
 
 def load_params(path: str | Path | None) -> dict[str, Any]:
-    """Parameters from a YAML file: the ROS layout ``NODE: {ros__parameters: {...}}`` or a flat mapping. Unknown
-    names raise ValueError."""
+    """Parameters from a YAML file: the ROS layout ``NODE: {ros__parameters: {...}}`` or a flat mapping. A file that
+    is missing, not a regular file, over 1 MiB, not YAML or uses aliases, and unknown names, raise an error naming
+    it (FileNotFoundError, else a ValueError)."""
     if path is None:
         return {}
-    import yaml  # noqa: PLC0415
+    from macronav.maps.files import read_yaml_file  # noqa: PLC0415
 
-    data = yaml.safe_load(Path(path).read_text()) or {}
+    data = read_yaml_file(path, what="parameter file") or {}
     if not isinstance(data, dict):
         raise ValueError(f"{path}: expected a mapping of parameters")
     for value in data.values():
         if isinstance(value, dict) and "ros__parameters" in value:
             data = value["ros__parameters"] or {}
             break
-    unknown = sorted(set(data) - set(PARAMETERS))
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: ros__parameters must be a mapping of parameters")
+    unknown = sorted(str(k) for k in set(data) - set(PARAMETERS))
     if unknown:
         raise ValueError(f"{path}: unknown parameters {unknown}; known: {sorted(PARAMETERS)}")
-    return dict(data)
+    for name, value in data.items():
+        problem = _param_problem(name, value)
+        if problem:
+            raise ValueError(f"{path}: parameter {name} = {value!r}: {problem}")
+    return {k: float(v) if isinstance(PARAMETERS[k][0], float) else v for k, v in data.items()}
+
+
+# Parameters that must be > 0 (the rest of the numbers must be >= 0; max_decisions >= 1).
+_POSITIVE = ("reach_tolerance_m", "goal_tolerance_m", "pose_timeout_s")
+
+
+def _param_problem(name: str, value: Any) -> str:
+    """Why ``value`` is not a valid ``name`` (its default's type, finite, in range), or ``""``."""
+    default = PARAMETERS[name][0]
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            return "must be a string"
+        return "must not be empty" if not value and name != "pose_topic" else ""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return "must be a number"
+    if isinstance(default, int) and not isinstance(value, int):
+        return "must be an integer"
+    if not math.isfinite(value):
+        return "must be finite"
+    if name == "max_decisions" and value < 1:
+        return "must be >= 1"
+    if name in _POSITIVE and value <= 0:
+        return "must be > 0"
+    return "must be >= 0" if value < 0 else ""
 
 
 def make_planner(spec: str, seed: int = 0):

@@ -100,16 +100,16 @@ def _require_regular_file(path: Path, max_bytes: int | None = None) -> None:
     import stat  # noqa: PLC0415
 
     if stat.S_ISDIR(st.st_mode):
-        raise MapFileError(f"{path}: is a directory, not a map file")
+        raise MapFileError(f"{path}: is a directory, not a file")
     if not stat.S_ISREG(st.st_mode):
         raise MapFileError(f"{path}: not a regular file (FIFO, socket or device)")
     if max_bytes is not None and st.st_size > max_bytes:
         raise MapFileError(f"{path}: file of {st.st_size} bytes exceeds the limit of {max_bytes} bytes")
 
 
-def _safe_yaml(text: str, path: Path):
+def _safe_yaml(text: str, path: Path, what: str = "map file"):
     """``yaml.safe_load`` without aliases: a few hundred bytes of nested aliases ("billion laughs") would
-    otherwise expand to billions of nodes; map files never need them."""
+    otherwise expand to billions of nodes; map and parameter files never need them."""
     import yaml  # noqa: PLC0415
 
     class NoAliasLoader(yaml.SafeLoader):
@@ -117,7 +117,7 @@ def _safe_yaml(text: str, path: Path):
             if self.check_event(yaml.events.AliasEvent):
                 event = self.peek_event()
                 raise MapFileError(f"{path}: YAML aliases (*{event.anchor}, line {event.start_mark.line + 1}) are "
-                                   "not allowed in map files")
+                                   f"not allowed in a {what}")
             return super().compose_node(parent, index)
 
     try:
@@ -125,7 +125,7 @@ def _safe_yaml(text: str, path: Path):
     except yaml.YAMLError as e:
         raise MapFileError(f"{path}: invalid YAML ({' '.join(str(e).split())})") from None
     except RecursionError:
-        raise MapFileError(f"{path}: YAML nested too deeply for a map file") from None
+        raise MapFileError(f"{path}: YAML nested too deeply for a {what}") from None
 
 
 def _write_image(path: Path, image: np.ndarray) -> None:
@@ -250,8 +250,10 @@ def _yaml_number(meta: dict, key: str, path: Path, default=None) -> float:
     return v
 
 
-def read_map_server(path) -> GridMap:
-    """Reads a ROS map_server map: the YAML file and the image it names (see the module docstring)."""
+def read_yaml_file(path, what: str = "map file"):
+    """The YAML document of ``path``, a regular file of at most MAX_YAML_BYTES, read without aliases (used for map
+    files and the ROS node's parameter file). FileNotFoundError when missing, MapFileError (a ValueError) naming the
+    file otherwise: a directory, FIFO or device, too large, not UTF-8, invalid YAML."""
     path = Path(path)
     _require_regular_file(path, MAX_YAML_BYTES)
     try:
@@ -260,7 +262,13 @@ def read_map_server(path) -> GridMap:
         raise FileNotFoundError(f"{path}: no such file") from None
     except (OSError, UnicodeDecodeError) as e:
         raise MapFileError(f"{path}: cannot read YAML ({e})") from None
-    meta = _safe_yaml(text, path)
+    return _safe_yaml(text, path, what)
+
+
+def read_map_server(path) -> GridMap:
+    """Reads a ROS map_server map: the YAML file and the image it names (see the module docstring)."""
+    path = Path(path)
+    meta = read_yaml_file(path)
     if not isinstance(meta, dict):
         raise MapFileError(f"{path}: expected a YAML mapping with keys image, resolution, origin, ...")
     if not isinstance(meta.get("image"), str) or not meta["image"]:
