@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import stat
 import subprocess
 import sys
@@ -752,3 +753,67 @@ def test_ros_cli_bad_parameter_file_is_one_line(tmp_path):
     (tmp_path / "bad.yaml").write_text("a: [\n")
     proc = run_cli(["ros", "--policy", "optimistic", "--params", str(tmp_path / "bad.yaml")], tmp_path)
     assert_one_error_line(proc, "bad.yaml: invalid YAML")
+
+
+@pytest.fixture(scope="module")
+def exported_policy(tmp_path_factory):
+    pytest.importorskip("onnxruntime")
+    pytest.importorskip("onnx")
+    from macronav.deploy.export import export_checkpoint
+
+    out = tmp_path_factory.mktemp("exported") / "policy"
+    export_checkpoint(REPO / "checkpoints" / "small-none.pt", out)
+    return out
+
+
+def _mutated_export(exported_policy, tmp_path, manifest=None, onnx_bytes=None, fifo=False):
+    import shutil
+
+    folder = tmp_path / "policy"
+    shutil.copytree(exported_policy, folder)
+    data = json.loads((folder / "macronav-policy.json").read_text())
+    if callable(manifest):
+        manifest(data)
+        (folder / "macronav-policy.json").write_text(json.dumps(data))
+    elif isinstance(manifest, str):
+        (folder / "macronav-policy.json").write_text(manifest)
+    graph = folder / data["onnx"]
+    if onnx_bytes is not None:
+        graph.write_bytes(onnx_bytes(graph.read_bytes()))
+    if fifo:
+        graph.unlink()
+        os.mkfifo(graph)
+    return folder
+
+
+@pytest.mark.parametrize("change, fragment", [
+    ({"manifest": "{"}, "macronav-policy.json: not a valid JSON manifest"),
+    ({"manifest": "[1]"}, "not a JSON object"),
+    ({"manifest": lambda d: d.update(onnx="../../etc/passwd")}, "'onnx' must name a file in this folder"),
+    ({"manifest": lambda d: d.update(onnx="/etc/passwd")}, "'onnx' must name a file in this folder"),
+    ({"manifest": lambda d: d.update(state_shape=[1, 1, 10**9])}, "'state_shape' must be"),
+    ({"manifest": lambda d: d["inputs"][0].update(dtype="object")}, "'inputs' must be"),
+    ({"manifest": lambda d: d.update(nav_config=None)}, "'nav_config' must be"),
+    ({"onnx_bytes": lambda b: b[:1000]}, "onnxruntime cannot load it"),
+    ({"onnx_bytes": lambda b: b""}, "onnxruntime cannot load it"),
+    ({"fifo": True}, "not a regular file"),
+])
+def test_bad_exported_policy_folders_are_one_error_naming_the_file(exported_policy, tmp_path, change, fragment):
+    """An exported folder from a stranger: bad JSON, a graph path that leaves the folder, a corrupt graph (was an
+    onnxruntime traceback), a FIFO graph (was a hang)."""
+    from macronav.deploy.runtime import OnnxDecider
+
+    folder = _mutated_export(exported_policy, tmp_path, **change)
+    with pytest.raises(ValueError, match=re.escape(fragment)) as err:
+        OnnxDecider(folder)
+    assert str(folder) in str(err.value)
+    proc = run_cli(["eval", "--policy", f"onnx:{folder}", "--episodes", "procedural:1", "--workers", "1",
+                    "--out", str(tmp_path / "ev")], tmp_path)
+    assert_one_error_line(proc, fragment)
+
+
+def test_an_intact_export_still_loads(exported_policy):
+    from macronav.deploy.runtime import OnnxDecider
+
+    decider = OnnxDecider(exported_policy)
+    assert decider.manifest["format"] == "macronav-policy-onnx-v1" and decider.fields

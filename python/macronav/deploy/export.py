@@ -29,9 +29,10 @@ from typing import Any
 
 import numpy as np
 
-MANIFEST = "macronav-policy.json"
+from macronav._atomic import atomic_write
+from macronav.deploy.runtime import FORMAT, MANIFEST
+
 ONNX_FILE = "macronav-policy.onnx"
-FORMAT = "macronav-policy-onnx-v1"
 OPSET = 18
 MIN_OPSET = 18  # torch's exporter writes opset 18 natively; lower ones go through onnx's converter, which fails here
 STATE_INPUTS = ("state_h", "state_c")
@@ -192,7 +193,8 @@ def export_model(model: Any, nav_config: Any, out_dir: str | Path, *, encoder_la
         "versions": {"torch": torch.__version__, "onnx": onnx.__version__, "onnxruntime": onnxruntime.__version__,
                      "python": platform.python_version(), "macronav": _macronav_version()},
     }
-    (out / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
+    with atomic_write(out / MANIFEST, "w") as f:  # written last: a folder with a manifest holds a whole export
+        f.write(json.dumps(manifest, indent=2) + "\n")
     return manifest
 
 

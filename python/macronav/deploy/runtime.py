@@ -35,14 +35,45 @@ def masked_softmax(logits: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return out
 
 
+# Bounds on an exported policy folder from a stranger: the manifest is ~4 KB, the small policy's graph 1-3 MB.
+MAX_MANIFEST_BYTES = 1 << 20
+MAX_ONNX_BYTES = 2 << 30  # protobuf's limit for one serialised model
+MAX_STATE_DIM = 1 << 16
+INPUT_DTYPES = ("float32", "bool", "int64")
+
+
 def read_manifest(directory: str | Path) -> dict[str, Any]:
+    """The checked manifest of an exported policy folder: a regular JSON file of at most MAX_MANIFEST_BYTES whose
+    ``onnx`` names a file inside the folder, with its inputs' dtypes and the LSTM state shape bounded.
+    FileNotFoundError when there is none, ValueError naming the file and the field otherwise."""
+    from macronav.maps.files import require_regular_file  # noqa: PLC0415
+
     path = Path(directory) / MANIFEST
-    if not path.is_file():
+    if not path.exists():
         raise FileNotFoundError(f"{path}: no exported policy here (run `macronav export --policy checkpoint:PATH "
                                 f"--out {directory}`)")
-    manifest = json.loads(path.read_text())
+    require_regular_file(path, MAX_MANIFEST_BYTES)
+    try:
+        manifest = json.loads(path.read_text())
+    except (UnicodeDecodeError, ValueError, RecursionError) as err:
+        raise ValueError(f"{path}: not a valid JSON manifest ({' '.join(str(err).split())[:200]})") from None
+    if not isinstance(manifest, dict):
+        raise ValueError(f"{path}: not a JSON object")
     if manifest.get("format") != FORMAT:
         raise ValueError(f"{path}: format {manifest.get('format')!r}, expected {FORMAT!r}")
+    onnx = manifest.get("onnx")
+    if not isinstance(onnx, str) or onnx in ("", ".", "..") or Path(onnx).name != onnx:
+        raise ValueError(f"{path}: 'onnx' must name a file in this folder, got {onnx!r}")
+    inputs = manifest.get("inputs")
+    if not isinstance(inputs, list) or not all(
+            isinstance(i, dict) and isinstance(i.get("name"), str) and i.get("dtype") in INPUT_DTYPES for i in inputs):
+        raise ValueError(f"{path}: 'inputs' must be a list of {{name, dtype}} with dtype in {INPUT_DTYPES}")
+    shape = manifest.get("state_shape")
+    if not isinstance(shape, list) or not 1 <= len(shape) <= 4 or not all(
+            isinstance(d, int) and not isinstance(d, bool) and 1 <= d <= MAX_STATE_DIM for d in shape):
+        raise ValueError(f"{path}: 'state_shape' must be 1 to 4 integers in [1, {MAX_STATE_DIM}], got {shape!r}")
+    if not isinstance(manifest.get("nav_config"), dict):
+        raise ValueError(f"{path}: 'nav_config' must be a JSON object")
     return manifest
 
 
@@ -61,9 +92,19 @@ class OnnxDecider:
         options.inter_op_num_threads = 1
         options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
         options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-        self.session = ort.InferenceSession(str(self.directory / self.manifest["onnx"]), options,
-                                            providers=["CPUExecutionProvider"])
+        from macronav.maps.files import require_regular_file  # noqa: PLC0415
+
+        graph = self.directory / self.manifest["onnx"]
+        require_regular_file(graph, MAX_ONNX_BYTES)
+        try:
+            self.session = ort.InferenceSession(str(graph), options, providers=["CPUExecutionProvider"])
+        except Exception as err:  # onnxruntime's own exception types (InvalidProtobuf, Fail, ...) share no base
+            raise ValueError(f"{graph}: onnxruntime cannot load it ({' '.join(str(err).split())[:300]})") from None
         specs = {s["name"]: s for s in self.manifest["inputs"]}
+        missing = [i.name for i in self.session.get_inputs() if i.name not in specs]
+        if missing or len(self.session.get_outputs()) != 3:
+            raise ValueError(f"{graph}: does not match {MANIFEST} (inputs not in the manifest: {missing}; "
+                             f"{len(self.session.get_outputs())} outputs, expected logits, state_h, state_c)")
         self._inputs = [(i.name, np.dtype(specs[i.name]["dtype"])) for i in self.session.get_inputs()]
         self._state_shape = tuple(self.manifest["state_shape"])
         self.fields = [n for n, _ in self._inputs if not n.startswith("state_")]

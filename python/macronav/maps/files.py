@@ -88,9 +88,10 @@ def _read_image(path: Path) -> np.ndarray:
         raise MapFileError(str(e) if str(path) in str(e) else f"{path}: {e}") from None
 
 
-def _require_regular_file(path: Path, max_bytes: int | None = None) -> None:
-    """FileNotFoundError when ``path`` is missing; MapFileError naming it for a directory, FIFO or device, or a
-    file over ``max_bytes``."""
+def require_regular_file(path: Path, max_bytes: int | None = None) -> None:
+    """FileNotFoundError when ``path`` is missing; MapFileError (a ValueError) naming it for a directory, FIFO or
+    device (reading one would block or never end), or a file over ``max_bytes``. Used for every file from a user
+    that is not a checkpoint (those have ``models.checkpoint.check_checkpoint_file``, which needs torch)."""
     try:
         st = path.stat()
     except FileNotFoundError:
@@ -255,7 +256,7 @@ def read_yaml_file(path, what: str = "map file"):
     files and the ROS node's parameter file). FileNotFoundError when missing, MapFileError (a ValueError) naming the
     file otherwise: a directory, FIFO or device, too large, not UTF-8, invalid YAML."""
     path = Path(path)
-    _require_regular_file(path, MAX_YAML_BYTES)
+    require_regular_file(path, MAX_YAML_BYTES)
     try:
         text = path.read_text()
     except FileNotFoundError:
@@ -413,7 +414,7 @@ def _check_npy_header(f, path: Path, available: int) -> None:
 
 
 def _read_npy(path: Path) -> GridMap:
-    _require_regular_file(path)
+    require_regular_file(path)
     try:
         with open(path, "rb") as f:
             _check_npy_header(f, path, path.stat().st_size)
@@ -428,7 +429,7 @@ def _read_npy(path: Path) -> GridMap:
 
 
 def _read_npz(path: Path) -> GridMap:
-    _require_regular_file(path)
+    require_regular_file(path)
     try:
         with zipfile.ZipFile(path) as archive:  # check every member's header before numpy allocates anything
             for info in archive.infolist():
