@@ -87,6 +87,52 @@ def test_cli_writes_shards_and_manifest(tmp_path):
     assert D.load_split(out, "val").shape == (4, 32, 32)
 
 
+def _tiny_data(out):
+    from macronav.cli import main
+
+    assert main(["ssl-data", "--maps", "procedural", "--n", "4", "--n-val", "2", "--out", str(out), "--size", "32",
+                 "--window-cells", "64", "--sensor-range-cells", "40", "--shard-size", "2", "--no-progress"]) == 0
+    return json.loads((out / "manifest.json").read_text())
+
+
+@pytest.mark.parametrize("mutate, fragment", [
+    (lambda m: "{", "not valid JSON"),
+    (lambda m: [m], "not a macronav-ssl-data manifest"),
+    (lambda m: {**m, "splits": []}, "not a macronav-ssl-data manifest"),
+    (lambda m: {**m, "splits": {"train": {"shards": 3}}}, "has no list of shards"),
+    (lambda m: {**m, "splits": {"train": {"shards": [{"file": "../../etc/passwd", "count": 1}]}}},
+     "must name a file in this folder"),
+    (lambda m: {**m, "splits": {"train": {"shards": [{"file": "/etc/passwd", "count": 1}]}}},
+     "must name a file in this folder"),
+    (lambda m: {**m, "splits": {"train": {"shards": [{"file": "x.npy", "count": -1}]}}}, "'count' must be"),
+    (lambda m: {**m, "splits": {"train": {"shards": ["x.npy"]}}}, "must name a file"),
+])
+def test_bad_data_manifests_are_one_error_naming_the_file(tmp_path, mutate, fragment):
+    out = tmp_path / "data"
+    manifest = _tiny_data(out)
+    changed = mutate(manifest)
+    (out / "manifest.json").write_text(changed if isinstance(changed, str) else json.dumps(changed))
+    with pytest.raises(ValueError, match="manifest.json") as err:
+        D.load_split(out, "train")
+    assert fragment in str(err.value)
+
+
+def test_a_fifo_shard_is_refused_not_read(tmp_path):
+    import os
+
+    out = tmp_path / "data"
+    manifest = _tiny_data(out)
+    shard = out / manifest["splits"]["train"]["shards"][0]["file"]
+    shard.unlink()
+    os.mkfifo(shard)
+    with pytest.raises(ValueError, match="not a regular file"):
+        D.load_split(out, "train", mmap=True)
+    (out / "manifest.json").unlink()
+    (out / "manifest.json").mkdir()
+    with pytest.raises(ValueError, match="is a directory"):
+        D.load_split(out, "train")
+
+
 def test_dihedral_gives_the_eight_symmetries_without_new_values():
     rng = np.random.default_rng(0)
     m = rng.integers(-1, 2, size=(1, 6, 6)).astype(np.float32)

@@ -498,17 +498,39 @@ def write_arrays(out: str | Path, splits: dict[str, np.ndarray], meta: dict | No
     return manifest
 
 
+MAX_MANIFEST_BYTES = 16 << 20  # a manifest lists ~100 bytes per shard; 86 k samples make a few hundred shards
+
+
 def read_manifest(data_dir: str | Path) -> dict:
-    """The manifest of a data folder; ValueError naming the folder when missing or malformed."""
+    """The checked manifest of a data folder: a regular JSON file of at most MAX_MANIFEST_BYTES whose splits list
+    shards by plain file names inside the folder, with non-negative counts. ValueError naming the folder or the file
+    when missing or malformed."""
+    from macronav.maps.files import require_regular_file  # noqa: PLC0415
+
     path = Path(data_dir) / MANIFEST
-    if not path.is_file():
+    if not path.exists():
         raise ValueError(f"--data {data_dir}: no {MANIFEST} (write one with `macronav ssl-data`)")
+    require_regular_file(path, MAX_MANIFEST_BYTES)
     try:
         manifest = json.loads(path.read_text())
-    except json.JSONDecodeError as err:
-        raise ValueError(f"{path}: not valid JSON ({err})") from err
-    if manifest.get("format") != DATA_FORMAT or "splits" not in manifest:
+    except (UnicodeDecodeError, ValueError, RecursionError) as err:
+        raise ValueError(f"{path}: not valid JSON ({' '.join(str(err).split())[:200]})") from None
+    if not isinstance(manifest, dict) or manifest.get("format") != DATA_FORMAT or not isinstance(
+            manifest.get("splits"), dict):
         raise ValueError(f"{path}: not a {DATA_FORMAT} manifest")
+    for split, entry in manifest["splits"].items():
+        shards = entry.get("shards") if isinstance(entry, dict) else None
+        if not isinstance(shards, list):
+            raise ValueError(f"{path}: split {split!r} has no list of shards")
+        for shard in shards:
+            name = shard.get("file") if isinstance(shard, dict) else None
+            count = shard.get("count") if isinstance(shard, dict) else None
+            if not isinstance(name, str) or name in ("", ".", "..") or Path(name).name != name:
+                raise ValueError(f"{path}: split {split!r}: a shard's 'file' must name a file in this folder, "
+                                 f"got {name!r}")
+            if not isinstance(count, int) or isinstance(count, bool) or count < 0:
+                raise ValueError(f"{path}: split {split!r}: shard {name}: 'count' must be an integer >= 0, "
+                                 f"got {count!r}")
     return manifest
 
 
@@ -551,8 +573,12 @@ def load_split(data_dir: str | Path, split: str, mmap: bool = False) -> "np.ndar
     if split not in manifest["splits"]:
         raise ValueError(f"--data {data_dir}: manifest has no {split!r} split (has {sorted(manifest['splits'])})")
     parts = []
+    from macronav.maps.files import require_regular_file  # noqa: PLC0415
+
     for shard in manifest["splits"][split]["shards"]:
-        arr = np.load(Path(data_dir) / shard["file"], mmap_mode="r" if mmap else None, allow_pickle=False)
+        shard_path = Path(data_dir) / shard["file"]
+        require_regular_file(shard_path)  # a FIFO would block np.load
+        arr = np.load(shard_path, mmap_mode="r" if mmap else None, allow_pickle=False)
         if arr.dtype != np.int8 or arr.ndim != 3 or len(arr) != shard["count"]:
             raise ValueError(f"{data_dir}/{shard['file']}: expected int8 (n={shard['count']}, S, S), got {arr.dtype} {arr.shape}")
         parts.append(arr)
