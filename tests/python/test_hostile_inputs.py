@@ -468,6 +468,8 @@ def test_bad_episode_lists(tmp_path):
     (["train", "--envs-per-worker", "100000", "--out", "{tmp}/t"], "--envs-per-worker must be <= 256"),
     (["train", "--out", "{tmp}/bad.json"], "bad.json: exists and is not a folder"),
     (["train", "--resume", "--out", "{tmp}/textrun"], "not a torch checkpoint file: it starts with b'text'"),
+    (["train", "--resume", "--out", "{tmp}/textrun", "--val-list", "{tmp}/bad.json"],
+     "textrun/config.json is not a training run's config (TypeError"),
     (["eval", "--policy", "optimistic", "--episodes", "procedural:3", "--config", "{tmp}/deep.json"], "deep.json"),
     (["eval", "--policy", "optimistic", "--episodes", "procedural:3", "--config", "{tmp}/none.json"], "none.json"),
     (["eval", "--policy", "optimistic", "--episodes", "procedural:3", "--config", "{tmp}/bad.json"], "bad.json"),
@@ -519,6 +521,7 @@ def test_cli_mistakes_print_one_line_and_exit_2(tmp_path, args, fragment):
     os.mkfifo(tmp_path / "fifo.pt")
     (tmp_path / "textrun").mkdir()
     (tmp_path / "textrun" / "last.pt").write_text("text, not a training state")
+    (tmp_path / "textrun" / "config.json").write_text("[1]")
     (tmp_path / "truncated.pt").write_bytes((REPO / "checkpoints" / "small-none.pt").read_bytes()[:5000])
     args = [a.replace("{tmp}", str(tmp_path)) for a in args]
     proc = run_cli(args, tmp_path)

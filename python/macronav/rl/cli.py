@@ -161,10 +161,17 @@ def _replacement_validation(args: argparse.Namespace):
     if not args.resume or args.val_list == "auto":
         return None
     config_path = Path(args.out) / "config.json"
-    if not config_path.is_file():
+    if not config_path.exists():
         raise ValueError(f"--resume: no {config_path}")
-    stored = json.loads(config_path.read_text())
-    train_env = EnvSpec(**stored["env"])
+    from macronav.maps.files import require_regular_file  # noqa: PLC0415
+
+    require_regular_file(config_path, 16 << 20)
+    try:
+        stored = json.loads(config_path.read_text())
+        train_env = EnvSpec(**stored["env"])
+    except (UnicodeDecodeError, ValueError, RecursionError, TypeError, KeyError) as err:
+        raise ValueError(f"--resume: {config_path} is not a training run's config ({type(err).__name__}: "
+                         f"{' '.join(str(err).split())[:200]})") from None
     if train_env.kind != "nav":
         raise ValueError("--val-list with --resume only applies to NavEnv runs")
     from macronav.envs import NavConfig
