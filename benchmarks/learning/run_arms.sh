@@ -34,7 +34,8 @@
 # checkpoints/encoder-small.pt), ALGO (as the fifth argument), PRIOR_WEIGHT (the prior feature sets, default 10),
 # PRIOR_KL (extended-planner recipes only, default 0.5; extended-planner-oracle: 0), ORACLE_IMITATION (see above),
 # CRITIC_TRUNKS (extended-planner-privileged and -oracle only, default 1),
-# ACTOR_STARTS (critic-only updates before the actor's first, --actor-starts, SAC and TD3; default: the CLI's 0).
+# ACTOR_STARTS (critic-only updates before the actor's first, --actor-starts, SAC and TD3; default: 2000 with
+# extended-planner, the recipe's committed runs, else the CLI's 0; ACTOR_STARTS=0 turns it off).
 # A SAC run logs to RUNS/rl-ARM-FEATURES-sSEED.log (the name earlier runs have, so they resume) and writes its
 # folder beside it; a PPO or TD3 run uses RUNS/rl-ALGO-ARM-FEATURES-sSEED.
 set -euo pipefail
@@ -81,6 +82,8 @@ if [ -n "${ACTOR_STARTS:-}" ]; then
   [[ "$ACTOR_STARTS" =~ ^[0-9]+$ ]] || fail "ACTOR_STARTS must be a non-negative integer, got '$ACTOR_STARTS'"
   [ "$algo" != ppo ] || fail "ACTOR_STARTS is a replay-learner setting (sac | td3); PPO has none"
   recipe_flags+=(--actor-starts "$ACTOR_STARTS")
+elif [ "$features" = extended-planner ] && [ "$algo" != ppo ]; then
+  recipe_flags+=(--actor-starts 2000)  # every SAC and TD3 run of this recipe in results/learning/ had it
 fi
 if [ -n "${CRITIC_TRUNKS:-}" ]; then
   [[ "$CRITIC_TRUNKS" =~ ^[12]$ ]] || fail "CRITIC_TRUNKS must be 1 or 2, got '$CRITIC_TRUNKS'"

@@ -376,6 +376,15 @@ def test_run_arms_planner_recipe_keeps_the_prior_and_gives_the_kl_by_default_onl
     assert ("--prior-kl" in words) == has_kl
     if has_kl:
         assert words[words.index("--prior-kl") + 1] == "0.5"
+    # the replay learners' critic-only start, as every committed run of this recipe had; PPO has no such setting
+    assert ("--actor-starts" in words) == (algo != "ppo")
+    if algo != "ppo":
+        assert words[words.index("--actor-starts") + 1] == "2000"
+        done = subprocess.run(["bash", str(script), "none", "extended-planner", "2", "100", algo], capture_output=True,
+                              text=True, timeout=30, env={**env, "ACTOR_STARTS": "0"})
+        assert done.returncode == 0, done.stderr
+        words_off = (tmp_path / "args").read_text().split()
+        assert words_off[words_off.index("--actor-starts") + 1] == "0"
     if algo != "sac":  # PPO and TD3 take the KL only when asked
         done = subprocess.run(["bash", str(script), "none", "extended-planner", "1", "100", algo],
                               capture_output=True, text=True, timeout=30, env={**env, "PRIOR_KL": "0.25"})
@@ -388,6 +397,7 @@ def test_run_arms_planner_recipe_keeps_the_prior_and_gives_the_kl_by_default_onl
         assert done.returncode == 0, done.stderr
         words = (tmp_path / "args").read_text().split()
         assert words[words.index("--oracle-imitation") + 1] == "2" and "--prior-kl" not in words
+        assert "--actor-starts" not in words  # the oracle recipe's runs had none
         assert "--no-shared-trunk" in words and words[words.index("--critic-trunks") + 1] == "1"
         assert words[words.index("--prior-kind") + 1] == "optimistic"
 
