@@ -149,6 +149,11 @@ def test_load_encoder_errors_name_the_file(tmp_path):
     empty.write_bytes(b"")
     with pytest.raises(ValueError, match="empty.pt.*an empty file"):
         load_encoder(empty)
+    from macronav.models.checkpoint import read_checkpoint
+
+    legacy = tmp_path / "legacy.pt"  # torch < 1.6's pickle-stream format still passes the header check
+    torch.save({"a": torch.ones(2)}, legacy, _use_new_zipfile_serialization=False)
+    torch.testing.assert_close(read_checkpoint(legacy)["a"], torch.ones(2))
     good = tmp_path / "good.pt"
     save_encoder(tiny(), good)
     truncated = tmp_path / "truncated.pt"
