@@ -88,10 +88,9 @@ def test_cli_writes_shards_and_manifest(tmp_path):
 
 
 def _tiny_data(out):
-    from macronav.cli import main
-
-    assert main(["ssl-data", "--maps", "procedural", "--n", "4", "--n-val", "2", "--out", str(out), "--size", "32",
-                 "--window-cells", "64", "--sensor-range-cells", "40", "--shard-size", "2", "--no-progress"]) == 0
+    rng = np.random.default_rng(0)
+    maps = {"train": rng.choice([-1.0, 0.0, 1.0], size=(6, 8, 8)), "val": rng.choice([-1.0, 1.0], size=(2, 8, 8))}
+    D.write_arrays(out, maps, shard_size=2)
     return json.loads((out / "manifest.json").read_text())
 
 
@@ -131,6 +130,82 @@ def test_a_fifo_shard_is_refused_not_read(tmp_path):
     (out / "manifest.json").mkdir()
     with pytest.raises(ValueError, match="is a directory"):
         D.load_split(out, "train")
+
+
+# Small procedural maps: 19 samples in ~2 s.
+SMALL_CONFIG = D.DataConfig(size=32, window_cells=64, sensor_range_cells=40, map_width=320, map_height=240)
+
+
+def _dying_flush(monkeypatch, after: int):
+    """ShardWriter._flush raising KeyboardInterrupt (a kill) right after its ``after``-th shard is written."""
+    real_flush, calls = D.ShardWriter._flush, []
+
+    def flush(self, n):
+        real_flush(self, n)
+        calls.append(n)
+        if len(calls) == after:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(D.ShardWriter, "_flush", flush)
+    return lambda: monkeypatch.setattr(D.ShardWriter, "_flush", real_flush)
+
+
+def test_a_killed_ssl_data_run_resumes_to_the_same_shards(tmp_path, monkeypatch):
+    """Killed after its 3rd shard, the rerun (with 2 workers instead of 1) continues from the progress file and writes
+    exactly the samples of an uninterrupted run; the progress file is gone at the end."""
+    whole = D.write_split(tmp_path / "whole", "train", ["procedural"], 19, SMALL_CONFIG, 5, 4, progress=False)
+    assert whole["count"] == 19 and [s["count"] for s in whole["shards"]] == [4, 4, 4, 4, 3]
+    out = tmp_path / "killed"
+    restore = _dying_flush(monkeypatch, 3)
+    with pytest.raises(KeyboardInterrupt):
+        D.write_split(out, "train", ["procedural"], 19, SMALL_CONFIG, 5, 4, progress=False)
+    restore()
+    progress = json.loads((out / "train-progress.json").read_text())
+    assert len(progress["shards"]) == 3 and progress["next"][0] > 0
+    resumed = D.write_split(out, "train", ["procedural"], 19, SMALL_CONFIG, 5, 4, workers=2, progress=False)
+    assert resumed == whole
+    for shard in whole["shards"]:
+        np.testing.assert_array_equal(np.load(out / shard["file"]), np.load(tmp_path / "whole" / shard["file"]))
+    assert not list(out.glob("*-progress.json"))
+
+
+def test_the_process_env_cache_keeps_map_sizes_apart():
+    """Samples of a config never depend on what ran before in the process (the cache key lacked the map size, so
+    320 x 240 maps after a 640 x 480 run were simulated on the first env's settings)."""
+    job = D.plan_jobs(["procedural"], 19, "train", SMALL_CONFIG, 5)[0]
+    first = D._run_job((job, SMALL_CONFIG))
+    D._ENVS.clear()
+    D._run_job((job, SMALL_CONFIG.__class__(**{**D.config_dict(SMALL_CONFIG), "map_width": 640, "map_height": 480})))
+    np.testing.assert_array_equal(D._run_job((job, SMALL_CONFIG)), first)
+    assert D._nav_env(SMALL_CONFIG).config.map_width == 320
+
+
+def test_ssl_data_refuses_other_settings_and_finished_folders(tmp_path, monkeypatch, capsys):
+    out = tmp_path / "data"
+    restore = _dying_flush(monkeypatch, 1)
+    with pytest.raises(KeyboardInterrupt):
+        D.write_split(out, "train", ["procedural"], 12, SMALL_CONFIG, 5, 4, progress=False)
+    restore()
+    with pytest.raises(ValueError, match=r"train-progress.json: an unfinished run with other settings \(seed, "
+                                         r"shard_size\)"):
+        D.write_split(out, "train", ["procedural"], 12, SMALL_CONFIG, 6, 5, progress=False)
+    (out / "train-00000.npy").unlink()
+    with pytest.raises(ValueError, match="lists train-00000.npy, which is missing"):
+        D.write_split(out, "train", ["procedural"], 12, SMALL_CONFIG, 5, 4, progress=False)
+    (out / "train-progress.json").write_text("{")
+    with pytest.raises(ValueError, match="not a progress file"):
+        D.write_split(out, "train", ["procedural"], 12, SMALL_CONFIG, 5, 4, progress=False)
+    (out / "train-progress.json").unlink()  # no progress file: the split starts again
+    assert D.write_split(out, "train", ["procedural"], 12, SMALL_CONFIG, 5, 4, progress=False)["count"] == 12
+
+    from macronav.cli import main
+
+    finished = tmp_path / "finished"
+    _tiny_data(finished)
+    before = sorted(p.name for p in finished.iterdir())
+    assert main(["ssl-data", "--maps", "procedural", "--n", "4", "--out", str(finished), "--no-progress"]) == 2
+    assert "already holds a finished data set" in capsys.readouterr().err
+    assert sorted(p.name for p in finished.iterdir()) == before
 
 
 def test_dihedral_gives_the_eight_symmetries_without_new_values():

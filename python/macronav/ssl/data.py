@@ -293,7 +293,9 @@ _ENVS: dict = {}
 
 def _nav_env(config: DataConfig):
     """One NavEnv per process and data config: context window and size from ``config``, the rest NavConfig defaults."""
-    key = (config.size, config.window_cells, config.max_steps, config.sensor_range_cells, config.n_beams)
+    # Every field the env is built from: a key without the map size reused the first config's maps for the next.
+    key = (config.size, config.window_cells, config.max_steps, config.sensor_range_cells, config.n_beams,
+           config.map_width, config.map_height, config.map_style)
     if key not in _ENVS:
         from macronav.envs import NavConfig, NavEnv  # noqa: PLC0415
 
@@ -404,75 +406,155 @@ def generate(
     seed: int,
     workers: int = 1,
     progress: bool = True,
-) -> Iterator[np.ndarray]:
-    """Yield int8 sample blocks ``(k, S, S)`` (map order fixed by ``seed``, independent of ``workers``)."""
+    start: tuple[int, int] = (0, 0),
+    already: int = 0,
+) -> Iterator[tuple[int, np.ndarray]]:
+    """Yield ``(job index, int8 samples (k, S, S))`` per map job until ``n_samples`` samples exist in all.
+
+    The map order is fixed by ``seed`` and each job is seeded, so the stream is independent of ``workers``. A resumed
+    run passes ``start = (job, offset)``, the stream position of its first missing sample (the first ``offset``
+    samples of that job are dropped), and ``already``, the samples written before it."""
     from tqdm import tqdm  # noqa: PLC0415
 
-    jobs = plan_jobs(sources, n_samples, split, config, seed)
-    bar = tqdm(total=n_samples, desc=f"ssl-data {split}", unit="sample", disable=not progress)
-    produced = 0
-    if workers > 1:
-        import multiprocessing as mp  # noqa: PLC0415
+    first_job, offset = start
+    jobs = plan_jobs(sources, n_samples, split, config, seed)  # the plan depends on the whole n, not what is left
+    bar = tqdm(total=n_samples, initial=already, desc=f"ssl-data {split}", unit="sample", disable=not progress)
+    todo = [(j, config) for j in jobs[first_job:]]
 
-        ctx = mp.get_context("spawn")
-        with ctx.Pool(workers) as pool:
-            results = pool.imap(_run_job, [(j, config) for j in jobs], chunksize=2)
-            for block in results:
-                produced += len(block)
-                bar.update(len(block))
-                yield block
-                if produced >= n_samples:
-                    pool.terminate()
-                    break
-    else:
-        for job in jobs:
-            block = _run_job((job, config))
+    def blocks() -> Iterator[np.ndarray]:
+        if workers > 1:
+            import multiprocessing as mp  # noqa: PLC0415
+
+            with mp.get_context("spawn").Pool(workers) as pool:  # leaving the block terminates the workers
+                yield from pool.imap(_run_job, todo, chunksize=2)
+        else:
+            for item in todo:
+                yield _run_job(item)
+
+    produced = already
+    stream = blocks()
+    try:
+        for index, block in enumerate(stream, start=first_job):
+            if index == first_job and offset:
+                block = block[offset:]
             produced += len(block)
             bar.update(len(block))
-            yield block
+            yield index, block
             if produced >= n_samples:
                 break
-    bar.close()
+    finally:
+        stream.close()
+        bar.close()
 
 
 # ---------------------------------------------------------------- shards
 
 
 class ShardWriter:
-    """Collects int8 samples and writes ``{split}-{k:05d}.npy`` shards of ``shard_size`` samples."""
+    """Collects int8 samples and writes ``{split}-{k:05d}.npy`` shards of ``shard_size`` samples.
 
-    def __init__(self, out: Path, split: str, shard_size: int) -> None:
+    Blocks added with their stream position (``add(block, job=j)``, the job's samples from ``offset``) let the
+    writer record, after each shard, where the stream stands: ``{split}-progress.json`` (atomic, beside the
+    shards) holds the run's settings, the shards written and the position of the next sample, so a killed run
+    resumes there (:func:`write_split`) and gives the same shards as an uninterrupted one."""
+
+    def __init__(self, out: Path, split: str, shard_size: int, settings: dict | None = None,
+                 shards: list[dict] | None = None, position: tuple[int, int] = (0, 0)) -> None:
         self.out, self.split, self.shard_size = Path(out), split, shard_size
         self.out.mkdir(parents=True, exist_ok=True)
-        self.buffer: list[np.ndarray] = []
+        self.settings = settings
+        self.buffer: list[tuple[int, int, np.ndarray]] = []  # (job, offset of block[0] in that job, block)
         self.buffered = 0
-        self.shards: list[dict] = []
-        self.count = 0
+        self.shards: list[dict] = list(shards or [])
+        self.count = sum(sh["count"] for sh in self.shards)
+        self.position = tuple(position)  # stream position of the first sample not yet in a shard
 
-    def add(self, block: np.ndarray, limit: int | None = None) -> None:
+    def add(self, block: np.ndarray, limit: int | None = None, job: int | None = None, offset: int = 0) -> None:
         if limit is not None:
             block = block[: max(0, limit - self.count - self.buffered)]
+        if job is not None and not self.buffer:  # the first sample not in a shard is this block's, or a later job's
+            self.position = (job, offset) if len(block) else (job + 1, 0)
         if len(block):
-            self.buffer.append(block)
+            self.buffer.append((job if job is not None else -1, offset, block))
             self.buffered += len(block)
         while self.buffered >= self.shard_size:
             self._flush(self.shard_size)
 
+    def _take(self, n: int) -> np.ndarray:
+        parts, left = [], n
+        while left:
+            job, offset, block = self.buffer[0]
+            part, rest = block[:left], block[left:]
+            parts.append(part)
+            left -= len(part)
+            if len(rest):
+                self.buffer[0] = (job, offset + len(part), rest)
+                self.position = (job, offset + len(part))
+            else:
+                self.buffer.pop(0)
+                self.position = (job + 1, 0) if not self.buffer else self.buffer[0][:2]
+        self.buffered -= n
+        return np.concatenate(parts) if len(parts) > 1 else parts[0]
+
     def _flush(self, n: int) -> None:
-        data = np.concatenate(self.buffer) if len(self.buffer) > 1 else self.buffer[0]
-        chunk, rest = data[:n], data[n:]
+        chunk = self._take(n)
         name = f"{self.split}-{len(self.shards):05d}.npy"
         with atomic_write(self.out / name) as f:
             np.save(f, np.ascontiguousarray(chunk, dtype=np.int8))
         self.shards.append({"file": name, "count": int(len(chunk))})
         self.count += len(chunk)
-        self.buffer = [rest] if len(rest) else []
-        self.buffered = len(rest)
+        if self.settings is not None:
+            with atomic_write(progress_path(self.out, self.split), "w") as f:
+                json.dump({"settings": self.settings, "shards": self.shards, "next": list(self.position)}, f)
 
     def close(self) -> dict:
         if self.buffered:
             self._flush(self.buffered)
         return {"shards": self.shards, "count": self.count}
+
+
+def progress_path(out: str | Path, split: str) -> Path:
+    return Path(out) / f"{split}-progress.json"
+
+
+def write_split(out: str | Path, split: str, sources: list[str], n: int, config: DataConfig, seed: int,
+                shard_size: int, workers: int = 1, progress: bool = True) -> dict:
+    """Simulate ``n`` samples of ``split`` into shards under ``out``; returns the split's manifest entry.
+
+    Resumable: a ``{split}-progress.json`` left by a killed run with the same settings is continued from its last
+    shard (the shards are then identical to an uninterrupted run's); one with other settings is refused, so data
+    of two recipes never mix. The progress file is removed once the split is complete."""
+    settings = {"split": split, "sources": list(sources), "n": int(n), "config": config_dict(config),
+                "seed": int(seed), "shard_size": int(shard_size)}
+    shards, position = [], (0, 0)
+    path = progress_path(out, split)
+    if path.exists():
+        from macronav.maps.files import require_regular_file  # noqa: PLC0415
+
+        require_regular_file(path, MAX_MANIFEST_BYTES)
+        try:
+            state = json.loads(path.read_text())
+            stored, shards, position = state["settings"], state["shards"], tuple(int(v) for v in state["next"])
+        except (ValueError, KeyError, TypeError) as err:
+            raise ValueError(f"{path}: not a progress file of macronav ssl-data ({err}); remove it to start "
+                             f"{split} again") from None
+        if stored != json.loads(json.dumps(settings)):
+            changed = sorted(k for k in settings if stored.get(k) != json.loads(json.dumps(settings[k])))
+            raise ValueError(f"{path}: an unfinished run with other settings ({', '.join(changed)}) is in "
+                             f"{out}; rerun it with its settings, or choose another --out")
+        for shard in shards:
+            if not (Path(out) / shard["file"]).is_file():
+                raise ValueError(f"{path}: lists {shard['file']}, which is missing; remove {path.name} to start "
+                                 f"{split} again")
+        print(f"{split}: resuming after {sum(sh['count'] for sh in shards)} samples in {len(shards)} shards")
+    writer = ShardWriter(Path(out), split, shard_size, settings=settings, shards=shards, position=position)
+    if writer.count < n:
+        for job, block in generate(sources, n, split, config, seed, workers, progress=progress, start=position,
+                                   already=writer.count):
+            writer.add(block, limit=n, job=job, offset=position[1] if job == position[0] else 0)
+    entry = writer.close()
+    path.unlink(missing_ok=True)
+    return entry
 
 
 def write_manifest(out: Path, manifest: dict) -> None:

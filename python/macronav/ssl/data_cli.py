@@ -4,6 +4,10 @@ Example: ``macronav ssl-data --maps ../shared/datasets/dungeon-nav procedural --
 writes ``train-*.npy`` (from training maps) and ``val-*.npy`` (from held-out maps) plus ``manifest.json``.
 By default each map is one NavEnv episode under a mix of baseline behaviours, snapshotting the env's own
 128 px / 102.4 m ``context`` observation (``--sim env``); ``--sim paths`` gives the previous ground-truth-path data.
+
+A killed run resumes: call it again with the same arguments and it continues after the last shard it wrote
+(``{split}-progress.json``), giving the same shards as an uninterrupted run. Other settings in the same ``--out`` are
+refused, and so is an ``--out`` that already holds a finished data set.
 """
 
 from __future__ import annotations
@@ -64,13 +68,19 @@ def run(args: argparse.Namespace) -> int:
                                 f"{D.TRAIN_SEED_BASE}+k", "val": f"last {D.VAL_DUNGEON_MAPS} dungeon train maps; "
                                 f"procedural seeds {D.VAL_SEED_BASE}+k"},
     }
+    if (Path(args.out) / D.MANIFEST).exists():  # a finished set is never overwritten or mixed with a new one
+        raise ValueError(f"--out {args.out} already holds a finished data set ({D.MANIFEST}); choose another "
+                         f"--out, or remove it to simulate again")
     t0 = time.perf_counter()
     if args.adopt_train:
         import numpy as np  # noqa: PLC0415
 
         shards = []
+        from macronav.maps.files import require_regular_file  # noqa: PLC0415
+
         for path in sorted(Path(args.out).glob("train-*.npy")):
-            arr = np.load(path, mmap_mode="r")
+            require_regular_file(path)
+            arr = np.load(path, mmap_mode="r", allow_pickle=False)
             if arr.dtype != np.int8 or arr.shape[1:] != (args.size, args.size):
                 raise SystemExit(f"{path}: not an int8 (n, {args.size}, {args.size}) shard")
             shards.append({"file": path.name, "count": int(len(arr))})
@@ -83,10 +93,8 @@ def run(args: argparse.Namespace) -> int:
     for split, n in (("train", args.n), ("val", n_val)):
         if n <= 0 or (split == "train" and args.adopt_train):
             continue
-        writer = D.ShardWriter(args.out, split, args.shard_size)
-        for block in D.generate(sources, n, split, config, args.seed, args.workers, progress=not args.no_progress):
-            writer.add(block, limit=n)
-        manifest["splits"][split] = writer.close()
+        manifest["splits"][split] = D.write_split(args.out, split, sources, n, config, args.seed, args.shard_size,
+                                                  args.workers, progress=not args.no_progress)
         print(f"{split}: {manifest['splits'][split]['count']} samples in {len(manifest['splits'][split]['shards'])} shards")
     manifest["seconds"] = round(time.perf_counter() - t0, 1)
     D.write_manifest(args.out, manifest)
