@@ -83,3 +83,9 @@ def atomic_write(path: str | Path, mode: str = "wb", newline: str | None = None)
             os.unlink(tmp)
         raise
     _fsync_dir(path.parent)
+
+
+def atomic_write_text(path: str | Path, text: str) -> None:
+    """``path.write_text(text)``, atomically: a reader (or a resumed run) sees the old file or the new, never half."""
+    with atomic_write(path, "w") as f:
+        f.write(text)

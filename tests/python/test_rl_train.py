@@ -462,6 +462,62 @@ def test_eval_and_gather_scripts_evaluate_once_and_keep_only_the_compact_record(
         assert done.returncode == 2 and done.stderr.startswith(f"{script_name}: ")
 
 
+TABLE3_FAKE = r"""#!/bin/bash
+# a stand-in for macronav: logs each call and writes what the subcommand would
+echo "$*" >> "$CALLS"
+cmd=$1; while [ $# -gt 0 ]; do [ "$1" = --out ] && out=$2; shift; done
+mkdir -p "$out"
+case "$cmd" in
+  ssl-data) echo '{}' > "$out/manifest.json" ;;
+  pretrain) echo '{"finished": true}' > "$out/summary.json"; echo enc > "$out/encoder.pt"; echo '{"fov": 1}' > "$out/metrics.json" ;;
+  train) for f in best.pt final.pt last.pt commands.txt config.json validation.csv; do echo x > "$out/$f"; done
+         printf 'env_steps\n1\n' > "$out/train.csv" ;;
+  *) for f in summary.json summary.md diagnose.json diagnose.md; do echo x > "$out/$f"; done ;;
+esac
+"""
+
+
+def test_table3_script_runs_each_step_once_and_records_the_row(tmp_path):
+    """table3.sh: data, pre-training on the subset only, the frozen-encoder policy on that encoder, evaluation and the
+    compact record, each once (a second call repeats none); bad TASKS refused with one error."""
+    import subprocess
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[2] / "benchmarks" / "learning" / "table3.sh"
+    fake = tmp_path / "fake-macronav"
+    fake.write_text(TABLE3_FAKE)
+    fake.chmod(0o755)
+    env = {"PATH": "/usr/bin:/bin", "MACRONAV": str(fake), "CALLS": str(tmp_path / "calls"),
+           "DUNGEON": str(tmp_path / "no-dungeon")}
+    for _ in range(2):
+        done = subprocess.run(["bash", str(script), "spm,fov", "1", "500"], capture_output=True, text=True,
+                              timeout=60, env=env, cwd=tmp_path)
+        assert done.returncode == 0, done.stderr
+    calls = [line.split() for line in (tmp_path / "calls").read_text().splitlines()]
+    assert [c[0] for c in calls] == ["ssl-data", "pretrain", "train", "eval", "eval", "diagnose", "diagnose"]
+    data, pretrain, train = calls[0], calls[1], calls[2]
+    assert data[data.index("--maps") + 1:data.index("--n")] == ["procedural"]  # no dungeon folder here
+    assert data[data.index("--n") + 1] == "86016" and data[data.index("--seed") + 1] == "16"
+    assert pretrain[pretrain.index("--tasks") + 1] == "fov,spm" and pretrain[pretrain.index("--steps") + 1] == "10000"
+    assert pretrain[pretrain.index("--out") + 1] == "runs/ssl-sub-fov-spm"
+    assert train[train.index("--encoder") + 1] == "ssl:runs/ssl-sub-fov-spm/encoder.pt" and "--freeze-encoder" in train
+    assert train[train.index("--oracle-imitation") + 1] == "1" and train[train.index("--seed") + 1] == "1"
+    assert train[train.index("--total-steps") + 1] == "500"
+    assert train[train.index("--out") + 1] == "runs/table3-fov-spm/rl-ssl-frozen-extended-planner-oracle-s1"
+    record = tmp_path / "results" / "learning" / "rl-ssl-fov-spm-frozen-extended-planner-oracle-s1"
+    assert (record / "eval" / "best-dungeon_test" / "summary.json").is_file()
+    assert (record / "encoder-metrics.json").read_text().strip() == '{"fov": 1}'
+    assert not list(record.rglob("*.pt"))
+    for tasks, message in (("fov,spm,mae", "Table I's ssl-frozen row"), ("fov,xyz", "subset of fov,spm,mae"),
+                           ("", "subset of fov,spm,mae")):
+        done = subprocess.run(["bash", str(script), tasks, "0"], capture_output=True, text=True, timeout=60,
+                              env=env, cwd=tmp_path)
+        assert done.returncode == 2 and done.stderr.startswith("table3.sh: ") and message in done.stderr, done.stderr
+    done = subprocess.run(["bash", str(script), "mae", "-1"], capture_output=True, text=True, timeout=60, env=env,
+                          cwd=tmp_path)
+    assert done.returncode == 2 and "SEED must be" in done.stderr
+
+
 def test_planner_prior_settings_are_checked_and_scaled_from_the_environment():
     from macronav.envs import NavConfig
     from macronav.rl.trainer import prior_step_scale

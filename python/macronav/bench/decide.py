@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from macronav._atomic import atomic_write_text
+
 # The paper's real-robot table: 0.036 ± 0.020 s planning time per decision on a Jetson Orin (Unitree Go2, FAST-LIO2).
 PAPER_ORIN_MS = 36.0
 STAGES = ("candidates", "graph", "utilities", "context", "network", "glue")
@@ -170,5 +172,5 @@ def main(argv: list[str] | None = None) -> int:
     print(f"| paper, real robot (Jetson Orin; 0.036 ± 0.020 s) | – | – | {PAPER_ORIN_MS:.0f} | – | – | – |"
           + " – |" * len(STAGES))
     if args.json:
-        args.json.write_text(json.dumps(rows, indent=2) + "\n")
+        atomic_write_text(args.json, json.dumps(rows, indent=2) + "\n")
     return 0

@@ -19,6 +19,8 @@ import os
 import tempfile
 from pathlib import Path
 
+from macronav._atomic import atomic_write_text
+
 PAPER_ENV_STEPS_PER_S = 23.0  # the paper's SAC training speed on an RTX 4090 (its §IV-A: 500k steps in ~6 h)
 
 ARMS = {
@@ -94,5 +96,5 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| {arm} | {r['env_steps_per_s']:.1f} | {r['updates_per_s']:.2f} | {r['learner_share']:.0%} | "
               f"{r['updates_per_step']:g} | ~{PAPER_ENV_STEPS_PER_S:g} env steps/s |", flush=True)
     if args.json:
-        Path(args.json).write_text(json.dumps(results, indent=2))
+        atomic_write_text(args.json, json.dumps(results, indent=2))
     return 0

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from macronav._atomic import atomic_write_text
 from macronav.envs.episode import spl_term
 from macronav.evaluation.metrics import paired_bootstrap, spread_indices
 from macronav.evaluation.policies import blank_map_fields
@@ -234,6 +235,6 @@ def run(args: argparse.Namespace) -> int:
     if args.out:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
-        (out / "diagnose.json").write_text(json.dumps(result.summary(), indent=2))
-        (out / "diagnose.md").write_text(table + "\n")
+        atomic_write_text(out / "diagnose.json", json.dumps(result.summary(), indent=2))
+        atomic_write_text(out / "diagnose.md", table + "\n")
     return 0

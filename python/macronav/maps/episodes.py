@@ -27,6 +27,7 @@ from typing import Iterable
 
 import numpy as np
 
+from macronav._atomic import atomic_write_text
 from macronav.maps.gridmap import DUNGEON_RESOLUTION, GridMap
 
 LEVELS = ("easy", "medium", "hard")
@@ -497,4 +498,4 @@ def write_episodes(path, episodes: list[Episode], command: str, cfg: EpisodeConf
     if source == "procedural":
         doc["config"].update({"width": cfg.width, "height": cfg.height, "style": cfg.style, "params": cfg.params,
                               "resolution": cfg.resolution, "pairs_per_map": cfg.pairs_per_map})
-    Path(path).write_text(json.dumps(doc, indent=1) + "\n")
+    atomic_write_text(path, json.dumps(doc, indent=1) + "\n")

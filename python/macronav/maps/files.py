@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from macronav._atomic import atomic_write_text
 from macronav import _core, core
 from macronav.maps.gridmap import DUNGEON_RESOLUTION, GridMap
 
@@ -375,7 +376,7 @@ def write_map_server(gridmap: GridMap, path, image_format: str = "pgm", mode: st
         "free_thresh": free_th,
     }
     try:
-        path.write_text(yaml.safe_dump(meta, sort_keys=False))
+        atomic_write_text(path, yaml.safe_dump(meta, sort_keys=False))
     except OSError as e:
         raise MapFileError(f"{path}: cannot write ({e})") from None
     return image_path

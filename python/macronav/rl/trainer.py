@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from macronav._atomic import atomic_write
+from macronav._atomic import atomic_write, atomic_write_text
 from macronav._runlock import RunLock
 from macronav.envs.config import PRIVILEGED_FEATURES
 from macronav.envs.episode import run_episode, spl_term
@@ -505,8 +505,7 @@ class Trainer:
             torch.set_rng_state(state["torch_rng"])
             for name in ("train.csv", "validation.csv"):  # rows written after the checkpoint are redone now
                 truncate_csv(self.out / name, self.env_steps)
-        with open(self.out / "config.json", "w") as fh:
-            json.dump(config.to_dict(), fh, indent=2, default=str)
+        atomic_write_text(self.out / "config.json", json.dumps(config.to_dict(), indent=2, default=str))
         with open(self.out / "commands.txt", "a") as fh:
             fh.write(f"{time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())} session {self.session}: "
                      f"macronav {' '.join(sys.argv[1:])}\n")

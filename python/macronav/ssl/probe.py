@@ -42,6 +42,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from macronav._atomic import atomic_write_text
 from macronav.models.checkpoint import sha256_file
 from macronav.ssl import data as D
 
@@ -599,7 +600,7 @@ def run(args: argparse.Namespace) -> int:
                   f"[{c['auc_diff_ci'][0]:+.3f}, {c['auc_diff_ci'][1]:+.3f}] |")
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps({"data": str(args.data), "data_sha256": data_sha256, "seed": args.seed,
+        atomic_write_text(args.out, json.dumps({"data": str(args.data), "data_sha256": data_sha256, "seed": args.seed,
                                         "preset": args.preset, "epochs": args.epochs, "results": results,
                                         "comparisons": comparisons}, indent=2))
     return 0

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from macronav._atomic import atomic_write_text
 from macronav._runlock import RunLock
 from macronav.models.checkpoint import atomic_torch_save, read_checkpoint
 from macronav.models.encoder import ContextEncoder, PRESETS, encoder_from_payload, encoder_payload, save_encoder
@@ -378,7 +379,7 @@ class Pretrainer:
         if c.resume and last.exists():
             self.load(last)
             print(f"resumed from {last} at step {self.step}/{c.steps}")
-        (self.out / "config.json").write_text(json.dumps(c.to_dict(), indent=2))
+        atomic_write_text(self.out / "config.json", json.dumps(c.to_dict(), indent=2))
         train_f, train_csv = self._csv("train.csv", TRAIN_COLUMNS, self.step)
         val_f, val_csv = self._csv("val.csv", ["step", *TASKS, *(f"trivial_{t}" for t in TASKS)], self.step)
         tb = SummaryWriter(str(self.out / "tb"), purge_step=self.step)
@@ -427,12 +428,12 @@ class Pretrainer:
         val_f.close()
         tb.close()
         save_encoder(self.model.encoder, self.out / "encoder.pt")
-        (self.out / "metrics.json").write_text(json.dumps(self.metrics_record(metrics), indent=2))
+        atomic_write_text(self.out / "metrics.json", json.dumps(self.metrics_record(metrics), indent=2))
         summary = {"step": self.step, "steps": c.steps, "finished": self.step >= c.steps and not stopped_early,
                    "train_seconds": round(self.elapsed_s, 1), "tasks": list(c.tasks), "mode": c.mode,
                    "preset": c.preset, "encoder_parameters": trainable, "val_samples": int(min(len(self.val_maps), c.val_samples or len(self.val_maps))),
                    "validation_mse": metrics, "trivial_mse": self.trivial}
-        (self.out / "summary.json").write_text(json.dumps(summary, indent=2))
+        atomic_write_text(self.out / "summary.json", json.dumps(summary, indent=2))
         if c.figures:
             from macronav.ssl import figures  # noqa: PLC0415
 
@@ -451,7 +452,7 @@ class Pretrainer:
             if self.trivial and self.trivial.get(t):
                 tb.add_scalar(f"val/ratio_{t}", v / self.trivial[t], self.step)
         self.val_history.append({"step": self.step, **metrics})
-        (self.out / "metrics.json").write_text(json.dumps(self.metrics_record(metrics), indent=2))
+        atomic_write_text(self.out / "metrics.json", json.dumps(self.metrics_record(metrics), indent=2))
         return metrics
 
 
@@ -468,7 +469,7 @@ def evaluate_run(run_dir: str | Path, data: str | None = None, figures: bool = T
     trainer = Pretrainer(PretrainConfig(**cfg))
     trainer.load(run_dir / "last.pt")
     metrics = trainer.validate()
-    (run_dir / "metrics.json").write_text(json.dumps(trainer.metrics_record(metrics), indent=2))
+    atomic_write_text(run_dir / "metrics.json", json.dumps(trainer.metrics_record(metrics), indent=2))
     if figures:
         from macronav.ssl import figures as F  # noqa: PLC0415
 
