@@ -32,16 +32,16 @@ fail() { echo "table3.sh: $1" >&2; echo "$usage" >&2; exit 2; }
 tasks_in=$1; seed=$2; steps=${3:-100000}
 [[ "$seed" =~ ^[0-9]+$ ]] || fail "SEED must be a non-negative integer, got '$seed'"
 [[ "$steps" =~ ^[1-9][0-9]*$ ]] || fail "TOTAL_STEPS must be a positive integer, got '$steps'"
-tasks=(); label_parts=()
+tasks=()
 for task in fov spm mae; do
-  if [[ ",$tasks_in," == *",$task,"* ]]; then tasks+=("$task"); label_parts+=("$task"); fi
+  if [[ ",$tasks_in," == *",$task,"* ]]; then tasks+=("$task"); fi
 done
 leftover=$tasks_in
 for task in fov spm mae; do leftover=${leftover//$task/}; done
 [ -z "${leftover//,/}" ] && [ ${#tasks[@]} -gt 0 ] || fail "TASKS must be a subset of fov,spm,mae, got '$tasks_in'"
 [ ${#tasks[@]} -lt 3 ] || fail "fov,spm,mae is Table I's ssl-frozen row (checkpoints/encoder-small.pt); run_arms.sh trains it"
 task_list=$(IFS=,; echo "${tasks[*]}")
-label=$(IFS=-; echo "${label_parts[*]}")
+label=$(IFS=-; echo "${tasks[*]}")
 macronav=${MACRONAV:-macronav}
 data=${DATA:-runs/ssl-data}
 dungeon=${DUNGEON:-../shared/datasets/dungeon-nav}
@@ -78,6 +78,7 @@ fi
 
 name=table3-$label-s$seed-best
 MACRONAV=$macronav RUNS=$runs bash "$here/eval_run.sh" "$run" "$name"
-RUNS=$runs bash "$here/gather_run.sh" "$run" "$name" "rl-ssl-$label-frozen-extended-planner-oracle-s$seed"
-cp "$encoder_run/metrics.json" "results/learning/rl-ssl-$label-frozen-extended-planner-oracle-s$seed/encoder-metrics.json"
-echo "table3.sh: done: results/learning/rl-ssl-$label-frozen-extended-planner-oracle-s$seed/"
+record=rl-ssl-$label-frozen-extended-planner-oracle-s$seed
+RUNS=$runs bash "$here/gather_run.sh" "$run" "$name" "$record"
+cp "$encoder_run/metrics.json" "results/learning/$record/encoder-metrics.json"
+echo "table3.sh: done: results/learning/$record/"

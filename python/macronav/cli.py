@@ -87,14 +87,12 @@ def print_error(message: str) -> int:
 
 
 def _check_ints(command: str, args: argparse.Namespace) -> None:
-    for dest, low in INT_MINIMUMS.get(command, {}).items():
-        value = getattr(args, dest, None)
-        if isinstance(value, int) and not isinstance(value, bool) and value < low:
-            raise ValueError(f"--{dest.replace('_', '-')} must be >= {low}, got {value}")
-    for dest, high in INT_MAXIMUMS.get(command, {}).items():
-        value = getattr(args, dest, None)
-        if isinstance(value, int) and not isinstance(value, bool) and value > high:
-            raise ValueError(f"--{dest.replace('_', '-')} must be <= {high}, got {value}")
+    for table, rule in ((INT_MINIMUMS, ">="), (INT_MAXIMUMS, "<=")):
+        for dest, bound in table.get(command, {}).items():
+            value = getattr(args, dest, None)
+            if isinstance(value, int) and not isinstance(value, bool) and (
+                    value < bound if rule == ">=" else value > bound):
+                raise ValueError(f"--{dest.replace('_', '-')} must be {rule} {bound}, got {value}")
 
 
 def main(argv: list[str] | None = None) -> int:

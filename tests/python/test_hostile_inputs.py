@@ -790,7 +790,7 @@ def _mutated_export(exported_policy, tmp_path, manifest=None, onnx_bytes=None, f
 
 
 @pytest.mark.parametrize("change, fragment", [
-    ({"manifest": "{"}, "macronav-policy.json: not a valid JSON manifest"),
+    ({"manifest": "{"}, "macronav-policy.json: not valid JSON"),
     ({"manifest": "[1]"}, "not a JSON object"),
     ({"manifest": lambda d: d.update(onnx="../../etc/passwd")}, "'onnx' must name a file in this folder"),
     ({"manifest": lambda d: d.update(onnx="/etc/passwd")}, "'onnx' must name a file in this folder"),

@@ -8,12 +8,13 @@ action probabilities (0 on masked slots).
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from macronav.maps.files import is_plain_file_name, read_json_file, require_regular_file
 
 MANIFEST = "macronav-policy.json"
 FORMAT = "macronav-policy-onnx-v1"
@@ -46,23 +47,17 @@ def read_manifest(directory: str | Path) -> dict[str, Any]:
     """The checked manifest of an exported policy folder: a regular JSON file of at most MAX_MANIFEST_BYTES whose
     ``onnx`` names a file inside the folder, with its inputs' dtypes and the LSTM state shape bounded.
     FileNotFoundError when there is none, ValueError naming the file and the field otherwise."""
-    from macronav.maps.files import require_regular_file  # noqa: PLC0415
-
     path = Path(directory) / MANIFEST
     if not path.exists():
         raise FileNotFoundError(f"{path}: no exported policy here (run `macronav export --policy checkpoint:PATH "
                                 f"--out {directory}`)")
-    require_regular_file(path, MAX_MANIFEST_BYTES)
-    try:
-        manifest = json.loads(path.read_text())
-    except (UnicodeDecodeError, ValueError, RecursionError) as err:
-        raise ValueError(f"{path}: not a valid JSON manifest ({' '.join(str(err).split())[:200]})") from None
+    manifest = read_json_file(path, MAX_MANIFEST_BYTES)
     if not isinstance(manifest, dict):
         raise ValueError(f"{path}: not a JSON object")
     if manifest.get("format") != FORMAT:
         raise ValueError(f"{path}: format {manifest.get('format')!r}, expected {FORMAT!r}")
     onnx = manifest.get("onnx")
-    if not isinstance(onnx, str) or onnx in ("", ".", "..") or Path(onnx).name != onnx:
+    if not is_plain_file_name(onnx):
         raise ValueError(f"{path}: 'onnx' must name a file in this folder, got {onnx!r}")
     inputs = manifest.get("inputs")
     if not isinstance(inputs, list) or not all(
@@ -92,8 +87,6 @@ class OnnxDecider:
         options.inter_op_num_threads = 1
         options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
         options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-        from macronav.maps.files import require_regular_file  # noqa: PLC0415
-
         graph = self.directory / self.manifest["onnx"]
         require_regular_file(graph, MAX_ONNX_BYTES)
         try:

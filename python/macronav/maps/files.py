@@ -22,6 +22,7 @@ ROS map_server semantics (nav2 ``map_io``, which matches ROS 1 ``map_server`` fo
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import zipfile
@@ -29,8 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
-from macronav._atomic import atomic_write_text
 from macronav import _core, core
+from macronav._atomic import atomic_write_text
 from macronav.maps.gridmap import DUNGEON_RESOLUTION, GridMap
 
 __all__ = [
@@ -265,6 +266,24 @@ def read_yaml_file(path, what: str = "map file"):
     except (OSError, UnicodeDecodeError) as e:
         raise MapFileError(f"{path}: cannot read YAML ({e})") from None
     return _safe_yaml(text, path, what)
+
+
+def read_json_file(path, max_bytes: int):
+    """The JSON document of ``path``, a regular file of at most ``max_bytes`` (manifests, progress files, configs
+    that a stranger may have written). FileNotFoundError when missing, MapFileError (a ValueError) naming the file
+    otherwise: a directory, FIFO or device, too large, not UTF-8, not JSON, nested absurdly deep."""
+    path = Path(path)
+    require_regular_file(path, max_bytes)
+    try:
+        return json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as err:
+        raise MapFileError(f"{path}: not valid JSON ({' '.join(str(err).split())[:200]})") from None
+
+
+def is_plain_file_name(name) -> bool:
+    """Whether ``name``, a file name listed inside a folder's manifest, names a file of that folder: a non-empty
+    string with no directory part (``../x``, ``/etc/passwd`` and ``..`` are not)."""
+    return isinstance(name, str) and name not in ("", ".", "..") and Path(name).name == name
 
 
 def read_map_server(path) -> GridMap:

@@ -163,13 +163,11 @@ def _replacement_validation(args: argparse.Namespace):
     config_path = Path(args.out) / "config.json"
     if not config_path.exists():
         raise ValueError(f"--resume: no {config_path}")
-    from macronav.maps.files import require_regular_file  # noqa: PLC0415
+    from macronav.maps.files import read_json_file  # noqa: PLC0415
 
-    require_regular_file(config_path, 16 << 20)
     try:
-        stored = json.loads(config_path.read_text())
-        train_env = EnvSpec(**stored["env"])
-    except (UnicodeDecodeError, ValueError, RecursionError, TypeError, KeyError) as err:
+        train_env = EnvSpec(**read_json_file(config_path, 16 << 20)["env"])
+    except (ValueError, TypeError, KeyError) as err:
         raise ValueError(f"--resume: {config_path} is not a training run's config ({type(err).__name__}: "
                          f"{' '.join(str(err).split())[:200]})") from None
     if train_env.kind != "nav":

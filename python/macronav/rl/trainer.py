@@ -428,7 +428,7 @@ class Trainer:
                 state = read_checkpoint(last)
             except ValueError as exc:
                 raise ValueError(f"--resume: {exc}") from None
-            if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT or state.get("kind") != "train-state":
+            if state.get("format") != CHECKPOINT_FORMAT or state.get("kind") != "train-state":  # a dict already
                 raise ValueError(f"{last}: not a {CHECKPOINT_FORMAT} training state")
             stored = TrainConfig.from_dict(state["train_config"])
             # The stored run defines the model and environment; only the step budget and run-time knobs may change.

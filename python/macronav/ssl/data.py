@@ -39,6 +39,7 @@ import numpy as np
 
 from macronav import seeds
 from macronav._atomic import atomic_write
+from macronav.maps.files import is_plain_file_name, read_json_file, require_regular_file
 
 SCALE = 127
 MANIFEST = "manifest.json"
@@ -529,17 +530,15 @@ def write_split(out: str | Path, split: str, sources: list[str], n: int, config:
     shards, position = [], (0, 0)
     path = progress_path(out, split)
     if path.exists():
-        from macronav.maps.files import require_regular_file  # noqa: PLC0415
-
-        require_regular_file(path, MAX_MANIFEST_BYTES)
         try:
-            state = json.loads(path.read_text())
+            state = read_json_file(path, MAX_MANIFEST_BYTES)
             stored, shards, position = state["settings"], state["shards"], tuple(int(v) for v in state["next"])
         except (ValueError, KeyError, TypeError) as err:
             raise ValueError(f"{path}: not a progress file of macronav ssl-data ({err}); remove it to start "
                              f"{split} again") from None
-        if stored != json.loads(json.dumps(settings)):
-            changed = sorted(k for k in settings if stored.get(k) != json.loads(json.dumps(settings[k])))
+        as_stored = json.loads(json.dumps(settings))  # tuples become lists, as in the file
+        if stored != as_stored:
+            changed = sorted(k for k in as_stored if stored.get(k) != as_stored[k])
             raise ValueError(f"{path}: an unfinished run with other settings ({', '.join(changed)}) is in "
                              f"{out}; rerun it with its settings, or choose another --out")
         for shard in shards:
@@ -587,16 +586,10 @@ def read_manifest(data_dir: str | Path) -> dict:
     """The checked manifest of a data folder: a regular JSON file of at most MAX_MANIFEST_BYTES whose splits list
     shards by plain file names inside the folder, with non-negative counts. ValueError naming the folder or the file
     when missing or malformed."""
-    from macronav.maps.files import require_regular_file  # noqa: PLC0415
-
     path = Path(data_dir) / MANIFEST
     if not path.exists():
         raise ValueError(f"--data {data_dir}: no {MANIFEST} (write one with `macronav ssl-data`)")
-    require_regular_file(path, MAX_MANIFEST_BYTES)
-    try:
-        manifest = json.loads(path.read_text())
-    except (UnicodeDecodeError, ValueError, RecursionError) as err:
-        raise ValueError(f"{path}: not valid JSON ({' '.join(str(err).split())[:200]})") from None
+    manifest = read_json_file(path, MAX_MANIFEST_BYTES)
     if not isinstance(manifest, dict) or manifest.get("format") != DATA_FORMAT or not isinstance(
             manifest.get("splits"), dict):
         raise ValueError(f"{path}: not a {DATA_FORMAT} manifest")
@@ -607,7 +600,7 @@ def read_manifest(data_dir: str | Path) -> dict:
         for shard in shards:
             name = shard.get("file") if isinstance(shard, dict) else None
             count = shard.get("count") if isinstance(shard, dict) else None
-            if not isinstance(name, str) or name in ("", ".", "..") or Path(name).name != name:
+            if not is_plain_file_name(name):
                 raise ValueError(f"{path}: split {split!r}: a shard's 'file' must name a file in this folder, "
                                  f"got {name!r}")
             if not isinstance(count, int) or isinstance(count, bool) or count < 0:
@@ -655,8 +648,6 @@ def load_split(data_dir: str | Path, split: str, mmap: bool = False) -> "np.ndar
     if split not in manifest["splits"]:
         raise ValueError(f"--data {data_dir}: manifest has no {split!r} split (has {sorted(manifest['splits'])})")
     parts = []
-    from macronav.maps.files import require_regular_file  # noqa: PLC0415
-
     for shard in manifest["splits"][split]["shards"]:
         shard_path = Path(data_dir) / shard["file"]
         require_regular_file(shard_path)  # a FIFO would block np.load

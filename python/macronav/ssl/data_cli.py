@@ -16,6 +16,7 @@ import argparse
 import time
 from pathlib import Path
 
+from macronav.maps.files import require_regular_file
 from macronav.ssl import data as D
 
 
@@ -76,8 +77,6 @@ def run(args: argparse.Namespace) -> int:
         import numpy as np  # noqa: PLC0415
 
         shards = []
-        from macronav.maps.files import require_regular_file  # noqa: PLC0415
-
         for path in sorted(Path(args.out).glob("train-*.npy")):
             require_regular_file(path)
             arr = np.load(path, mmap_mode="r", allow_pickle=False)
