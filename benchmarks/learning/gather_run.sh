@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Copy the compact record of one finished training run into results/learning/RUN/: its commands, config, validation
-# log, every 8th logging round of train.csv (and the last), and the summaries of the evaluations made by
+# log, every 8th logging round of train.csv (and the last; gzipped, train-every8.csv.gz), and the summaries of the evaluations made by
 # benchmarks/learning/eval_run.sh. Checkpoints (0.8-2.2 MiB each; the repository's size budget takes one shipped
 # policy per arm, in checkpoints/), replay files, resume states, event files and per-episode results stay out.
 #
@@ -17,7 +17,7 @@ src=$runs/$run; dst=results/learning/$record
 mkdir -p "$dst/eval"
 cp "$src/commands.txt" "$src/config.json" "$src/validation.csv" "$dst/"
 awk -F, 'NR == 1 || (NR - 2) % 8 == 0 { print; last = NR } END { if (NR != last) print prev } { prev = $0 }' \
-  "$src/train.csv" > "$dst/train-every8.csv"
+  "$src/train.csv" | gzip -n -9 > "$dst/train-every8.csv.gz"
 for list in dungeon_test procedural_test; do
   ev=$runs/evals/$name-$list
   if [ -f "$ev/summary.json" ]; then

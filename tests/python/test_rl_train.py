@@ -4,10 +4,12 @@ checkpoints, resume and ``load_policy``."""
 from __future__ import annotations
 
 import csv
+import gzip
 import json
 import os
 import signal
 import time
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -443,12 +445,13 @@ def test_eval_and_gather_scripts_evaluate_once_and_keep_only_the_compact_record(
     assert done.returncode == 0, done.stderr
     kept = tmp_path / "results" / "learning" / "rl-x-s0"
     files = sorted(str(f.relative_to(kept)) for f in kept.rglob("*") if f.is_file())
-    assert files == sorted(["commands.txt", "config.json", "validation.csv", "train-every8.csv",
+    assert files == sorted(["commands.txt", "config.json", "validation.csv", "train-every8.csv.gz",
                             *(f"eval/best-{li}/summary.{e}" for li in ("dungeon_test", "procedural_test")
                               for e in ("json", "md")),
                             *(f"diagnose-{li}/diagnose.{e}" for li in ("dungeon_test", "procedural_test")
                               for e in ("json", "md"))])
-    assert (kept / "train-every8.csv").read_text().split() == ["env_steps", "1", "9", "17", "20"]
+    assert gzip.decompress((kept / "train-every8.csv.gz").read_bytes()).decode().split() == [
+        "env_steps", "1", "9", "17", "20"]
     done = subprocess.run(["bash", str(script / "gather_run.sh"), "rl-x-s0", "x", "rl-x-kl-s0"], capture_output=True,
                           text=True, timeout=60, env=env, cwd=tmp_path)
     assert done.returncode == 0, done.stderr  # under another record name: the same files
@@ -662,9 +665,29 @@ def test_curves_read_the_compact_logs_of_results_folders(tmp_path):
         folder.mkdir()
         (folder / "validation.csv").write_text("env_steps,sr,spl\n5000,1.0,0.8\n10000,1.0,0.9\n")
     (full / "train.csv").write_text("env_steps,train_sr\n64,0.5\n128,0.75\n")
-    (compact / "train-every8.csv").write_text("env_steps,train_sr\n64,0.5\n576,\n")
-    assert train_log(full) == full / "train.csv" and train_log(compact) == compact / "train-every8.csv"
+    (compact / "train-every8.csv.gz").write_bytes(gzip.compress(b"env_steps,train_sr\n64,0.5\n576,\n"))
+    assert train_log(full) == full / "train.csv" and train_log(compact) == compact / "train-every8.csv.gz"
     rows = read_rows(train_log(compact))
     assert rows[0] == {"env_steps": 64.0, "train_sr": 0.5} and rows[1]["train_sr"] != rows[1]["train_sr"]  # NaN
     out = plot_runs([full, compact], tmp_path / "curves.png")
     assert out.is_file() and out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_curves_refuse_a_folder_that_is_not_a_run(tmp_path, capsys):
+    from macronav.rl.plots import main
+
+    with pytest.raises(SystemExit) as stop:
+        main([str(tmp_path / "missing"), "--out", str(tmp_path / "c.png")])
+    assert stop.value.code == 2 and "missing: not a run folder" in capsys.readouterr().err
+    assert not (tmp_path / "c.png").exists()
+
+
+def test_the_committed_compact_logs_read_back():
+    from macronav.rl.plots import COMPACT_TRAIN_LOG, read_rows
+
+    records = sorted((Path(__file__).parents[2] / "results").glob(f"learning*/*/{COMPACT_TRAIN_LOG}"))
+    assert len(records) >= 20
+    for log in records:
+        rows = read_rows(log)
+        steps = [r["env_steps"] for r in rows]
+        assert len(rows) >= 2 and steps == sorted(steps), log

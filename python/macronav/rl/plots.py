@@ -1,6 +1,6 @@
 """Learning curves of a training run: ``python -m macronav.rl.plots RUN [RUN ...] [--out FILE.png]``.
 
-Reads each run's ``train.csv`` (or, in the compact copies under ``results/``, its ``train-every8.csv``) and
+Reads each run's ``train.csv`` (or, in the compact copies under ``results/``, its gzipped ``train-every8.csv.gz``) and
 ``validation.csv`` and draws: training SR and return (stochastic policy, last 100
 episodes), greedy validation SR / SPL, critic loss, temperature and entropy, and env steps/s and updates/s.
 """
@@ -9,21 +9,26 @@ from __future__ import annotations
 
 import argparse
 import csv
+import gzip
 from pathlib import Path
+
+# every 8th logging round of train.csv and its last, gzipped (benchmarks/learning/gather_run.sh writes it)
+COMPACT_TRAIN_LOG = "train-every8.csv.gz"
 
 
 def read_rows(path: Path) -> list[dict[str, float]]:
-    """CSV rows as floats (empty cells become NaN); [] when the file is missing."""
+    """CSV rows as floats (empty cells become NaN), gunzipped when the name ends in ``.gz``; [] when the file is
+    missing."""
     if not path.is_file():
         return []
-    with open(path) as fh:
+    with (gzip.open(path, "rt") if path.suffix == ".gz" else open(path)) as fh:
         return [{k: float(v) if v not in ("", None) else float("nan") for k, v in row.items()} for row in csv.DictReader(fh)]
 
 
 def train_log(run: Path) -> Path:
-    """A run's training log: ``train.csv``, else the compact ``train-every8.csv`` kept under ``results/``."""
+    """A run's training log: ``train.csv``, else the compact ``train-every8.csv.gz`` kept under ``results/``."""
     full = run / "train.csv"
-    return full if full.is_file() else run / "train-every8.csv"
+    return full if full.is_file() else run / COMPACT_TRAIN_LOG
 
 
 def plot_runs(runs: list[Path], out: Path) -> Path:
@@ -67,6 +72,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("runs", nargs="+", type=Path, help="run folders (macronav train --out)")
     parser.add_argument("--out", type=Path, help="PNG path (default: RUN/curves.png of the first run)")
     args = parser.parse_args(argv)
+    for run in args.runs:
+        if not (run / "validation.csv").is_file() and not train_log(run).is_file():
+            parser.error(f"{run}: not a run folder (no validation.csv, train.csv or {COMPACT_TRAIN_LOG})")
     out = args.out or args.runs[0] / "curves.png"
     print(plot_runs(args.runs, out))
     return 0
