@@ -47,13 +47,17 @@ INT_MINIMUMS: dict[str, dict[str, int]] = {
               "target_copy_every": 0, "seed": 0},
 }
 
-# Largest accepted value of the options that start processes or threads: `--workers 100000` would fork until the
-# machine stops answering. Far above any real machine's cores.
+# Largest accepted value of the options that start processes or threads (`--workers 100000` would fork until the
+# machine stops answering; the bound is far above any real machine's cores),
 MAX_PROCESSES = 256
+# and of the counts of files or episodes a command writes: a typo such as `--count 99999999999` would fill the disk.
+MAX_OUTPUTS = 1 << 24
 INT_MAXIMUMS: dict[str, dict[str, int]] = {
-    "demo": {"workers": MAX_PROCESSES},
+    "maps": {"count": MAX_OUTPUTS},
+    "episodes": {"n": MAX_OUTPUTS, "pairs_per_map": MAX_OUTPUTS},
+    "demo": {"workers": MAX_PROCESSES, "episodes": MAX_OUTPUTS},
     "eval": {"workers": MAX_PROCESSES},
-    "ssl-data": {"workers": MAX_PROCESSES},
+    "ssl-data": {"workers": MAX_PROCESSES, "n": MAX_OUTPUTS, "n_val": MAX_OUTPUTS},
     "pretrain": {"threads": MAX_PROCESSES},
     "train": {"workers": MAX_PROCESSES, "envs_per_worker": MAX_PROCESSES, "learner_threads": MAX_PROCESSES},
 }
