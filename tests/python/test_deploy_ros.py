@@ -129,6 +129,28 @@ def spin_until(executor, condition, timeout_s: float) -> bool:
     return False
 
 
+class Peer:
+    """A node beside the planner node: publishes the map, the pose (``Odometry`` on /odom, or ``PoseStamped`` on
+    ``pose_topic``) and the goal, records the waypoints, and spins both nodes on one executor."""
+
+    def __init__(self, node, name: str, pose_topic: str | None = None):
+        self.node, self.peer = node, Node(name)
+        self.pub_map = self.peer.create_publisher(OccupancyGrid, "/map", 10)
+        self.pub_pose = (self.peer.create_publisher(Odometry, "/odom", 10) if pose_topic is None else
+                         self.peer.create_publisher(PoseStamped, pose_topic, 10))
+        self.pub_goal = self.peer.create_publisher(PoseStamped, "/goal_pose", 10)
+        self.waypoints = []
+        self.peer.create_subscription(PoseStamped, "/macronav/waypoint", self.waypoints.append, 10)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(node)
+        self.executor.add_node(self.peer)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.peer.destroy_node()
+
+
 def test_eval_succeeds_on_the_ros_episodes(exported):
     from macronav.envs import NavConfig
     from macronav.evaluation.runner import EvalOptions, evaluate
@@ -168,15 +190,9 @@ def test_node_brings_the_simulated_robot_to_the_goal(ros, exported):
 
 def test_node_survives_bad_messages_and_says_why(ros, exported):
     node = build_node(Planner(exported), {"rate_hz": 0.0, "pose_timeout_s": 1.0})
-    peer = Node("bad_peer")
-    pub_map = peer.create_publisher(OccupancyGrid, "/map", 10)
-    pub_odom = peer.create_publisher(Odometry, "/odom", 10)
-    pub_goal = peer.create_publisher(PoseStamped, "/goal_pose", 10)
-    waypoints = []
-    peer.create_subscription(PoseStamped, "/macronav/waypoint", waypoints.append, 10)
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    executor.add_node(peer)
+    side = Peer(node, "bad_peer")
+    peer, pub_map, pub_odom, pub_goal, waypoints = side.peer, side.pub_map, side.pub_pose, side.pub_goal, side.waypoints
+    executor = side.executor
     grid = np.full((60, 80), -1, np.int8)
     grid[10:50, 10:70] = 0
     grid[30, 40] = 100
@@ -221,9 +237,7 @@ def test_node_survives_bad_messages_and_says_why(ros, exported):
         assert spin_until(executor, lambda: len(waypoints) > 0, 5.0)
         assert node.status == "planning"
     finally:
-        executor.shutdown()
-        node.destroy_node()
-        peer.destroy_node()
+        side.close()
 
 
 def test_params_file_layouts(tmp_path):
@@ -266,15 +280,9 @@ def test_ros_cli_without_ros_says_what_to_install(monkeypatch, capsys):
 def test_pose_topic_and_fixed_rate(ros, exported):
     """A PoseStamped pose topic instead of odometry, and planning at rate_hz while the robot stands still."""
     node = build_node(Planner(exported), {"pose_topic": "/robot_pose", "rate_hz": 10.0})
-    peer = Node("pose_peer")
-    pub_map = peer.create_publisher(OccupancyGrid, "/map", 10)
-    pub_pose = peer.create_publisher(PoseStamped, "/robot_pose", 10)
-    pub_goal = peer.create_publisher(PoseStamped, "/goal_pose", 10)
-    waypoints = []
-    peer.create_subscription(PoseStamped, "/macronav/waypoint", waypoints.append, 10)
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    executor.add_node(peer)
+    side = Peer(node, "pose_peer", pose_topic="/robot_pose")
+    peer, pub_map, pub_pose, pub_goal, waypoints = side.peer, side.pub_map, side.pub_pose, side.pub_goal, side.waypoints
+    executor = side.executor
     grid = np.full((60, 80), -1, np.int8)
     grid[10:50, 10:70] = 0
     try:
@@ -293,6 +301,4 @@ def test_pose_topic_and_fixed_rate(ros, exported):
         assert len(waypoints) >= 5, len(waypoints)  # ~10 Hz for over a second
         assert not node.warnings, node.warnings
     finally:
-        executor.shutdown()
-        node.destroy_node()
-        peer.destroy_node()
+        side.close()
