@@ -521,6 +521,47 @@ def test_table3_script_runs_each_step_once_and_records_the_row(tmp_path):
     assert done.returncode == 2 and "SEED must be" in done.stderr
 
 
+def test_table1_script_trains_evaluates_and_records_each_row_once(tmp_path):
+    """table1.sh: a TD3 row with the KL into RUNS/td3-kl and its -kl record, a SAC row on the oracle recipe into
+    RUNS; each step once (a second call trains and evaluates nothing again); --list names every row; bad arguments
+    refused with one error."""
+    import subprocess
+
+    script = Path(__file__).resolve().parents[2] / "benchmarks" / "learning" / "table1.sh"
+    fake = tmp_path / "fake-macronav"
+    fake.write_text(TABLE3_FAKE)
+    fake.chmod(0o755)
+    env = {"PATH": "/usr/bin:/bin", "MACRONAV": str(fake), "CALLS": str(tmp_path / "calls")}
+    for _ in range(2):
+        done = subprocess.run(["bash", str(script), "td3-ssl", "1", "500"], capture_output=True, text=True,
+                              timeout=60, env=env, cwd=tmp_path)
+        assert done.returncode == 0, done.stderr
+    calls = [line.split() for line in (tmp_path / "calls").read_text().splitlines()]
+    assert [c[0] for c in calls] == ["train", "eval", "eval", "diagnose", "diagnose"]
+    train = calls[0]
+    assert train[train.index("--algo") + 1] == "td3" and train[train.index("--prior-kl") + 1] == "0.5"
+    assert "--freeze-encoder" in train and train[train.index("--seed") + 1] == "1"
+    assert train[train.index("--total-steps") + 1] == "500"
+    assert train[train.index("--out") + 1] == "runs/td3-kl/rl-td3-ssl-frozen-extended-planner-s1"
+    record = tmp_path / "results" / "learning" / "rl-td3-ssl-frozen-extended-planner-kl-s1"
+    assert (record / "eval" / "best-procedural_test" / "summary.json").is_file() and not list(record.rglob("*.pt"))
+    done = subprocess.run(["bash", str(script), "sac-none", "0"], capture_output=True, text=True, timeout=60,
+                          env=env, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    train = (tmp_path / "calls").read_text().splitlines()[5].split()
+    assert train[train.index("--out") + 1] == "runs/rl-none-extended-planner-oracle-s0"
+    assert train[train.index("--oracle-imitation") + 1] == "1" and train[train.index("--total-steps") + 1] == "100000"
+    assert (tmp_path / "results" / "learning" / "rl-none-extended-planner-oracle-s0" / "config.json").is_file()
+    listed = subprocess.run(["bash", str(script), "--list"], capture_output=True, text=True, timeout=60, env=env)
+    rows = [line.split(":")[0] for line in listed.stdout.splitlines()]
+    assert listed.returncode == 0 and len(rows) == 12 and {"td3-none", "ppo-ssl", "sac-resnet34"} <= set(rows)
+    for args, message in ((["sac-foo", "0"], "unknown row 'sac-foo'"), (["ppo-none", "-1"], "SEED must be"),
+                          (["ppo-none", "0", "0"], "TOTAL_STEPS must be"), (["ppo-none"], "expected 2 or 3")):
+        done = subprocess.run(["bash", str(script), *args], capture_output=True, text=True, timeout=60, env=env,
+                              cwd=tmp_path)
+        assert done.returncode == 2 and done.stderr.startswith("table1.sh: ") and message in done.stderr, done.stderr
+
+
 def test_planner_prior_settings_are_checked_and_scaled_from_the_environment():
     from macronav.envs import NavConfig
     from macronav.rl.trainer import prior_step_scale
