@@ -132,6 +132,40 @@ def test_a_fifo_shard_is_refused_not_read(tmp_path):
         D.load_split(out, "train")
 
 
+def _npy_header(shape, descr="|i1") -> bytes:
+    header = f"{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape}, }}".ljust(117).encode() + b"\n"
+    return b"\x93NUMPY\x01\x00" + len(header).to_bytes(2, "little") + header
+
+
+@pytest.mark.parametrize("content, fragment", [
+    (_npy_header((2, 8, 8)) + bytes(100), "header declares (2, 8, 8) (128 bytes) but the file holds 100"),
+    (_npy_header((2, 10**6, 10**6)) + bytes(128), "header declares (2, 1000000, 1000000) (2000000000000 bytes)"),
+    (_npy_header((2, 8, 9)) + bytes(144), "expected int8 (n=2, S, S), got int8 (2, 8, 9)"),
+    (_npy_header((2, 8, 8), "|u1") + bytes(128), "got uint8 (2, 8, 8)"),
+    (_npy_header((3, 8, 8)) + bytes(192), "expected int8 (n=2, S, S), got int8 (3, 8, 8)"),
+    (_npy_header((2, 8, 8))[:20], "corrupt or truncated .npy header"),
+    (b"garbage", "corrupt or truncated .npy header"),
+])
+def test_a_bad_shard_is_one_error_naming_it_before_any_allocation(tmp_path, content, fragment):
+    out = tmp_path / "data"
+    manifest = _tiny_data(out)
+    shard = out / manifest["splits"]["train"]["shards"][0]["file"]
+    shard.write_bytes(content)
+    for mmap in (False, True):
+        with pytest.raises(ValueError, match=shard.name) as err:
+            D.load_split(out, "train", mmap=mmap)
+        assert fragment in str(err.value)
+
+
+def test_a_shard_reads_back_as_written(tmp_path):
+    out = tmp_path / "data"
+    manifest = _tiny_data(out)
+    shard = out / manifest["splits"]["train"]["shards"][0]["file"]
+    assert np.array_equal(D.load_shard(shard, 2, 8), np.load(shard)) and D.load_shard(shard, mmap=True).shape == (2, 8, 8)
+    with pytest.raises(ValueError, match="expected int8 \\(n, 16, 16\\)"):
+        D.load_shard(shard, size=16)
+
+
 # Small procedural maps: 19 samples in ~2 s.
 SMALL_CONFIG = D.DataConfig(size=32, window_cells=64, sensor_range_cells=40, map_width=320, map_height=240)
 

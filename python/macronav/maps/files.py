@@ -411,21 +411,26 @@ def _check_grid_array(grid, path: Path) -> np.ndarray:
     return np.ascontiguousarray(grid)
 
 
-def _check_npy_header(f, path: Path, available: int) -> None:
-    """Reads a .npy header from ``f`` and refuses, before any allocation, a grid that is not int8 (H, W), holds more
-    than MAX_GRID_CELLS cells or more bytes than the file (or zip member) has: ``available`` bytes."""
+def read_npy_header(f, path, error: type[ValueError] = ValueError) -> tuple[tuple[int, ...], np.dtype, int]:
+    """The ``(shape, dtype, nbytes)`` a .npy header in the open binary stream ``f`` declares, read from the header
+    alone (at most 64 KiB), so a caller can refuse a file before numpy allocates what it asks for; ``f`` is left at
+    the start of the data. ``error`` (a ValueError) naming ``path`` for a corrupt or truncated header."""
     fmt = np.lib.format
     try:
         version = fmt.read_magic(f)
-        if version == (1, 0):
-            shape, _, dtype = fmt.read_array_header_1_0(f, max_header_size=1 << 16)
-        else:
-            shape, _, dtype = fmt.read_array_header_2_0(f, max_header_size=1 << 16)
+        read_header = fmt.read_array_header_1_0 if version == (1, 0) else fmt.read_array_header_2_0
+        shape, _, dtype = read_header(f, max_header_size=1 << 16)
     except (ValueError, OSError, EOFError, SyntaxError, TypeError) as e:
-        raise MapFileError(f"{path}: corrupt or truncated .npy header ({e})") from None
+        raise error(f"{path}: corrupt or truncated .npy header ({e})") from None
+    return tuple(int(n) for n in shape), dtype, int(np.prod(shape, dtype=object)) * dtype.itemsize
+
+
+def _check_npy_header(f, path: Path, available: int) -> None:
+    """Reads a .npy header from ``f`` and refuses, before any allocation, a grid that is not int8 (H, W), holds more
+    than MAX_GRID_CELLS cells or more bytes than the file (or zip member) has: ``available`` bytes."""
+    shape, dtype, cells = read_npy_header(f, path, MapFileError)
     if dtype != np.int8 or len(shape) != 2:
         raise MapFileError(f"{path}: expected a non-empty int8 (H, W) grid, got dtype {dtype}, shape {shape}")
-    cells = int(shape[0]) * int(shape[1])
     if cells > MAX_GRID_CELLS:
         raise MapFileError(f"{path}: grid shape {shape} has more than {MAX_GRID_CELLS} cells")
     if cells > available:

@@ -39,7 +39,7 @@ import numpy as np
 
 from macronav import seeds
 from macronav._atomic import atomic_write
-from macronav.maps.files import is_plain_file_name, read_json_file, require_regular_file
+from macronav.maps.files import is_plain_file_name, read_json_file, read_npy_header, require_regular_file
 
 SCALE = 127
 MANIFEST = "manifest.json"
@@ -641,6 +641,29 @@ class ShardedMaps:
         return out
 
 
+def load_shard(path: str | Path, count: int | None = None, size: int | None = None,
+               mmap: bool = False) -> np.ndarray:
+    """One shard: an int8 ``(n, S, S)`` .npy file (``n == count`` and ``S == size`` where given), memory-mapped when
+    ``mmap``. Its header is checked against the file's size before numpy maps or allocates anything; ValueError
+    naming the file for anything else (a FIFO or device, another dtype or shape, a truncated or corrupt file)."""
+    path = Path(path)
+    require_regular_file(path)  # a FIFO would block np.load
+    with open(path, "rb") as f:
+        shape, dtype, nbytes = read_npy_header(f, path)
+        available = path.stat().st_size - f.tell()
+    expected = f"int8 ({'n' if count is None else f'n={count}'}, {size or 'S'}, {size or 'S'})"
+    if (dtype != np.int8 or len(shape) != 3 or shape[1] != shape[2] or (count is not None and shape[0] != count)
+            or (size is not None and shape[1] != size)):
+        raise ValueError(f"{path}: expected {expected}, got {dtype} {shape}")
+    if nbytes > available:
+        raise ValueError(f"{path}: header declares {shape} ({nbytes} bytes) but the file holds {available}: "
+                         f"truncated or corrupt")
+    try:
+        return np.load(path, mmap_mode="r" if mmap else None, allow_pickle=False)
+    except (ValueError, OSError, EOFError) as e:
+        raise ValueError(f"{path}: corrupt .npy file ({e})") from None
+
+
 def load_split(data_dir: str | Path, split: str, mmap: bool = False) -> "np.ndarray | ShardedMaps":
     """All samples of ``split`` as int8 ``(n, S, S)`` (divide by :data:`SCALE` for [-1, 1]); ``mmap=True`` returns
     a :class:`ShardedMaps` over memory-mapped shards instead of one array in memory."""
@@ -649,12 +672,7 @@ def load_split(data_dir: str | Path, split: str, mmap: bool = False) -> "np.ndar
         raise ValueError(f"--data {data_dir}: manifest has no {split!r} split (has {sorted(manifest['splits'])})")
     parts = []
     for shard in manifest["splits"][split]["shards"]:
-        shard_path = Path(data_dir) / shard["file"]
-        require_regular_file(shard_path)  # a FIFO would block np.load
-        arr = np.load(shard_path, mmap_mode="r" if mmap else None, allow_pickle=False)
-        if arr.dtype != np.int8 or arr.ndim != 3 or len(arr) != shard["count"]:
-            raise ValueError(f"{data_dir}/{shard['file']}: expected int8 (n={shard['count']}, S, S), got {arr.dtype} {arr.shape}")
-        parts.append(arr)
+        parts.append(load_shard(Path(data_dir) / shard["file"], shard["count"], mmap=mmap))
     if not parts:
         raise ValueError(f"--data {data_dir}: split {split!r} is empty")
     if mmap:

@@ -16,7 +16,6 @@ import argparse
 import time
 from pathlib import Path
 
-from macronav.maps.files import require_regular_file
 from macronav.ssl import data as D
 
 
@@ -74,15 +73,9 @@ def run(args: argparse.Namespace) -> int:
                          f"--out, or remove it to simulate again")
     t0 = time.perf_counter()
     if args.adopt_train:
-        import numpy as np  # noqa: PLC0415
-
         shards = []
         for path in sorted(Path(args.out).glob("train-*.npy")):
-            require_regular_file(path)
-            arr = np.load(path, mmap_mode="r", allow_pickle=False)
-            if arr.dtype != np.int8 or arr.shape[1:] != (args.size, args.size):
-                raise SystemExit(f"{path}: not an int8 (n, {args.size}, {args.size}) shard")
-            shards.append({"file": path.name, "count": int(len(arr))})
+            shards.append({"file": path.name, "count": int(len(D.load_shard(path, size=args.size, mmap=True)))})
         if not shards:
             raise SystemExit(f"--adopt-train: no train-*.npy shards in {args.out}")
         manifest["splits"]["train"] = {"shards": shards, "count": sum(s["count"] for s in shards)}

@@ -43,6 +43,7 @@ import torch
 import torch.nn.functional as F
 
 from macronav._atomic import atomic_write_text
+from macronav.maps.files import read_npy_header
 from macronav.models.checkpoint import sha256_file
 from macronav.ssl import data as D
 
@@ -155,16 +156,12 @@ PROBE_ARRAYS = {
 def _npz_member_headers(archive) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
     """(shape, dtype) of every ``.npy`` member, read from its header alone; ValueError for a member that declares
     more bytes than it holds, or all of them together more than MAX_PROBE_ARRAY_BYTES."""
-    fmt = np.lib.format
     headers, total = {}, 0
     for info in archive.infolist():
         if not info.filename.endswith(".npy"):
             continue
         with archive.open(info) as member:
-            version = fmt.read_magic(member)
-            read_header = fmt.read_array_header_1_0 if version == (1, 0) else fmt.read_array_header_2_0
-            shape, _, dtype = read_header(member, max_header_size=1 << 16)
-        nbytes = int(np.prod(shape, dtype=object)) * dtype.itemsize
+            shape, dtype, nbytes = read_npy_header(member, f"array {info.filename[:-4]!r}")
         if nbytes > info.file_size:
             raise ValueError(f"array {info.filename[:-4]!r} declares shape {shape} ({nbytes} bytes) but holds "
                              f"{info.file_size}: truncated or corrupt")
