@@ -87,6 +87,27 @@ def test_cli_writes_shards_and_manifest(tmp_path):
     assert D.load_split(out, "val").shape == (4, 32, 32)
 
 
+def test_cli_adopts_the_train_shards_of_a_stopped_run_and_refuses_a_bad_one(tmp_path, capsys):
+    from macronav.cli import main
+
+    out = tmp_path / "data"
+    out.mkdir()
+    rng = np.random.default_rng(0)
+    for k, n in enumerate((5, 3)):
+        np.save(out / f"train-{k:05d}.npy", rng.integers(-127, 128, (n, 32, 32), dtype=np.int8))
+    args = ["ssl-data", "--maps", "procedural", "--n", "100", "--n-val", "2", "--out", str(out), "--size", "32",
+            "--window-cells", "64", "--sensor-range-cells", "40", "--no-progress", "--adopt-train"]
+    np.save(out / "train-00002.npy", np.zeros((2, 16, 16), np.int8))  # another size: refused, naming it
+    assert main(args) == 2
+    assert "train-00002.npy: expected int8 (n, 32, 32), got int8 (2, 16, 16)" in capsys.readouterr().err
+    assert not (out / "manifest.json").exists()
+    (out / "train-00002.npy").unlink()
+    assert main(args) == 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["splits"]["train"]["count"] == 8 and "stopped after 8 samples" in manifest["adopted_train"]
+    assert D.load_split(out, "train").shape == (8, 32, 32) and D.load_split(out, "val").shape == (2, 32, 32)
+
+
 def _tiny_data(out):
     rng = np.random.default_rng(0)
     maps = {"train": rng.choice([-1.0, 0.0, 1.0], size=(6, 8, 8)), "val": rng.choice([-1.0, 1.0], size=(2, 8, 8))}
