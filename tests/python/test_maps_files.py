@@ -246,6 +246,10 @@ def test_npy_npz_round_trip_and_corruption(tmp_path):
     np.save(tmp_path / "f.npy", np.zeros((3, 3), np.float32))
     with pytest.raises(MapFileError, match="f.npy.*int8"):
         read_map(tmp_path / "f.npy")
+    header = "{'descr': '|i1', 'fortran_order': False, 'shape': (-3, 4), }".ljust(117).encode() + b"\n"
+    (tmp_path / "n.npy").write_bytes(b"\x93NUMPY\x01\x00" + len(header).to_bytes(2, "little") + header + bytes(12))
+    with pytest.raises(MapFileError, match="n.npy: corrupt .npy header \\(negative dimension"):
+        read_map(tmp_path / "n.npy")
     with pytest.raises(ValueError, match="extension"):
         read_map(tmp_path / "a.tiff")
 

@@ -166,6 +166,7 @@ def _npy_header(shape, descr="|i1") -> bytes:
     (_npy_header((3, 8, 8)) + bytes(192), "expected int8 (n=2, S, S), got int8 (3, 8, 8)"),
     (_npy_header((2, 8, 8))[:20], "corrupt or truncated .npy header"),
     (b"garbage", "corrupt or truncated .npy header"),
+    (_npy_header((-2, 8, 8)) + bytes(128), "negative dimension"),
 ])
 def test_a_bad_shard_is_one_error_naming_it_before_any_allocation(tmp_path, content, fragment):
     out = tmp_path / "data"

@@ -422,6 +422,8 @@ def read_npy_header(f, path, error: type[ValueError] = ValueError) -> tuple[tupl
         shape, _, dtype = read_header(f, max_header_size=1 << 16)
     except (ValueError, OSError, EOFError, SyntaxError, TypeError) as e:
         raise error(f"{path}: corrupt or truncated .npy header ({e})") from None
+    if any(n < 0 for n in shape):  # numpy's header reader lets them through
+        raise error(f"{path}: corrupt .npy header (negative dimension in shape {shape})")
     return tuple(int(n) for n in shape), dtype, int(np.prod(shape, dtype=object)) * dtype.itemsize
 
 
