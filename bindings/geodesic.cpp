@@ -43,6 +43,33 @@ Returns:
 )doc");
 
   m.def(
+      "coarsen_obstacles",
+      [](const py::object& grid_obj, const py::object& factor_obj) {
+        ConstOccupancyView grid = occupancy_arg(grid_obj, "grid");
+        const int factor = int_in_range_arg(factor_obj, "factor", 1, kMaxCoarsenFactor);
+        OccupancyGrid coarse;
+        {
+          py::gil_scoped_release release;
+          coarse = coarsen_obstacles(grid, factor);
+        }
+        return vector_to_array(std::move(coarse.storage()), {coarse.rows(), coarse.cols()});
+      },
+      py::arg("grid"), py::arg("factor"),
+      R"doc(Obstacle max-pool for planning on blocks of `factor x factor` cells.
+
+A block is occupied (100) when any of its cells is occupied (v >= 65), and unknown (-1) otherwise, so
+geodesic_field(..., unknown_is_free=True) plans through it with a margin of up to a block from walls.
+Blocks past the map edge count their missing cells as free.
+
+Args:
+    grid: int8 (H, W) occupancy grid.
+    factor: block side in cells, 1..4096.
+
+Returns:
+    int8 (ceil(H / factor), ceil(W / factor)).
+)doc");
+
+  m.def(
       "shortest_path",
       [](const py::object& field_obj, const py::object& start_obj, const py::object& goal_obj) {
         ConstFloatView field = grid_arg<float>(field_obj, "field");

@@ -19,6 +19,19 @@ void BM_GeodesicField(benchmark::State& state) {
 }
 BENCHMARK(BM_GeodesicField)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
+// Arg: block factor. The obstacle max-pool that OptimisticCostToGo plans on (factor 2 in the environment).
+void BM_CoarsenObstacles(benchmark::State& state) {
+  auto g = macronav::bench::make_test_map();
+  const int factor = static_cast<int>(state.range(0));
+  for (auto _ : state) {
+    auto coarse = macronav::coarsen_obstacles(g.view(), factor);
+    benchmark::DoNotOptimize(coarse.data());
+  }
+  state.counters["cells/s"] = benchmark::Counter(static_cast<double>(g.storage().size()),
+                                                 benchmark::Counter::kIsIterationInvariantRate);
+}
+BENCHMARK(BM_CoarsenObstacles)->Arg(2)->Arg(4)->Unit(benchmark::kMicrosecond);
+
 void BM_ShortestPath(benchmark::State& state) {
   auto g = macronav::bench::make_test_map();
   auto field = macronav::geodesic_field(g.view(), macronav::Point(40.5, 40.5));

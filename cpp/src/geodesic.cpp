@@ -308,4 +308,31 @@ double path_length(const std::vector<Point>& path) {
   return total;
 }
 
+OccupancyGrid coarsen_obstacles(ConstOccupancyView grid, int factor) {
+  require_nonempty(grid, "grid");
+  if (factor < 1 || factor > kMaxCoarsenFactor)
+    throw InvalidArgument("factor: expected 1 <= factor <= " + std::to_string(kMaxCoarsenFactor) + ", got " +
+                          std::to_string(factor));
+  const int rows = (grid.rows + factor - 1) / factor, cols = (grid.cols + factor - 1) / factor;
+  OccupancyGrid out(rows, cols, kUnknown);
+  // Per block row: the column maxima over its cell rows (a vectorised pass), then the maximum of each block.
+  thread_local std::vector<std::int8_t> column_max;
+  column_max.resize(static_cast<std::size_t>(grid.cols));
+  for (int block_row = 0; block_row < rows; ++block_row) {
+    std::int8_t* __restrict highest = column_max.data();
+    std::fill(highest, highest + grid.cols, std::numeric_limits<std::int8_t>::min());
+    for (int r = block_row * factor, r_end = std::min(grid.rows, r + factor); r < r_end; ++r) {
+      const std::int8_t* __restrict src = grid.data + grid.index(r, 0);
+      for (int c = 0; c < grid.cols; ++c) highest[c] = std::max(highest[c], src[c]);
+    }
+    std::int8_t* dst = out.data() + static_cast<std::size_t>(block_row) * cols;
+    for (int block = 0; block < cols; ++block) {
+      std::int8_t m = std::numeric_limits<std::int8_t>::min();
+      for (int c = block * factor, c_end = std::min(grid.cols, c + factor); c < c_end; ++c) m = std::max(m, highest[c]);
+      if (is_occupied(m)) dst[block] = kOccupied;
+    }
+  }
+  return out;
+}
+
 }  // namespace macronav

@@ -74,3 +74,29 @@ TEST(Context, MatchesOpenCvInterArea) {
       for (int c = 0; c < size; ++c) EXPECT_NEAR(ours(r, c), want.at<float>(r, c), 1e-5) << window << " " << size;
   }
 }
+
+TEST(Context, KeepObstaclesMarksPixelsHoldingAnOccupiedCell) {
+  OccupancyGrid g(16, 16, kFree);
+  for (int r = 0; r < 16; ++r) g(r, 5) = kOccupied;  // a wall one cell thick
+  // Integer factor 4: pixel column 1 holds the wall (cells 4..7); its mean is 0.5, kept as -1.
+  Grid<float> mean = render_context(g.view(), Point(8.0, 8.0), 16, 4);
+  Grid<float> kept = render_context(g.view(), Point(8.0, 8.0), 16, 4, true);
+  for (int i = 0; i < 4; ++i) {
+    EXPECT_FLOAT_EQ(mean(i, 1), 0.5f);
+    EXPECT_FLOAT_EQ(kept(i, 1), -1.0f);
+    for (int j : {0, 2, 3}) EXPECT_FLOAT_EQ(kept(i, j), mean(i, j));
+  }
+  // Fractional factor 16 / 5 = 3.2: pixel j covers cells [3.2 j, 3.2 (j + 1)); cell 5 lies in pixel 1 only.
+  Grid<float> frac = render_context(g.view(), Point(8.0, 8.0), 16, 5, true);
+  Grid<float> frac_mean = render_context(g.view(), Point(8.0, 8.0), 16, 5);
+  for (int i = 0; i < 5; ++i)
+    for (int j = 0; j < 5; ++j) EXPECT_FLOAT_EQ(frac(i, j), j == 1 ? -1.0f : frac_mean(i, j));
+  // Nothing occupied: the flag changes nothing; one cell per pixel: the cell is already -1.
+  OccupancyGrid open(16, 16, kFree);
+  Grid<float> a = render_context(open.view(), Point(8.0, 8.0), 16, 5), b = render_context(open.view(), Point(8.0, 8.0), 16, 5, true);
+  for (int i = 0; i < 5; ++i)
+    for (int j = 0; j < 5; ++j) EXPECT_FLOAT_EQ(a(i, j), b(i, j));
+  Grid<float> same = render_context(g.view(), Point(8.0, 8.0), 16, 16, true);
+  EXPECT_FLOAT_EQ(same(0, 5), -1.0f);
+  EXPECT_FLOAT_EQ(same(0, 4), 1.0f);
+}

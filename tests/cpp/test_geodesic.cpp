@@ -146,3 +146,21 @@ TEST(Geodesic, RandomGridsGiveMonotonePathsOnFiniteCells) {
       }
   }
 }
+
+TEST(Geodesic, CoarsenObstaclesIsABlockMaxPool) {
+  OccupancyGrid g(5, 7, kFree);
+  g(0, 0) = kOccupied;
+  g(4, 6) = 70;  // occupied by threshold, in the partial corner block
+  g(2, 3) = 64;  // intermediate: not occupied
+  const OccupancyGrid coarse = coarsen_obstacles(g.view(), 2);
+  ASSERT_EQ(coarse.rows(), 3);
+  ASSERT_EQ(coarse.cols(), 4);
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 4; ++c)
+      EXPECT_EQ(coarse(r, c), (r == 0 && c == 0) || (r == 2 && c == 3) ? kOccupied : kUnknown) << r << "," << c;
+  EXPECT_THROW(coarsen_obstacles(g.view(), 0), InvalidArgument);
+  EXPECT_THROW(coarsen_obstacles(g.view(), kMaxCoarsenFactor + 1), InvalidArgument);
+  const OccupancyGrid one = coarsen_obstacles(g.view(), kMaxCoarsenFactor);
+  EXPECT_EQ(one.rows(), 1);
+  EXPECT_EQ(one(0, 0), kOccupied);
+}

@@ -94,25 +94,6 @@ def test_value_mapping_and_intermediate_probabilities():
     np.testing.assert_array_equal(got[3], 0)
 
 
-@settings(max_examples=40, deadline=None)
-@given(
-    seed=st.integers(0, 2**31),
-    rows=st.integers(1, 30),
-    cols=st.integers(1, 30),
-    window=st.integers(1, 40),
-    size=st.integers(1, 24),
-)
-def test_random_windows_match_reference(seed, rows, cols, window, size):
-    rng = np.random.default_rng(seed)
-    belief = random_belief(rng, (rows, cols))
-    before = belief.copy()
-    center = (rng.uniform(0, cols - 1e-9), rng.uniform(0, rows - 1e-9))
-    got = core.render_context(belief, center, window, size)
-    np.testing.assert_array_equal(belief, before)
-    assert got.min() >= -1.0 and got.max() <= 1.0
-    np.testing.assert_allclose(got, reference(belief, center, window, size), atol=1e-5)
-
-
 def test_bad_input_names_the_argument():
     belief = np.zeros((10, 10), np.int8)
     with pytest.raises(TypeError, match="belief"):
@@ -139,3 +120,64 @@ def test_bad_input_names_the_argument():
         core.render_context(belief, (5, 5), 10**6, 4)
     with pytest.raises(ValueError, match="size"):
         core.render_context(belief, (5, 5), 8, 5000)
+
+
+def keep_obstacles_reference(belief, center, window, size):
+    """The area mean with every pixel whose footprint holds an occupied cell set to -1: any occupied cell of the
+    block for an integer factor, an occupied area share above 1e-6 of the pixel otherwise (float64 weights)."""
+    a = area_weights(window, size)
+    occupied = (window_patch(belief, center, window) == -1.0).astype(np.float64)
+    share = a @ occupied @ a.T
+    blocked = share > 0 if window % size == 0 else share > 1e-6
+    return np.where(blocked, -1.0, reference(belief, center, window, size)), blocked
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    seed=st.integers(0, 2**31),
+    rows=st.integers(1, 30),
+    cols=st.integers(1, 30),
+    window=st.integers(1, 40),
+    size=st.integers(1, 24),
+)
+def test_random_windows_match_reference(seed, rows, cols, window, size):
+    rng = np.random.default_rng(seed)
+    belief = random_belief(rng, (rows, cols))
+    before = belief.copy()
+    center = (rng.uniform(0, cols - 1e-9), rng.uniform(0, rows - 1e-9))
+    plain = core.render_context(belief, center, window, size)
+    np.testing.assert_array_equal(belief, before)
+    assert plain.min() >= -1.0 and plain.max() <= 1.0
+    np.testing.assert_allclose(plain, reference(belief, center, window, size), atol=1e-5)
+
+    got = core.render_context(belief, center, window, size, keep_obstacles=True)
+    want, blocked = keep_obstacles_reference(belief, center, window, size)
+    np.testing.assert_array_equal(got == -1.0, blocked | (want == -1.0))
+    np.testing.assert_allclose(got, want, atol=1e-5)
+    np.testing.assert_array_equal(got[~blocked], plain[~blocked])  # only obstacle pixels change
+
+
+@pytest.mark.parametrize("window,size", [(512, 128), (32, 8), (30, 8), (7, 3), (5, 10), (64, 64)])
+def test_keep_obstacles_thin_walls_borders_and_full_maps(window, size):
+    belief = np.full((64, 70), FREE, np.int8)
+    belief[:, 33] = OCC  # a wall one cell thick, thinner than a pixel
+    centre = (35.2, 31.7)
+    kept = core.render_context(belief, centre, window, size, keep_obstacles=True)
+    want, _ = keep_obstacles_reference(belief, centre, window, size)
+    np.testing.assert_allclose(kept, want, atol=1e-5)
+    assert (kept == -1.0).any(axis=0).sum() >= 1  # the wall survives as a column of -1
+    np.testing.assert_array_equal(core.render_context(belief, centre, window, size, False),
+                                  core.render_context(belief, centre, window, size))
+    # an all-unknown map has nothing to keep; an all-occupied one is -1 inside the map and 0 outside
+    unknown = np.full((20, 20), UNK, np.int8)
+    np.testing.assert_array_equal(core.render_context(unknown, (3.0, 3.0), window, size, keep_obstacles=True), 0.0)
+    full = np.full((20, 20), OCC, np.int8)
+    got = core.render_context(full, (3.0, 3.0), window, size, keep_obstacles=True)
+    want, _ = keep_obstacles_reference(full, (3.0, 3.0), window, size)
+    np.testing.assert_array_equal(got, want)
+
+
+def test_keep_obstacles_must_be_a_bool():
+    belief = np.zeros((10, 10), np.int8)
+    with pytest.raises(TypeError, match="keep_obstacles"):
+        core.render_context(belief, (5, 5), 8, 4, keep_obstacles="yes")

@@ -224,3 +224,48 @@ def test_field_input_untouched():
     copy = field.copy()
     core.shortest_path(field, (8.5, 8.5))
     np.testing.assert_array_equal(field, copy)
+
+
+def coarsen_reference(grid, factor):
+    """Blocks of factor x factor cells (missing cells past the edge free): 100 where any cell is occupied, else -1."""
+    h, w = grid.shape
+    hp, wp = -(-h // factor) * factor, -(-w // factor) * factor
+    occupied = np.zeros((hp, wp), dtype=bool)
+    occupied[:h, :w] = grid >= core.OCCUPIED_THRESHOLD
+    blocked = occupied.reshape(hp // factor, factor, wp // factor, factor).any(axis=(1, 3))
+    return np.where(blocked, np.int8(100), np.int8(-1))
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31), rows=st.integers(1, 40), cols=st.integers(1, 40), factor=st.integers(1, 45),
+       density=st.floats(0.0, 1.0))
+def test_coarsen_obstacles_matches_reference(seed, rows, cols, factor, density):
+    rng = np.random.default_rng(seed)
+    grid = np.where(rng.random((rows, cols)) < density, rng.choice(np.array([65, 100], np.int8), (rows, cols)),
+                    rng.choice(np.array([-1, 0, 10, 40, 64], np.int8), (rows, cols))).astype(np.int8)
+    before = grid.copy()
+    got = core.coarsen_obstacles(grid, factor)
+    np.testing.assert_array_equal(grid, before)
+    assert got.dtype == np.int8 and got.shape == (-(-rows // factor), -(-cols // factor))
+    np.testing.assert_array_equal(got, coarsen_reference(grid, factor))
+
+
+def test_coarsen_obstacles_edges_and_bad_input():
+    np.testing.assert_array_equal(core.coarsen_obstacles(np.zeros((5, 7), np.int8), 2), -1)
+    np.testing.assert_array_equal(core.coarsen_obstacles(np.full((5, 7), 100, np.int8), 3), 100)
+    one = np.zeros((480, 640), np.int8)
+    one[479, 639] = 100  # the last cell, in the partial corner block
+    got = core.coarsen_obstacles(one, 7)
+    assert got.shape == (69, 92) and got[-1, -1] == 100 and (got == 100).sum() == 1
+    np.testing.assert_array_equal(core.coarsen_obstacles(one, 1), np.where(one >= 65, 100, -1))
+    assert core.coarsen_obstacles(one, 4096).shape == (1, 1)
+    for bad in (0, -2, 4097):
+        with pytest.raises(ValueError, match="factor"):
+            core.coarsen_obstacles(one, bad)
+    for bad in (2.0, True, None):
+        with pytest.raises(TypeError, match="factor"):
+            core.coarsen_obstacles(one, bad)
+    with pytest.raises(TypeError, match="grid"):
+        core.coarsen_obstacles(one.astype(np.float32), 2)
+    with pytest.raises(ValueError, match="grid"):
+        core.coarsen_obstacles(np.zeros((0, 4), np.int8), 2)

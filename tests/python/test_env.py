@@ -382,7 +382,8 @@ def test_privileged_features_are_the_ground_truth_cost_to_go_and_change_nothing_
 
 
 def test_context_keeps_thin_walls_and_average_is_the_area_mean():
-    from macronav.envs.observation import render_context
+    def render_context(*args, keep_obstacles):
+        return core.render_context(*args, keep_obstacles=keep_obstacles)
 
     grid = np.zeros((64, 64), dtype=np.int8)
     grid[:, 30] = 100  # a wall one cell thick

@@ -13,6 +13,10 @@ constexpr int kMaxContextSide = 1 << 12;
 /// (25..64, neither free nor occupied) also 0, as nothing is known for sure there.
 constexpr float context_value(std::int8_t v) noexcept { return is_free(v) ? 1.0f : (is_occupied(v) ? -1.0f : 0.0f); }
 
+/// Smallest occupied share of a pixel's area that marks it an obstacle under `keep_obstacles` (fractional
+/// footprints only).
+constexpr float kContextObstacleWeight = 1e-6f;
+
 /// First cell (row or column) of a window of side `window` centred at coordinate `center`: the window is
 /// snapped to whole cells, `round(center - window / 2)`, so it is off-centre by at most half a cell.
 int context_window_origin(double center, int window) noexcept;
@@ -24,11 +28,18 @@ int context_window_origin(double center, int window) noexcept;
 /// two); a separable pass with precomputed overlap weights does it several times faster for
 /// non-integer factors. An integer downsampling factor gives block means, an integer upsampling factor
 /// repeats cells. The result is clamped to [-1, 1] against rounding. Only the window is read.
+///
+/// With `keep_obstacles`, every pixel whose footprint holds an occupied cell is -1, so walls thinner than a
+/// pixel survive the downsampling instead of fading into their free surroundings. "Holds" means: any occupied
+/// cell of the block for an integer factor, and an occupied area weight above kContextObstacleWeight
+/// otherwise (a sliver from rounding does not count).
 /// @throws InvalidArgument for an empty belief, a centre outside the map, `window` or `size` outside
 ///         `[1, kMaxContextSide]`, or a missing output.
-void render_context(ConstOccupancyView belief, const Point& center, int window, int size, float* out);
+void render_context(ConstOccupancyView belief, const Point& center, int window, int size, float* out,
+                    bool keep_obstacles = false);
 
 /// As above, returning a new `size x size` grid.
-Grid<float> render_context(ConstOccupancyView belief, const Point& center, int window, int size);
+Grid<float> render_context(ConstOccupancyView belief, const Point& center, int window, int size,
+                           bool keep_obstacles = false);
 
 }  // namespace macronav

@@ -38,6 +38,16 @@ void geodesic_field(ConstOccupancyView grid, const Point& goal, FloatView out, c
 /// As above, returning a new grid.
 Grid<float> geodesic_field(ConstOccupancyView grid, const Point& goal, const GeodesicOptions& opts = {});
 
+/// Largest accepted coarsen_obstacles factor.
+constexpr int kMaxCoarsenFactor = 1 << 12;
+
+/// Obstacle max-pool for planning on blocks: a `ceil(rows / factor) x ceil(cols / factor)` grid whose cell is
+/// kOccupied where any cell of its `factor x factor` block of `grid` is occupied, and kUnknown otherwise (so a
+/// field with `unknown_is_free` plans through it, keeping a margin of up to a block from walls). Blocks past
+/// the map edge count their missing cells as free.
+/// @throws InvalidArgument for an empty grid or `factor` outside `[1, kMaxCoarsenFactor]`.
+OccupancyGrid coarsen_obstacles(ConstOccupancyView grid, int factor);
+
 /// Polyline from `start` down `field` to its minimum: steepest descent over the 8 neighbours (a diagonal step
 /// only when both side cells are finite), then string pulling, keeping a vertex only where the straight
 /// segment would leave the finite cells (supercover test). Consecutive points have line of sight through

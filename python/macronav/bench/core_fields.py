@@ -7,7 +7,8 @@ Peers (optional bench dependencies, imported lazily):
   on a full-map ``scipy.ndimage.distance_transform_edt`` with ``scipy.ndimage.label`` reachability;
 - distance_to_obstacle: ``scipy.ndimage.distance_transform_edt``;
 - render_context (window 192 cells -> 64 px): numpy window extraction and block mean (an integer factor,
-  so that the block mean is the exact area resampling).
+  so that the block mean is the exact area resampling); with ``keep_obstacles`` (the environment's default
+  window, 512 cells -> 128 px), the same block mean and a numpy block "any occupied" on top.
 Each row reports per-map medians (median over maps); the peer's result is checked against ours.
 """
 
@@ -24,6 +25,7 @@ SAMPLE_RADIUS = 15.0
 SAMPLE_CLEARANCE = 1.0
 CONTEXT_WINDOW = 192
 CONTEXT_SIZE = 64
+KEEP_WINDOW, KEEP_SIZE = 512, 128  # NavConfig's default context: 102.4 m at 0.2 m per cell, 128 px
 SKFMM_RADIUS = 1.0
 
 
@@ -91,8 +93,9 @@ def _numpy_rejection_sampling(ndimage, grid, center, radius, k, clearance, rng) 
     return np.array([(c + c0 + 0.5, r + r0 + 0.5) for r, c in chosen]).reshape(-1, 2)
 
 
-def _numpy_context(grid, center, window, size) -> np.ndarray:
-    """Window extraction (outside = unknown) and value mapping in numpy, block mean for window % size == 0."""
+def _numpy_context(grid, center, window, size, keep_obstacles=False) -> np.ndarray:
+    """Window extraction (outside = unknown) and value mapping in numpy, block mean for window % size == 0;
+    with ``keep_obstacles``, -1 on every block holding an occupied cell."""
     col0 = int(np.floor(center[0] - window / 2 + 0.5))
     row0 = int(np.floor(center[1] - window / 2 + 0.5))
     r_lo, r_hi = max(row0, 0), min(row0 + window, grid.shape[0])
@@ -103,7 +106,11 @@ def _numpy_context(grid, center, window, size) -> np.ndarray:
         (sub >= 0) & (sub < 25), 1.0, np.where(sub >= 65, -1.0, 0.0)
     )
     f = window // size
-    return patch.reshape(size, f, size, f).mean(axis=(1, 3))
+    blocks = patch.reshape(size, f, size, f)
+    mean = blocks.mean(axis=(1, 3))
+    if keep_obstacles:
+        mean[(blocks == -1.0).any(axis=(1, 3))] = -1.0
+    return mean
 
 
 # ------------------------------------------------------------------ rows
@@ -188,7 +195,7 @@ def _distance_row(maps, repeats) -> Row:
                float(np.median(peer)), None, f"max abs diff {err:.1e}")
 
 
-def _context_row(maps, repeats) -> Row:
+def _context_row(maps, repeats, window, size, keep_obstacles) -> Row:
     ours, peer, err = [], [], 0.0
     for grid in maps:
         centers = _robot_cells(grid, 8, 2)
@@ -196,22 +203,24 @@ def _context_row(maps, repeats) -> Row:
 
         def ours_call():
             state["i"] += 1
-            return core.render_context(grid, centers[state["i"] % 8], CONTEXT_WINDOW, CONTEXT_SIZE)
+            return core.render_context(grid, centers[state["i"] % 8], window, size, keep_obstacles)
 
         def peer_call():
             state["i"] += 1
-            return _numpy_context(grid, centers[state["i"] % 8], CONTEXT_WINDOW, CONTEXT_SIZE)
+            return _numpy_context(grid, centers[state["i"] % 8], window, size, keep_obstacles)
 
         ours.append(median_ms(ours_call, max(repeats, 50)))
         peer.append(median_ms(peer_call, max(repeats, 50)))
         for c in centers:
-            got = core.render_context(grid, c, CONTEXT_WINDOW, CONTEXT_SIZE)
-            err = max(err, float(np.abs(got - _numpy_context(grid, c, CONTEXT_WINDOW, CONTEXT_SIZE)).max()))
-    return Row(f"render_context ({CONTEXT_WINDOW} -> {CONTEXT_SIZE})", float(np.median(ours)),
-               "numpy block mean", float(np.median(peer)), None, f"max abs diff {err:.1e}")
+            got = core.render_context(grid, c, window, size, keep_obstacles)
+            err = max(err, float(np.abs(got - _numpy_context(grid, c, window, size, keep_obstacles)).max()))
+    name = f"render_context ({window} -> {size}{', keep_obstacles' if keep_obstacles else ''})"
+    return Row(name, float(np.median(ours)), "numpy block mean" + (" + any" if keep_obstacles else ""),
+               float(np.median(peer)), None, f"max abs diff {err:.1e}")
 
 
 def run(maps: list[np.ndarray], repeats: int) -> list[Row]:
     """Times each field operation against its peer on ``maps`` (int8 640x480 ground-truth grids)."""
     return [*_geodesic_rows(maps, repeats), _sampling_row(maps, repeats), _distance_row(maps, repeats),
-            _context_row(maps, repeats)]
+            _context_row(maps, repeats, CONTEXT_WINDOW, CONTEXT_SIZE, False),
+            _context_row(maps, repeats, KEEP_WINDOW, KEEP_SIZE, True)]

@@ -44,17 +44,6 @@ class NodeSet:
     cost_to_go: np.ndarray | None = None
 
 
-def coarsen_blocking(grid: np.ndarray, factor: int) -> np.ndarray:
-    """int8 (ceil(H/f), ceil(W/f)): OCCUPIED where any cell of the f x f block is occupied, else UNKNOWN
-    (traversable for ``unknown_is_free``). Blocks past the map edge count their missing cells as free."""
-    h, w = grid.shape
-    hp, wp = -(-h // factor) * factor, -(-w // factor) * factor
-    occupied = np.zeros((hp, wp), dtype=bool)
-    occupied[:h, :w] = grid >= core.OCCUPIED_THRESHOLD
-    blocked = occupied.reshape(hp // factor, factor, wp // factor, factor).any(axis=(1, 3))
-    return np.where(blocked, np.int8(100), np.int8(-1)).astype(np.int8)
-
-
 def field_at(field: np.ndarray, points: np.ndarray) -> np.ndarray:
     """Field values at the cells containing ``points`` (NaN rows -> inf)."""
     h, w = field.shape
@@ -132,7 +121,7 @@ class OptimisticCostToGo:
     def _compute(self, belief, goal, robot, clearance) -> tuple[np.ndarray, int]:
         f = self.coarsen
         if f > 1:
-            coarse = core.geodesic_field(coarsen_blocking(belief, f), goal / f, True, 0.0)
+            coarse = core.geodesic_field(core.coarsen_obstacles(belief, f), goal / f, True, 0.0)
             if np.isfinite(coarse_lookup(coarse, f, robot[None, :])[0]):
                 return coarse, f
         full = core.geodesic_field(belief, goal, True, clearance)
@@ -181,34 +170,6 @@ class VisitedMask:
     def flags(self, points: np.ndarray) -> np.ndarray:
         """bool (n,) for points inside the map (truncation is the floor there)."""
         return self.mask[points[:, 1].astype(np.intp), points[:, 0].astype(np.intp)]
-
-
-def render_context(belief: np.ndarray, center: np.ndarray, window: int, size: int, keep_obstacles: bool) -> np.ndarray:
-    """``core.render_context`` (area mean of free +1 / unknown 0 / occupied -1 over a ``window``-cell square around
-    ``center``, resampled to ``size`` px); with ``keep_obstacles`` every pixel whose footprint holds an occupied
-    cell is -1, so thin walls survive the downsampling. float32 (size, size)."""
-    context = core.render_context(belief, center, window, size)
-    if not keep_obstacles:
-        return context
-    h, w = belief.shape
-    row0 = int(math.floor(center[1] - 0.5 * window + 0.5))  # core's context_window_origin
-    col0 = int(math.floor(center[0] - 0.5 * window + 0.5))
-    r_lo, r_hi = max(row0, 0), min(row0 + window, h)
-    c_lo, c_hi = max(col0, 0), min(col0 + window, w)
-    if r_lo >= r_hi or c_lo >= c_hi:
-        return context
-    crop = belief[r_lo:r_hi, c_lo:c_hi]
-    if window % size == 0:  # whole-cell footprints (the default 512 cells -> 128 px): a block "any"
-        f = window // size
-        occupied = np.zeros((window, window), dtype=bool)
-        np.greater_equal(crop, core.OCCUPIED_THRESHOLD, out=occupied[r_lo - row0 : r_hi - row0, c_lo - col0 : c_hi - col0])
-        blocked = occupied.reshape(size, f, size, f).any(axis=(1, 3))
-    else:  # fractional footprints: any occupied cell with a positive area weight
-        marks = np.where(crop >= core.OCCUPIED_THRESHOLD, np.int8(100), np.int8(-1))
-        shifted = np.asarray(center, dtype=np.float64) - (c_lo, r_lo)
-        blocked = core.render_context(np.ascontiguousarray(marks), shifted, window, size) < -1e-6
-    context[blocked] = -1.0
-    return context
 
 
 def goal_token(robot: np.ndarray, goal: np.ndarray, window_cells: float, resolution: float,
@@ -295,7 +256,8 @@ class ObservationBuilder:
         timings["utility"] = time.perf_counter() - t
 
         t = time.perf_counter()
-        context = render_context(belief, robot, self.window_cells, cfg.context_size, cfg.context_obstacles == "keep")
+        context = core.render_context(belief, robot, self.window_cells, cfg.context_size,
+                                      keep_obstacles=cfg.context_obstacles == "keep")
         goal_row = goal_token(robot, goal, self.window_cells, self.resolution, cfg.goal_distance_clip_m)
         timings["context"] = time.perf_counter() - t
 
