@@ -4,6 +4,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 import macronav
 import macronav.core as core
 from macronav import cli
@@ -44,6 +45,27 @@ def test_bench_entry_rejects_unknown_suite():
     proc = subprocess.run([sys.executable, "-m", "macronav.bench", "nope"], capture_output=True, text=True)
     assert proc.returncode == 2
     assert "usage" in proc.stderr
+
+
+@pytest.mark.parametrize("args,named", [
+    (["--steps", "0"], "--steps"),
+    (["--map-size", "3x"], "--map-size"),
+    (["--map-size", "5x5"], "--map-size"),
+    (["--features", "rich"], "--features"),
+])
+def test_bench_env_rejects_bad_arguments_by_name(args, named):
+    proc = subprocess.run([sys.executable, "-m", "macronav.bench", "env", *args], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 2
+    assert named in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_bench_env_times_the_extended_features():
+    proc = subprocess.run([sys.executable, "-m", "macronav.bench", "env", "--steps", "5", "--features", "extended"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "extended features, 5 steps" in proc.stdout
+    assert "| features |" in proc.stdout  # the stage that computes the cost-to-go prior
 
 
 def test_every_cli_command_module_exposes_the_protocol():

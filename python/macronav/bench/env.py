@@ -1,7 +1,8 @@
 """``python -m macronav.bench env``: environment steps per second with no network, and where the time goes.
 
 Random valid actions (no policy network) on the default NavConfig (procedural 640 x 480 maps, 720-beam 20 m LiDAR,
-K = 20, kNN k = 10, 64 x 64 context). Steps/s counts step() calls only; reset time is reported separately.
+K = 20, kNN k = 10, 128 x 128 context of a 102.4 m window with obstacles kept); ``--features extended`` adds the
+belief cost-to-go prior of the training recipes (a coarse optimistic geodesic field, recomputed as the map grows). Steps/s counts step() calls only; reset time is reported separately.
 Both wall-clock and process CPU time are reported: on a shared machine the CPU time is the fairer measure of what
 one core costs per step (it leaves out the time the process waited for a core).
 """
@@ -26,9 +27,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=2000, help="timed environment steps")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--map-size", default="640x480", help="procedural map size WxH")
+    parser.add_argument("--features", default="paper", choices=("paper", "extended"), help="node feature set")
     args = parser.parse_args(argv)
-    width, height = (int(v) for v in args.map_size.split("x"))
-    env = NavEnv(NavConfig(map_width=width, map_height=height, record_timings=True))  # it reports them
+    if args.steps < 1:
+        parser.error(f"--steps must be >= 1, got {args.steps}")
+    try:
+        width, height = (int(v) for v in args.map_size.split("x"))
+    except ValueError:
+        parser.error(f"--map-size must be WxH, got {args.map_size!r}")
+    try:
+        config = NavConfig(map_width=width, map_height=height, node_features=args.features, record_timings=True)
+    except ValueError as exc:
+        parser.error(f"--map-size: {exc}")
+    env = NavEnv(config)  # it reports its stage timings
     rng = np.random.default_rng(args.seed)
     stage = defaultdict(float)
     reset_times = []
@@ -58,7 +69,8 @@ def main(argv: list[str] | None = None) -> int:
                 reset_stage[name] += seconds
     total = float(np.sum(step_times))
     n = len(step_times)
-    print(f"maps: procedural {width}x{height}, {n} steps over {episode + 1} episodes, random valid actions, no network")
+    print(f"maps: procedural {width}x{height}, {args.features} features, {n} steps over {episode + 1} episodes, "
+          "random valid actions, no network")
     if hasattr(os, "getloadavg"):  # other processes on the machine inflate even the CPU time (shared cores, caches)
         print("load average (1, 5, 15 min): " + ", ".join(f"{v:.2f}" for v in os.getloadavg()))
     cpu = float(np.sum(step_cpu))
