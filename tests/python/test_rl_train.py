@@ -8,6 +8,8 @@ import gzip
 import json
 import os
 import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
 from types import SimpleNamespace
@@ -157,6 +159,26 @@ def test_local_backend_collects_and_restarts_a_killed_worker():
         check_round(backend.finish_round(), 24, 2)
     finally:
         backend.close()
+
+
+def test_local_backend_explains_an_unguarded_script(tmp_path):
+    # Spawned workers re-import the main script; without a __main__ guard each one starts a backend of its own and
+    # dies, and the parent must say why rather than raise a bare EOFError.
+    script = tmp_path / "unguarded.py"
+    script.write_text(
+        "from macronav.rl.rollout import EnvSpec, LocalBackend\n"
+        "from macronav.rl.toy_env import ToyNavConfig\n"
+        "from macronav.rl.trainer import TrainConfig, build_policy, probe_env\n"
+        "spec = EnvSpec('toy', ToyNavConfig(num_candidates=6, max_steps=12, context_size=16).to_dict())\n"
+        f"config = TrainConfig(env=spec, val_env=None, policy_overrides={TINY!r})\n"
+        "model = build_policy(config, probe_env(spec))\n"
+        "LocalBackend(spec, model.metadata(), seed=0, num_workers=1).close()\n"
+    )
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert proc.returncode != 0
+    last = proc.stderr.strip().splitlines()[-1]
+    assert last.startswith("RuntimeError: rollout worker 0 exited during start-up"), proc.stderr[-2000:]
+    assert 'if __name__ == "__main__":' in last
 
 
 def test_local_backend_end_to_end(tmp_path):

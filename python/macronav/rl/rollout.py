@@ -441,7 +441,14 @@ class LocalBackend:
     def _await_ready(self, i: int) -> None:
         if not self.conns[i].poll(self.start_timeout):
             raise RuntimeError(f"rollout worker {i} did not start within {self.start_timeout} s")
-        status, payload = self.conns[i].recv()
+        try:
+            status, payload = self.conns[i].recv()
+        except EOFError:  # the process exited before it could report, e.g. an unguarded script re-ran its main
+            self.procs[i].join(timeout=10)
+            raise RuntimeError(
+                f"rollout worker {i} exited during start-up (exit code {self.procs[i].exitcode}); workers are "
+                "spawned, so a script that trains must guard its entry point with `if __name__ == \"__main__\":`"
+            ) from None
         if status != "ready":
             raise RuntimeError(f"rollout worker {i} failed to start:\n{payload}")
 
