@@ -113,6 +113,16 @@ def _numpy_context(grid, center, window, size, keep_obstacles=False) -> np.ndarr
     return mean
 
 
+def _numpy_coarsen(grid, factor) -> np.ndarray:
+    """Obstacle max-pool in numpy: OCCUPIED (100) where any cell of the block is occupied, else UNKNOWN (-1)."""
+    h, w = grid.shape
+    hp, wp = -(-h // factor) * factor, -(-w // factor) * factor
+    occupied = np.zeros((hp, wp), dtype=bool)
+    occupied[:h, :w] = grid >= core.OCCUPIED_THRESHOLD
+    blocked = occupied.reshape(hp // factor, factor, wp // factor, factor).any(axis=(1, 3))
+    return np.where(blocked, np.int8(100), np.int8(-1))
+
+
 # ------------------------------------------------------------------ rows
 def _geodesic_rows(maps, repeats) -> list[Row]:
     ours, peer, errs_max, errs_mean, errs_p99 = [], [], [], [], []
@@ -219,8 +229,16 @@ def _context_row(maps, repeats, window, size, keep_obstacles) -> Row:
                float(np.median(peer)), None, f"max abs diff {err:.1e}")
 
 
+def _coarsen_row(maps, repeats, factor) -> Row:
+    ours = [median_ms(lambda: core.coarsen_obstacles(g, factor), repeats) for g in maps]
+    peer = [median_ms(lambda: _numpy_coarsen(g, factor), repeats) for g in maps]
+    same = all(np.array_equal(core.coarsen_obstacles(g, factor), _numpy_coarsen(g, factor)) for g in maps)
+    return Row(f"coarsen_obstacles (factor {factor})", float(np.median(ours)), "numpy reshape + any",
+               float(np.median(peer)), None, "identical" if same else "PEER DISAGREES")
+
+
 def run(maps: list[np.ndarray], repeats: int) -> list[Row]:
     """Times each field operation against its peer on ``maps`` (int8 640x480 ground-truth grids)."""
     return [*_geodesic_rows(maps, repeats), _sampling_row(maps, repeats), _distance_row(maps, repeats),
             _context_row(maps, repeats, CONTEXT_WINDOW, CONTEXT_SIZE, False),
-            _context_row(maps, repeats, KEEP_WINDOW, KEEP_SIZE, True)]
+            _context_row(maps, repeats, KEEP_WINDOW, KEEP_SIZE, True), _coarsen_row(maps, repeats, 2)]
