@@ -1,6 +1,5 @@
 """The benchmark suites check every peer against our output; those checks must pass on real maps."""
 
-import numpy as np
 import pytest
 
 import macronav.core as core
@@ -23,11 +22,3 @@ def test_field_peers_agree_with_the_core(small_maps):
             assert float(row.note.split()[-1]) < 1e-5, row
         if row.peer_ms is not None:
             assert row.ours_ms > 0 and row.peer_ms > 0
-
-
-@pytest.mark.parametrize("factor", [1, 2, 3, 7])
-def test_numpy_coarsen_peer_matches_the_core_at_uneven_edges(factor):
-    grid = np.full((13, 9), -1, np.int8)
-    grid[np.random.default_rng(factor).random(grid.shape) < 0.2] = 100
-    grid[0, 0] = 0
-    np.testing.assert_array_equal(core.coarsen_obstacles(grid, factor), core_fields._numpy_coarsen(grid, factor))

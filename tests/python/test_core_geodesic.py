@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 from scipy import ndimage
 
 from macronav import core
+from macronav.bench.core_fields import numpy_coarsen  # the benchmark's numpy peer is the reference
 
 FREE, OCC, UNK = 0, 100, -1
 
@@ -226,16 +227,6 @@ def test_field_input_untouched():
     np.testing.assert_array_equal(field, copy)
 
 
-def coarsen_reference(grid, factor):
-    """Blocks of factor x factor cells (missing cells past the edge free): 100 where any cell is occupied, else -1."""
-    h, w = grid.shape
-    hp, wp = -(-h // factor) * factor, -(-w // factor) * factor
-    occupied = np.zeros((hp, wp), dtype=bool)
-    occupied[:h, :w] = grid >= core.OCCUPIED_THRESHOLD
-    blocked = occupied.reshape(hp // factor, factor, wp // factor, factor).any(axis=(1, 3))
-    return np.where(blocked, np.int8(100), np.int8(-1))
-
-
 @settings(max_examples=60, deadline=None)
 @given(seed=st.integers(0, 2**31), rows=st.integers(1, 40), cols=st.integers(1, 40), factor=st.integers(1, 45),
        density=st.floats(0.0, 1.0))
@@ -247,7 +238,7 @@ def test_coarsen_obstacles_matches_reference(seed, rows, cols, factor, density):
     got = core.coarsen_obstacles(grid, factor)
     np.testing.assert_array_equal(grid, before)
     assert got.dtype == np.int8 and got.shape == (-(-rows // factor), -(-cols // factor))
-    np.testing.assert_array_equal(got, coarsen_reference(grid, factor))
+    np.testing.assert_array_equal(got, numpy_coarsen(grid, factor))
 
 
 def test_coarsen_obstacles_edges_and_bad_input():

@@ -113,7 +113,7 @@ def _numpy_context(grid, center, window, size, keep_obstacles=False) -> np.ndarr
     return mean
 
 
-def _numpy_coarsen(grid, factor) -> np.ndarray:
+def numpy_coarsen(grid, factor) -> np.ndarray:
     """Obstacle max-pool in numpy: OCCUPIED (100) where any cell of the block is occupied, else UNKNOWN (-1)."""
     h, w = grid.shape
     hp, wp = -(-h // factor) * factor, -(-w // factor) * factor
@@ -231,8 +231,8 @@ def _context_row(maps, repeats, window, size, keep_obstacles) -> Row:
 
 def _coarsen_row(maps, repeats, factor) -> Row:
     ours = [median_ms(lambda: core.coarsen_obstacles(g, factor), repeats) for g in maps]
-    peer = [median_ms(lambda: _numpy_coarsen(g, factor), repeats) for g in maps]
-    same = all(np.array_equal(core.coarsen_obstacles(g, factor), _numpy_coarsen(g, factor)) for g in maps)
+    peer = [median_ms(lambda: numpy_coarsen(g, factor), repeats) for g in maps]
+    same = all(np.array_equal(core.coarsen_obstacles(g, factor), numpy_coarsen(g, factor)) for g in maps)
     return Row(f"coarsen_obstacles (factor {factor})", float(np.median(ours)), "numpy reshape + any",
                float(np.median(peer)), None, "identical" if same else "PEER DISAGREES")
 
