@@ -17,6 +17,7 @@ pytest.importorskip("onnx")
 torch = pytest.importorskip("torch")
 
 from macronav.deploy import Planner  # noqa: E402
+from macronav.deploy.planner import BREAKDOWN  # noqa: E402
 from macronav.deploy.export import MANIFEST, export_checkpoint, export_model  # noqa: E402
 from macronav.deploy.verify import compare, record_observations  # noqa: E402
 from macronav.envs import NavConfig, NavEnv  # noqa: E402
@@ -214,7 +215,9 @@ def test_planner_episode_state_and_reset(exported):
     planner = Planner(exported, seed=5)
     grid = _open_grid()
     first, info = planner.plan(grid, 0.2, (0.0, 0.0), (8.1, 8.1), (15.0, 12.0))
-    assert info["timings"]["total"] >= sum(info["timings"][k] for k in ("candidates", "graph", "network"))
+    assert set(info["timings"]) == {*BREAKDOWN, "total"}
+    assert info["timings"]["total"] == pytest.approx(sum(info["timings"][k] for k in BREAKDOWN), rel=1e-9)
+    assert info["timings"]["features"] > 0 and info["timings"]["network"] > 0
     assert set(info) >= {"candidates", "nodes", "edges", "scores", "timings", "action"}
     assert info["scores"].sum() == pytest.approx(1.0) and info["scores"][info["action"]] == info["scores"].max()
     assert not np.allclose(planner.decider.state[0], 0.0)  # the LSTM state advanced

@@ -8,7 +8,8 @@ actions, so the maps are partly explored and the robot is anywhere), replayed th
 order (visited marks and LSTM state carried). The process pins itself to one core (``--core``, as
 ``taskset -c 0``). Reported: median and p99 of the whole decision, and the median of each stage: candidates
 (sampling), graph (kNN line of sight), utilities (frontier mask + visible frontier counts), context (context map +
-goal token), network (onnxruntime or torch), glue (validation, node features, conversions: the rest). The process
+goal token), features (node features; with the ``extended`` set, the belief cost-to-go prior's geodesic field),
+network (onnxruntime or torch), glue (validation, conversions: the rest). The process
 CPU time of each decision is reported beside the wall clock: on a shared machine it leaves out the time the process
 waited for its core.
 
@@ -27,10 +28,11 @@ from pathlib import Path
 import numpy as np
 
 from macronav._atomic import atomic_write_text
+from macronav.deploy.planner import BREAKDOWN
 
 # The paper's real-robot table: 0.036 ± 0.020 s planning time per decision on a Jetson Orin (Unitree Go2, FAST-LIO2).
 PAPER_ORIN_MS = 36.0
-STAGES = ("candidates", "graph", "utilities", "context", "network", "glue")
+STAGES = BREAKDOWN
 
 
 def record_states(nav, decisions: int, seed: int) -> list[list[dict]]:

@@ -26,7 +26,7 @@ from macronav.deploy.runtime import BaselineDecider, OnnxDecider, TorchDecider
 from macronav.envs.config import NavConfig
 from macronav.envs.observation import ObservationBuilder, VisitedMask
 
-BREAKDOWN = ("candidates", "graph", "utilities", "context", "network", "glue")
+BREAKDOWN = ("candidates", "graph", "utilities", "context", "features", "network", "glue")
 
 
 class _View:
@@ -207,6 +207,7 @@ class Planner:
             "graph": stage.get("graph", 0.0),
             "utilities": stage.get("utility", 0.0) + t_frontier,
             "context": stage.get("context", 0.0),
+            "features": stage.get("features", 0.0),  # node features; with "extended", the cost-to-go field
             "network": t_network,
         }
         timings["glue"] = max(total - sum(timings.values()), 0.0)
