@@ -17,6 +17,8 @@ import time
 import numpy as np
 import torch
 
+import device_update_rate  # beside this file: the shared synthetic replay batch
+
 from macronav.envs.config import NODE_FEATURE_SETS, PRIVILEGED_FEATURES
 from macronav.models.policy import policy_config
 from macronav.rl.sac import PolicyModel, SACConfig, SACLearner
@@ -42,26 +44,9 @@ class CachedTokensOnly(torch.nn.Module):
 
 
 def synthetic_batch(rng: np.random.Generator) -> dict:
-    b, w, k = WINDOWS, WIDTH, NODES
-    action_mask = rng.random((b, w, k)) < 0.7
-    action_mask[..., 0] = False
-    action_mask[..., 1] = True
-    loss_mask = np.ones((b, w - 1), bool)
-    loss_mask[:, :2] = False  # burn-in
-    loss_mask[:, 10:] = False  # n-step tail
-    obs = {
-        "nodes": rng.uniform(-1, 1, (b, w, k, FEATURES)).astype(np.float32),
-        "node_mask": np.ones((b, w, k), bool),
-        "action_mask": action_mask,
-        "adjacency": rng.random((b, w, k, k)) < 0.4,
-        "robot_index": np.zeros((b, w), np.int64),
-        "goal": rng.uniform(-1, 1, (b, w, 6)).astype(np.float32),
-        "context_tokens": rng.standard_normal((b, w, TOKENS, TOKEN_DIM)).astype(np.float16),
-        "privileged": rng.uniform(-1, 1, (b, w, k, len(PRIVILEGED_FEATURES))).astype(np.float32),
-    }
-    return {"obs": obs, "action": rng.integers(1, k, (b, w - 1)),
-            "reward": rng.standard_normal((b, w - 1)).astype(np.float32),
-            "terminated": np.zeros((b, w - 1), bool), "valid": np.ones((b, w - 1), bool), "loss_mask": loss_mask}
+    return device_update_rate.synthetic_batch(
+        np, rng, WINDOWS, WIDTH, FEATURES,
+        {"burn_in": 2, "seq_len": 8, "tokens": (TOKENS, TOKEN_DIM), "privileged": len(PRIVILEGED_FEATURES)})
 
 
 def main() -> None:

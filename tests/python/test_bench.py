@@ -1,5 +1,11 @@
 """The benchmark suites check every peer against our output; those checks must pass on real maps."""
 
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import pytest
 
 import macronav.core as core
@@ -22,3 +28,27 @@ def test_field_peers_agree_with_the_core(small_maps):
             assert float(row.note.split()[-1]) < 1e-5, row
         if row.peer_ms is not None:
             assert row.ours_ms > 0 and row.peer_ms > 0
+
+
+DEVICE_SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "learning" / "device_update_rate.py"
+
+
+def test_device_update_rate_runs_from_the_source_tree_without_the_core(tmp_path):
+    # The GPU machines cannot build the core; the script must still import the learner there (--stub-core).
+    env = {**os.environ, "PYTHONPATH": str(DEVICE_SCRIPT.parents[2] / "python")}
+    out = tmp_path / "rate.json"
+    proc = subprocess.run([sys.executable, str(DEVICE_SCRIPT), "--stub-core", "--device", "cpu", "--presets", "small",
+                           "--arms", "none", "--updates", "1", "--warmup", "0", "--threads", "1", "--json", str(out)],
+                          capture_output=True, text=True, timeout=300, env=env, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    (row,) = json.loads(out.read_text())["rows"]
+    assert row["preset"] == "small" and row["arm"] == "none" and row["batch"] == 8 and row["window"] == 16
+    assert row["updates_per_s"] > 0 and row["env_steps_per_s_at_schedule"] == pytest.approx(
+        row["updates_per_s"] / row["updates_per_env_step"])
+
+
+@pytest.mark.parametrize("args,named", [(["--arms", "frozen,bogus"], "--arms"), (["--presets", "huge"], "--presets"),
+                                        (["--updates", "0"], "--updates"), (["--device", "nodevice"], "--device")])
+def test_device_update_rate_rejects_bad_arguments_by_name(args, named):
+    proc = subprocess.run([sys.executable, str(DEVICE_SCRIPT), *args], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2 and named in proc.stderr and "Traceback" not in proc.stderr, proc.stderr[-2000:]
