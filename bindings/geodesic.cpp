@@ -3,6 +3,16 @@
 #include "bind_common.hpp"
 
 namespace macronav::bind {
+namespace {
+GeodesicOptions geodesic_options_arg(const py::object& unknown_obj, const py::object& clearance_obj) {
+  GeodesicOptions opts;
+  opts.unknown_is_free = flag_arg(unknown_obj, "unknown_is_free");
+  opts.clearance = real_arg(clearance_obj, "clearance");
+  require_non_negative(opts.clearance, "clearance");
+  return opts;
+}
+}  // namespace
+
 void bind_geodesic(py::module_& m) {
   m.def(
       "geodesic_field",
@@ -10,10 +20,7 @@ void bind_geodesic(py::module_& m) {
          const py::object& clearance_obj) {
         ConstOccupancyView grid = occupancy_arg(grid_obj, "grid");
         const Point goal = point_in_grid_arg(goal_obj, grid, "goal");
-        GeodesicOptions opts;
-        opts.unknown_is_free = flag_arg(unknown_obj, "unknown_is_free");
-        opts.clearance = real_arg(clearance_obj, "clearance");
-        require_non_negative(opts.clearance, "clearance");
+        const GeodesicOptions opts = geodesic_options_arg(unknown_obj, clearance_obj);
         py::array_t<float> out({static_cast<py::ssize_t>(grid.rows), static_cast<py::ssize_t>(grid.cols)});
         FloatView view{out.mutable_data(), grid.rows, grid.cols};
         {
@@ -40,6 +47,44 @@ Args:
 
 Returns:
     float32 (H, W); +inf on blocked and unreachable cells (everywhere if the goal cell is blocked).
+)doc");
+
+  m.def(
+      "geodesic_field_to",
+      [](const py::object& grid_obj, const py::object& goal_obj, const py::object& targets_obj,
+         const py::object& margin_obj, const py::object& unknown_obj, const py::object& clearance_obj) {
+        ConstOccupancyView grid = occupancy_arg(grid_obj, "grid");
+        const Point goal = point_in_grid_arg(goal_obj, grid, "goal");
+        const std::vector<Point> targets = points_arg(targets_obj, "targets");
+        const double margin = real_arg(margin_obj, "margin");
+        require_non_negative(margin, "margin");
+        const GeodesicOptions opts = geodesic_options_arg(unknown_obj, clearance_obj);
+        py::array_t<float> out({static_cast<py::ssize_t>(grid.rows), static_cast<py::ssize_t>(grid.cols)});
+        FloatView view{out.mutable_data(), grid.rows, grid.cols};
+        GeodesicReach reach;
+        {
+          py::gil_scoped_release release;
+          reach = geodesic_field_to(grid, goal, targets, margin, view, opts);
+        }
+        return py::make_tuple(out, reach.complete);
+      },
+      py::arg("grid"), py::arg("goal"), py::arg("targets"), py::arg("margin") = 0.0,
+      py::arg("unknown_is_free") = false, py::arg("clearance") = 0.0,
+      R"doc(geodesic_field, marching only as far as `targets` need.
+
+The march stops once the cell of every traversable target is accepted and the front has passed `margin`
+cells beyond the largest of their values. Accepted cells hold exactly geodesic_field's values (fast
+marching never revises an accepted cell); the others are +inf, which means unreachable only when
+`complete` is True (a target that cannot be reached makes the march run to the end). The cost grows with
+the area within the targets' distance of the goal rather than with the map.
+
+Args:
+    grid, goal, unknown_is_free, clearance: as for geodesic_field.
+    targets: float (n, 2) points (x, y) in cell units inside the map, whose cells must be computed.
+    margin: cells to march on past the farthest target, >= 0 (so that nearby later queries are covered).
+
+Returns:
+    (field, complete): float32 (H, W), and whether every reachable cell was computed.
 )doc");
 
   m.def(

@@ -30,6 +30,8 @@ class TrialHeap {
  public:
   explicit TrialHeap(std::size_t cells) : pos_(cells, kAbsent) { heap_.reserve(4096); }
   bool empty() const noexcept { return heap_.empty(); }
+  /// The smallest key (the heap must not be empty).
+  float top_key() const noexcept { return heap_.front().t; }
   /// Inserts cell `p` with key `t`, or lowers its key.
   void push_or_decrease(std::uint32_t p, float t) {
     std::uint32_t i = pos_[p];
@@ -110,7 +112,12 @@ double solve_eikonal(const Upwind& a, const Upwind& b) {
 
 }  // namespace
 
-void geodesic_field(ConstOccupancyView grid, const Point& goal, FloatView out, const GeodesicOptions& opts) {
+namespace {
+
+// The march behind geodesic_field and geodesic_field_to: with `targets`, it stops once every traversable
+// target cell is accepted and the next trial value exceeds the largest target value by more than `margin`.
+GeodesicReach march(ConstOccupancyView grid, const Point& goal, FloatView out, const GeodesicOptions& opts,
+                    const std::vector<Point>* targets, double margin) {
   require_nonempty(grid, "grid");
   require_inside(grid, goal, "goal");
   if (!(std::isfinite(opts.clearance) && opts.clearance >= 0.0))
@@ -125,7 +132,7 @@ void geodesic_field(ConstOccupancyView grid, const Point& goal, FloatView out, c
   int gr, gc;
   cell_of(goal, gr, gc);
   const std::size_t goal_index = grid.index(gr, gc);
-  if (!passable_value(grid.data[goal_index])) return;
+  if (!passable_value(grid.data[goal_index])) return {true, 0.0};
 
   // Padded layout (two blocked cells around the map) so that the stencil needs no bounds checks.
   const int PW = W + 4;
@@ -216,10 +223,31 @@ void geodesic_field(ConstOccupancyView grid, const Point& goal, FloatView out, c
     return up;
   };
 
+  // Target cells still to accept (blocked ones never will: they stay +inf, as in the full field).
+  std::vector<std::uint8_t> wanted;
+  std::size_t remaining = 0;
+  if (targets != nullptr) {
+    wanted.assign(pn, 0);
+    for (const Point& t : *targets) {
+      int r, c;
+      cell_of(t, r, c);
+      const std::size_t q = pad(r, c);
+      if (state[q] != 0 && !wanted[q]) {
+        wanted[q] = 1;
+        ++remaining;
+      }
+    }
+  }
+  double stop_above = kInf;  // set once the last target is accepted
+  double horizon = 0.0;
+  if (targets != nullptr && remaining == 0) stop_above = margin;  // nothing traversable wanted: the seeds' band
   while (!heap.empty()) {
+    if (static_cast<double>(heap.top_key()) > stop_above) break;
     const std::size_t p = heap.pop();
     state[p] = 3;
     A[p] = T[p];
+    horizon = T[p];
+    if (remaining > 0 && wanted[p] && --remaining == 0) stop_above = static_cast<double>(T[p]) + margin;
     const std::size_t nbs[4] = {p - stride_y, p + stride_y, p - 1, p + 1};
     for (std::size_t j : nbs) {
       if (state[j] != 1) continue;
@@ -233,6 +261,24 @@ void geodesic_field(ConstOccupancyView grid, const Point& goal, FloatView out, c
     for (int c = 0; c < W; ++c)
       if (state[p0 + c] == 3) o[c] = T[p0 + c];
   }
+  return {heap.empty(), horizon};
+}
+
+}  // namespace
+
+void geodesic_field(ConstOccupancyView grid, const Point& goal, FloatView out, const GeodesicOptions& opts) {
+  march(grid, goal, out, opts, nullptr, 0.0);
+}
+
+GeodesicReach geodesic_field_to(ConstOccupancyView grid, const Point& goal, const std::vector<Point>& targets,
+                                double margin, FloatView out, const GeodesicOptions& opts) {
+  require_nonempty(grid, "grid");
+  if (!(std::isfinite(margin) && margin >= 0.0))
+    throw InvalidArgument("margin: expected a non-negative finite number, got " + std::to_string(margin));
+  for (std::size_t i = 0; i < targets.size(); ++i)
+    if (!grid.contains(targets[i]))
+      throw InvalidArgument("targets: point " + std::to_string(i) + " lies outside the map");
+  return march(grid, goal, out, opts, &targets, margin);
 }
 
 Grid<float> geodesic_field(ConstOccupancyView grid, const Point& goal, const GeodesicOptions& opts) {

@@ -129,6 +129,10 @@ def distance_to_obstacle(
 def geodesic_field(
     grid: _Grid, goal: _Point, unknown_is_free: bool = False, clearance: _Float = 0.0
 ) -> npt.NDArray[np.float32]: ...
+def geodesic_field_to(
+    grid: _Grid, goal: _Point, targets: _Points, margin: _Float = 0.0, unknown_is_free: bool = False,
+    clearance: _Float = 0.0,
+) -> tuple[npt.NDArray[np.float32], bool]: ...
 def coarsen_obstacles(grid: _Grid, factor: _Int) -> npt.NDArray[np.int8]: ...
 def shortest_path(
     field: npt.NDArray[np.float32], start: _Point, goal: _Point | None = None

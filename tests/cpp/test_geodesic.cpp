@@ -164,3 +164,65 @@ TEST(Geodesic, CoarsenObstaclesIsABlockMaxPool) {
   EXPECT_EQ(one.rows(), 1);
   EXPECT_EQ(one(0, 0), kOccupied);
 }
+
+TEST(Geodesic, BoundedMarchAgreesWithTheFullFieldWhereItComputes) {
+  SplitMix64 rng(23);
+  const std::int8_t values[] = {kFree, kFree, kUnknown, kUnknown, kOccupied};
+  int truncated = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    const int rows = 1 + static_cast<int>(rng.below(40)), cols = 1 + static_cast<int>(rng.below(40));
+    OccupancyGrid g(rows, cols);
+    for (auto& v : g.storage()) v = values[rng.below(5)];
+    const Point goal(rng.uniform() * cols, rng.uniform() * rows);
+    GeodesicOptions opts;
+    opts.unknown_is_free = rng.below(2) == 1;
+    opts.clearance = rng.below(3) * 0.5;
+    std::vector<Point> targets;
+    for (int i = 0, n = static_cast<int>(rng.below(4)); i < n; ++i)
+      targets.emplace_back(rng.uniform() * cols, rng.uniform() * rows);
+    const double margin = rng.below(3) * 2.0;
+    const Grid<float> full = geodesic_field(g.view(), goal, opts);
+    Grid<float> part(rows, cols);
+    const GeodesicReach reach = geodesic_field_to(g.view(), goal, targets, margin, part.view(), opts);
+    float largest_target = 0.0f;
+    for (const Point& t : targets) {  // every target exactly as in the full field
+      const int r = static_cast<int>(t.y()), c = static_cast<int>(t.x());
+      ASSERT_EQ(part(r, c), full(r, c)) << trial;
+      if (std::isfinite(full(r, c))) largest_target = std::max(largest_target, full(r, c));
+    }
+    for (int r = 0; r < rows; ++r)
+      for (int c = 0; c < cols; ++c) {
+        if (std::isfinite(part(r, c))) {
+          ASSERT_EQ(part(r, c), full(r, c)) << trial;  // computed cells are exact
+          ASSERT_LE(part(r, c), reach.horizon) << trial;
+        } else if (reach.complete) {
+          ASSERT_FALSE(std::isfinite(full(r, c))) << trial;
+        } else {  // left out only beyond the farthest target plus the margin
+          ASSERT_GT(full(r, c), largest_target + margin - 1e-4) << trial;
+        }
+      }
+    truncated += !reach.complete;
+  }
+  EXPECT_GT(truncated, 20);  // the early stop was exercised
+}
+
+TEST(Geodesic, BoundedMarchStopsEarlyAndRejectsBadInput) {
+  OccupancyGrid g(50, 50, kFree);
+  const Point goal(2.5, 2.5);
+  Grid<float> part(50, 50);
+  const GeodesicReach near = geodesic_field_to(g.view(), goal, {Point(5.5, 2.5)}, 1.0, part.view());
+  EXPECT_FALSE(near.complete);
+  EXPECT_NEAR(part(2, 5), 3.0f, 1e-4);
+  EXPECT_FALSE(std::isfinite(part(49, 49)));
+  EXPECT_LT(near.horizon, 4.0 + 1e-4);
+  // an unreachable target (walled off) makes the march run to the end
+  OccupancyGrid walled = g;
+  for (int i = 0; i < 50; ++i) walled(i, 40) = kOccupied;
+  const GeodesicReach all = geodesic_field_to(walled.view(), goal, {Point(45.5, 10.5)}, 0.0, part.view());
+  EXPECT_TRUE(all.complete);
+  EXPECT_FALSE(std::isfinite(part(10, 45)));
+  EXPECT_TRUE(std::isfinite(part(49, 39)));
+  EXPECT_THROW(geodesic_field_to(g.view(), goal, {Point(50.0, 1.0)}, 0.0, part.view()), InvalidArgument);
+  EXPECT_THROW(geodesic_field_to(g.view(), goal, {}, -1.0, part.view()), InvalidArgument);
+  EXPECT_THROW(geodesic_field_to(g.view(), goal, {}, std::nan(""), part.view()), InvalidArgument);
+}

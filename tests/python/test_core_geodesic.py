@@ -260,3 +260,47 @@ def test_coarsen_obstacles_edges_and_bad_input():
         core.coarsen_obstacles(one.astype(np.float32), 2)
     with pytest.raises(ValueError, match="grid"):
         core.coarsen_obstacles(np.zeros((0, 4), np.int8), 2)
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31), rows=st.integers(1, 40), cols=st.integers(1, 40), n_targets=st.integers(0, 5),
+       margin=st.floats(0.0, 8.0), unknown_is_free=st.booleans())
+def test_bounded_march_is_exact_where_it_computes(seed, rows, cols, n_targets, margin, unknown_is_free):
+    rng = np.random.default_rng(seed)
+    grid = rng.choice(np.array([FREE, FREE, UNK, UNK, OCC], np.int8), (rows, cols))
+    goal = (rng.uniform(0, cols - 1e-9), rng.uniform(0, rows - 1e-9))
+    targets = np.stack([rng.uniform(0, cols - 1e-9, n_targets), rng.uniform(0, rows - 1e-9, n_targets)], axis=1)
+    full = core.geodesic_field(grid, goal, unknown_is_free)
+    part, complete = core.geodesic_field_to(grid, goal, targets, margin, unknown_is_free)
+    assert part.dtype == np.float32 and part.shape == grid.shape and isinstance(complete, bool)
+    cells = np.floor(targets).astype(int)
+    np.testing.assert_array_equal(part[cells[:, 1], cells[:, 0]], full[cells[:, 1], cells[:, 0]])
+    computed = np.isfinite(part)
+    np.testing.assert_array_equal(part[computed], full[computed])
+    if complete:
+        np.testing.assert_array_equal(part, full)
+    else:
+        reached = full[cells[:, 1], cells[:, 0]]
+        bound = max(reached[np.isfinite(reached)].max(initial=0.0), 0.0) + margin
+        assert (full[~computed] > bound - 1e-4).all()
+
+
+def test_bounded_march_stops_early_and_names_bad_arguments():
+    grid = np.zeros((60, 60), np.int8)
+    part, complete = core.geodesic_field_to(grid, (2.5, 2.5), [(6.5, 2.5)], margin=1.0)
+    assert not complete and part[2, 6] == pytest.approx(4.0, abs=1e-4) and np.isinf(part[59, 59])
+    assert np.isfinite(part).sum() < 0.05 * part.size
+    part, complete = core.geodesic_field_to(grid, (2.5, 2.5), np.zeros((0, 2)), margin=1e6)
+    assert complete and np.isfinite(part).all()
+    for kwargs, name, error in [
+        (dict(targets=[(60.0, 1.0)]), "targets", ValueError),
+        (dict(targets=[(np.nan, 1.0)]), "targets", ValueError),
+        (dict(targets=[(1.0, 1.0, 1.0)]), "targets", ValueError),
+        (dict(targets="here"), "targets", TypeError),
+        (dict(targets=[(1.0, 1.0)], margin=-1.0), "margin", ValueError),
+        (dict(targets=[(1.0, 1.0)], margin=np.inf), "margin", ValueError),
+        (dict(targets=[(1.0, 1.0)], margin="far"), "margin", TypeError),
+        (dict(targets=[(1.0, 1.0)], clearance=-0.5), "clearance", ValueError),
+    ]:
+        with pytest.raises(error, match=name):
+            core.geodesic_field_to(grid, (2.5, 2.5), **kwargs)

@@ -407,3 +407,36 @@ def test_context_keeps_thin_walls_and_average_is_the_area_mean():
     assert NavConfig.from_dict({**NavConfig().to_dict(), "context_obstacles": "keep"}).context_obstacles == "keep"
     legacy = {k: v for k, v in NavConfig().to_dict().items() if k != "context_obstacles"}
     assert NavConfig.from_dict(legacy).context_obstacles == "average"
+
+
+@pytest.mark.parametrize("margin", [0.0, 4.0, 32.0])
+def test_bounded_cost_to_go_equals_the_full_march(margin):
+    # The bounded march (and its reuse while the queries stay inside what it computed) must give exactly the
+    # values of a full march on every query of an episode, also when the robot wanders away from the goal.
+    from macronav.envs.observation import OptimisticCostToGo
+
+    env = NavEnv(NavConfig(node_features="extended"))
+    bounded, full = OptimisticCostToGo(2, margin), OptimisticCostToGo(2, 1e9)
+    rng = np.random.default_rng(3)
+    truncated = 0
+    for episode in range(2):
+        obs, _ = env.reset(seed=40 + episode)
+        bounded.reset(), full.reset()
+        for _ in range(60):
+            points = np.vstack([env.robot_xy, rng.uniform(0, 1, (12, 2)) * env.belief.shape[::-1]])
+            a = bounded(env.belief, env.goal_xy, env.robot_xy, env.clearance_cells, points)
+            b = full(env.belief, env.goal_xy, env.robot_xy, env.clearance_cells, points)
+            np.testing.assert_array_equal(a, b)
+            truncated += not bounded._complete
+            obs, _, terminated, truncated_ep, _ = env.step(int(rng.choice(np.flatnonzero(obs["action_mask"]))))
+            if terminated or truncated_ep:
+                break
+    assert truncated > 0
+
+
+def test_cost_to_go_rejects_a_bad_margin():
+    from macronav.envs.observation import OptimisticCostToGo
+
+    for margin in (-1.0, math.inf, math.nan):
+        with pytest.raises(ValueError, match="margin"):
+            OptimisticCostToGo(2, margin)

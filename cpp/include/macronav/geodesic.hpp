@@ -38,6 +38,23 @@ void geodesic_field(ConstOccupancyView grid, const Point& goal, FloatView out, c
 /// As above, returning a new grid.
 Grid<float> geodesic_field(ConstOccupancyView grid, const Point& goal, const GeodesicOptions& opts = {});
 
+/// What a bounded march (geodesic_field_to) computed.
+struct GeodesicReach {
+  /// Every reachable cell was accepted: the field equals geodesic_field's, +inf meaning unreachable.
+  bool complete = true;
+  /// The largest accepted value: every cell with a smaller geodesic distance holds it exactly.
+  double horizon = 0.0;
+};
+
+/// geodesic_field, marching only as far as `targets` need: the march stops once the cell of every traversable
+/// target is accepted and the front has passed `margin` cells beyond the largest of their values. Accepted
+/// cells hold exactly geodesic_field's values (fast marching never revises an accepted cell); the others hold
+/// +inf, which means unreachable only when the result is `complete` (a target that cannot be reached makes
+/// the march run to the end). Cost grows with the area within the targets' distance of the goal, not the map's.
+/// @throws InvalidArgument as geodesic_field, for a target outside the map or a negative or non-finite margin.
+GeodesicReach geodesic_field_to(ConstOccupancyView grid, const Point& goal, const std::vector<Point>& targets,
+                                double margin, FloatView out, const GeodesicOptions& opts = {});
+
 /// Largest accepted coarsen_obstacles factor.
 constexpr int kMaxCoarsenFactor = 1 << 12;
 

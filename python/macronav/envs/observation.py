@@ -87,42 +87,73 @@ def coarse_lookup(coarse: np.ndarray, factor: int, points: np.ndarray) -> np.nda
     return out
 
 
+def lookup_cells(shape: tuple[int, int], factor: int, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The coarse cells :func:`coarse_lookup` reads for ``points`` (finite rows only): rows and columns, int
+    arrays of 9 per point."""
+    p = points[np.isfinite(points).all(axis=1)] / factor
+    base = np.floor(p).astype(int)
+    offsets = np.array([-1, 0, 1])
+    rows = np.clip(base[:, 1, None, None] + offsets[None, :, None], 0, shape[0] - 1)
+    cols = np.clip(base[:, 0, None, None] + offsets[None, None, :], 0, shape[1] - 1)
+    return np.broadcast_to(rows, (len(p), 3, 3)).ravel(), np.broadcast_to(cols, (len(p), 3, 3)).ravel()
+
+
 class OptimisticCostToGo:
     """Geodesic distance to the goal on the belief with unknown treated as free (the classical planner's prior).
 
     ``coarsen`` > 1 plans on blocks of ``coarsen`` x ``coarsen`` cells (a block is blocked when any cell in it is
     occupied, which also keeps a margin of up to a block from walls); where that blocks the goal or the robot it falls
-    back to the full-resolution field with robot clearance. The field is reused while no new occupied cell appears:
-    only obstacles change a field that treats unknown as free. One instance serves one episode (one goal).
+    back to the full-resolution field with robot clearance. The coarse field is marched only as far as the queried
+    points need plus ``margin`` cells (``core.geodesic_field_to``: the values it computes are exactly the full
+    field's), and reused while no new occupied cell appears (only obstacles change a field that treats unknown as
+    free) and the queried points lie within what it computed. One instance serves one episode (one goal).
     """
 
-    def __init__(self, coarsen: int = 2) -> None:
+    def __init__(self, coarsen: int = 2, margin: float = 32.0) -> None:
         if coarsen < 1:
             raise ValueError(f"coarsen must be >= 1, got {coarsen}")
+        if not (math.isfinite(margin) and margin >= 0):
+            raise ValueError(f"margin must be a non-negative number of cells, got {margin}")
         self.coarsen = coarsen
+        self.margin = float(margin)
         self.reset()
 
     def reset(self) -> None:
         self._occupied = -1
         self._field: np.ndarray | None = None
         self._factor = 1
+        self._complete = True
+        self._open: np.ndarray | None = None  # traversable coarse cells, for an incomplete field
 
     def __call__(self, belief: np.ndarray, goal: np.ndarray, robot: np.ndarray, clearance: float,
                  points: np.ndarray) -> np.ndarray:
         """Cost-to-go in cells at ``points`` (float64 (n, 2); inf where unreachable or NaN)."""
         occupied = int(np.count_nonzero(belief >= core.OCCUPIED_THRESHOLD))
-        if self._field is None or occupied != self._occupied:
-            self._field, self._factor = self._compute(belief, goal, robot, clearance)
+        if self._field is None or occupied != self._occupied or not self._covers(points):
+            self._field, self._factor = self._compute(belief, goal, robot, clearance, points)
             self._occupied = occupied
         if self._factor == 1:
             return field_at(self._field, points)
         return coarse_lookup(self._field, self._factor, points)
 
-    def _compute(self, belief, goal, robot, clearance) -> tuple[np.ndarray, int]:
+    def _covers(self, points: np.ndarray) -> bool:
+        """Whether the field holds every value the lookup of ``points`` reads (always, once complete)."""
+        if self._complete:
+            return True
+        rows, cols = lookup_cells(self._field.shape, self._factor, points)
+        return bool(np.isfinite(self._field[rows, cols])[self._open[rows, cols]].all())
+
+    def _compute(self, belief, goal, robot, clearance, points) -> tuple[np.ndarray, int]:
         f = self.coarsen
+        self._complete, self._open = True, None
         if f > 1:
-            coarse = core.geodesic_field(core.coarsen_obstacles(belief, f), goal / f, True, 0.0)
+            grid = core.coarsen_obstacles(belief, f)
+            rows, cols = lookup_cells(grid.shape, f, np.vstack([robot[None, :], points]))
+            targets = np.stack([cols + 0.5, rows + 0.5], axis=1).astype(np.float64)
+            coarse, complete = core.geodesic_field_to(grid, goal / f, targets, self.margin / f, True, 0.0)
             if np.isfinite(coarse_lookup(coarse, f, robot[None, :])[0]):
+                self._complete = complete
+                self._open = None if complete else grid < core.OCCUPIED_THRESHOLD
                 return coarse, f
         full = core.geodesic_field(belief, goal, True, clearance)
         if not np.isfinite(field_at(full, robot[None, :])[0]):
