@@ -421,7 +421,8 @@ def test_bounded_cost_to_go_equals_the_full_march(margin):
     truncated = 0
     for episode in range(2):
         obs, _ = env.reset(seed=40 + episode)
-        bounded.reset(), full.reset()
+        bounded.reset()
+        full.reset()
         for _ in range(60):
             points = np.vstack([env.robot_xy, rng.uniform(0, 1, (12, 2)) * env.belief.shape[::-1]])
             a = bounded(env.belief, env.goal_xy, env.robot_xy, env.clearance_cells, points)

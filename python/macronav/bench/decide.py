@@ -32,7 +32,6 @@ from macronav.deploy.planner import BREAKDOWN
 
 # The paper's real-robot table: 0.036 ± 0.020 s planning time per decision on a Jetson Orin (Unitree Go2, FAST-LIO2).
 PAPER_ORIN_MS = 36.0
-STAGES = BREAKDOWN
 
 
 def record_states(nav, decisions: int, seed: int) -> list[list[dict]]:
@@ -61,7 +60,7 @@ def record_states(nav, decisions: int, seed: int) -> list[list[dict]]:
 
 def time_planner(planner, episodes: list[list[dict]], passes: int) -> dict:
     """Per-decision seconds: total and per stage, over ``passes`` replays of the recorded episodes."""
-    totals, cpu, stages = [], [], {k: [] for k in STAGES}
+    totals, cpu, stages = [], [], {k: [] for k in BREAKDOWN}
     for _ in range(passes):
         for run in episodes:
             planner.reset()
@@ -73,7 +72,7 @@ def time_planner(planner, episodes: list[list[dict]], passes: int) -> dict:
                                        path=path)
                 totals.append(time.perf_counter() - t0)
                 cpu.append(time.process_time() - c0)
-                for k in STAGES:
+                for k in BREAKDOWN:
                     stages[k].append(info["timings"][k])
     ms = lambda v: float(np.median(v) * 1e3)  # noqa: E731
     return {"n": len(totals), "median_ms": ms(totals), "p99_ms": float(np.percentile(totals, 99) * 1e3),
@@ -165,14 +164,14 @@ def main(argv: list[str] | None = None) -> int:
     print("wall-clock median and p99 per decision, CPU time (what the decision costs one core, without the time it "
           "waited for the core on a busy machine), wall-clock median per stage, all in ms")
     print()
-    print("| preset | backend | params | median | p99 | CPU median | CPU p99 | " + " | ".join(STAGES) + " |")
-    print("|---|---|---:|---:|---:|---:|---:|" + "---:|" * len(STAGES))
+    print("| preset | backend | params | median | p99 | CPU median | CPU p99 | " + " | ".join(BREAKDOWN) + " |")
+    print("|---|---|---:|---:|---:|---:|---:|" + "---:|" * len(BREAKDOWN))
     for r in rows:
         print(f"| {r['preset']} | {r['backend']} | {r['params'] / 1e6:.2f} M | {r['median_ms']:.2f} | "
               f"{r['p99_ms']:.2f} | {r['cpu_median_ms']:.2f} | {r['cpu_p99_ms']:.2f} | "
-              + " | ".join(f"{r[k + '_ms']:.2f}" for k in STAGES) + " |")
+              + " | ".join(f"{r[k + '_ms']:.2f}" for k in BREAKDOWN) + " |")
     print(f"| paper, real robot (Jetson Orin; 0.036 ± 0.020 s) | – | – | {PAPER_ORIN_MS:.0f} | – | – | – |"
-          + " – |" * len(STAGES))
+          + " – |" * len(BREAKDOWN))
     if args.json:
         atomic_write_text(args.json, json.dumps(rows, indent=2) + "\n")
     return 0

@@ -65,6 +65,17 @@ def cost_to_go_features(h: np.ndarray, scale: float, step_cells: float) -> tuple
     return cost, np.clip(np.nan_to_num(gain, nan=0.0, posinf=1.0, neginf=-1.0), -1.0, 1.0)
 
 
+def lookup_cells(shape: tuple[int, int], factor: int, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The coarse cells :func:`coarse_lookup` reads for ``points`` (finite rows only): the 3 x 3 blocks around each
+    point's block, clipped to the grid; rows and columns, int arrays (n_finite, 9)."""
+    p = points[np.isfinite(points).all(axis=1)] / factor
+    base = np.floor(p).astype(int)
+    offsets = np.array([-1, 0, 1])
+    rows = np.clip(base[:, 1, None, None] + offsets[None, :, None], 0, shape[0] - 1)
+    cols = np.clip(base[:, 0, None, None] + offsets[None, None, :], 0, shape[1] - 1)
+    return np.broadcast_to(rows, (len(p), 3, 3)).reshape(-1, 9), np.broadcast_to(cols, (len(p), 3, 3)).reshape(-1, 9)
+
+
 def coarse_lookup(coarse: np.ndarray, factor: int, points: np.ndarray) -> np.ndarray:
     """Cost-to-go (fine cells) of fine-grid points from a field on ``factor``-coarsened blocks: the best of the
     3 x 3 surrounding blocks, ``factor * (field + distance to the block centre)``, so a point in a blocked block
@@ -74,28 +85,10 @@ def coarse_lookup(coarse: np.ndarray, factor: int, points: np.ndarray) -> np.nda
     if not ok.any():
         return out
     p = points[ok] / factor
-    base = np.floor(p).astype(int)
-    h, w = coarse.shape
-    best = np.full(len(p), np.inf)
-    for dr in (-1, 0, 1):
-        for dc in (-1, 0, 1):
-            r = np.clip(base[:, 1] + dr, 0, h - 1)
-            c = np.clip(base[:, 0] + dc, 0, w - 1)
-            hop = np.hypot(c + 0.5 - p[:, 0], r + 0.5 - p[:, 1])
-            best = np.minimum(best, coarse[r, c] + hop)
-    out[ok] = best * factor
+    rows, cols = lookup_cells(coarse.shape, factor, points)
+    hop = np.hypot(cols + 0.5 - p[:, :1], rows + 0.5 - p[:, 1:])
+    out[ok] = (coarse[rows, cols] + hop).min(axis=1) * factor
     return out
-
-
-def lookup_cells(shape: tuple[int, int], factor: int, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The coarse cells :func:`coarse_lookup` reads for ``points`` (finite rows only): rows and columns, int
-    arrays of 9 per point."""
-    p = points[np.isfinite(points).all(axis=1)] / factor
-    base = np.floor(p).astype(int)
-    offsets = np.array([-1, 0, 1])
-    rows = np.clip(base[:, 1, None, None] + offsets[None, :, None], 0, shape[0] - 1)
-    cols = np.clip(base[:, 0, None, None] + offsets[None, None, :], 0, shape[1] - 1)
-    return np.broadcast_to(rows, (len(p), 3, 3)).ravel(), np.broadcast_to(cols, (len(p), 3, 3)).ravel()
 
 
 class OptimisticCostToGo:
@@ -149,7 +142,7 @@ class OptimisticCostToGo:
         if f > 1:
             grid = core.coarsen_obstacles(belief, f)
             rows, cols = lookup_cells(grid.shape, f, np.vstack([robot[None, :], points]))
-            targets = np.stack([cols + 0.5, rows + 0.5], axis=1).astype(np.float64)
+            targets = np.stack([cols.ravel() + 0.5, rows.ravel() + 0.5], axis=1).astype(np.float64)
             coarse, complete = core.geodesic_field_to(grid, goal / f, targets, self.margin / f, True, 0.0)
             if np.isfinite(coarse_lookup(coarse, f, robot[None, :])[0]):
                 self._complete = complete
