@@ -52,3 +52,26 @@ def test_device_update_rate_runs_from_the_source_tree_without_the_core(tmp_path)
 def test_device_update_rate_rejects_bad_arguments_by_name(args, named):
     proc = subprocess.run([sys.executable, str(DEVICE_SCRIPT), *args], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 2 and named in proc.stderr and "Traceback" not in proc.stderr, proc.stderr[-2000:]
+
+
+@pytest.mark.parametrize("args,named", [(["--learner-threads", "0"], "--learner-threads"),
+                                        (["--learner-threads", "1,x"], "--learner-threads"),
+                                        (["--workers", "0"], "--workers"), (["--envs-per-worker", "999"], "--envs-per-worker"),
+                                        (["--arms", "none,bogus"], "--arms"), (["--steps", "0"], "--steps")])
+def test_bench_train_rejects_bad_arguments_by_name(args, named):
+    proc = subprocess.run([sys.executable, "-m", "macronav.bench", "train", *args], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 2 and named in proc.stderr and "Traceback" not in proc.stderr, proc.stderr[-2000:]
+
+
+def test_bench_train_measures_each_learner_thread_count(tmp_path):
+    from macronav.bench import train
+
+    out = tmp_path / "train.json"
+    assert train.main(["--arms", "none", "--warmup", "16", "--steps", "64", "--learner-threads", "1,2",
+                       "--json", str(out)]) == 0
+    rows = json.loads(out.read_text())
+    assert [(r["arm"], r["learner_threads"]) for r in rows] == [("none", 1), ("none", 2)]
+    for row in rows:  # a run this short may end before its first complete episode, and so before any update
+        assert row["env_steps_per_s"] > 0 and row["rounds"] >= 1 and 0 <= row["learner_share"] <= 1
+        assert row["updates_per_step"] == 0.125 and row["updates_per_s"] >= 0
