@@ -21,8 +21,7 @@ import tempfile
 from pathlib import Path
 
 from macronav._atomic import atomic_write_text
-
-MAX_THREADS = 256  # as the CLI's bound on processes and threads
+from macronav.cli import MAX_PROCESSES as MAX_THREADS  # the CLI's bound on processes and threads
 PAPER_ENV_STEPS_PER_S = 23.0  # the paper's SAC training speed on an RTX 4090 (its §IV-A: 500k steps in ~6 h)
 
 ARMS = {

@@ -68,7 +68,11 @@ def cost_to_go_features(h: np.ndarray, scale: float, step_cells: float) -> tuple
 def lookup_cells(shape: tuple[int, int], factor: int, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The coarse cells :func:`coarse_lookup` reads for ``points`` (finite rows only): the 3 x 3 blocks around each
     point's block, clipped to the grid; rows and columns, int arrays (n_finite, 9)."""
-    p = points[np.isfinite(points).all(axis=1)] / factor
+    return _blocks_around(shape, points[np.isfinite(points).all(axis=1)] / factor)
+
+
+def _blocks_around(shape: tuple[int, int], p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`lookup_cells` of finite points ``p`` (n, 2) already in coarse-block units."""
     base = np.floor(p).astype(int)
     offsets = np.array([-1, 0, 1])
     rows = np.clip(base[:, 1, None, None] + offsets[None, :, None], 0, shape[0] - 1)
@@ -85,7 +89,7 @@ def coarse_lookup(coarse: np.ndarray, factor: int, points: np.ndarray) -> np.nda
     if not ok.any():
         return out
     p = points[ok] / factor
-    rows, cols = lookup_cells(coarse.shape, factor, points)
+    rows, cols = _blocks_around(coarse.shape, p)
     hop = np.hypot(cols + 0.5 - p[:, :1], rows + 0.5 - p[:, 1:])
     out[ok] = (coarse[rows, cols] + hop).min(axis=1) * factor
     return out
