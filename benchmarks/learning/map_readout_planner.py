@@ -297,13 +297,20 @@ class CnnReadout(FittedReadout):
 
 def make_planner(kind: str, readout: FittedReadout | None = None, excess: float = 0.0):
     """The `optimistic` planner with ``kind``'s ratio on each candidate's belief cost (``readout`` for the fitted
-    kinds, ``excess`` for ``dead-end-known``)."""
+    kinds, ``excess`` for ``dead-end-known``). A ``readout`` with ``needs_truth`` gets the true ratio instead of the
+    map (``readout.ratios_given_truth(true_ratio, points, env)``: a synthetic readout of known quality), and one with
+    a ``reset(env)`` method is reset at each episode's start."""
     from macronav.baselines.policies import OptimisticPolicy, _step_lengths  # noqa: PLC0415
     from macronav.envs.observation import field_at  # noqa: PLC0415
     from macronav.ssl.probe import DEAD_END_FACTOR, node_geometry  # noqa: PLC0415
 
     class ReadoutPlanner(OptimisticPolicy):
         name = kind
+
+        def reset(self, env) -> None:
+            super().reset(env)
+            if hasattr(readout, "reset"):
+                readout.reset(env)
 
         def act(self, obs: dict, env) -> int:
             self._obs = obs
@@ -317,9 +324,12 @@ def make_planner(kind: str, readout: FittedReadout | None = None, excess: float 
             if not ok.any():
                 return h
             through = d[ok] + h[ok]
-            if kind in ("ratio-known", "dead-end-known"):
+            if kind in ("ratio-known", "dead-end-known") or getattr(readout, "needs_truth", False):
                 truth = d[ok] + field_at(env.goal_field, points[ok])
-                if kind == "ratio-known":
+                if getattr(readout, "needs_truth", False):
+                    true_ratio = np.where(through > 0, truth / np.maximum(through, 1e-9), 1.0)
+                    r = readout.ratios_given_truth(true_ratio, points[ok], env)
+                elif kind == "ratio-known":
                     r = np.where(through > 0, truth / np.maximum(through, 1e-9), 1.0)
                 else:
                     r = np.where(truth > DEAD_END_FACTOR * through, 1.0 + excess, 1.0)
