@@ -16,6 +16,10 @@ the ground truth, scores on the same episodes). The error ``ε`` is standard nor
 - ``persistent``: a fixed function of the node's position in the world (one draw per ``--cell-m`` square, per
   episode), a readout whose error at a place is the same at every decision.
 
+With ``--tie-band b`` the readout only re-ranks near-ties: candidates whose ``d + h`` is within a share ``b`` of
+the best one's are ranked by their corrected cost, and the rest are not chosen (as `optimistic` would not choose
+them): the form in which the oracle-teacher actor uses its map (docs/learning.md §7), and its ceiling at ``q = 1``.
+
 Both draw from the episode's id, so every ``q`` of one noise kind sees the same errors (common random numbers). The
 realised R² of each run (over the candidates it scored) is reported beside the target. Each planner writes an
 evaluation folder ``OUT/NAME-LIST/`` (``python -m macronav.evaluation.report`` reads it), and
@@ -52,14 +56,17 @@ class CalibratedReadout:
     needs_truth = True
 
     def __init__(self, q: float, noise: str = "fresh", mu: float = 0.0, sigma: float = 1.0, seed: int = 0,
-                 cell_m: float = 2.0) -> None:
+                 cell_m: float = 2.0, tie_band: float | None = None) -> None:
         if not 0.0 <= q <= 1.0:
             raise ValueError(f"q must be in [0, 1], got {q}")
         if noise not in NOISE_KINDS:
             raise ValueError(f"noise must be one of {NOISE_KINDS}, got {noise!r}")
         if cell_m <= 0:
             raise ValueError(f"cell_m must be > 0, got {cell_m}")
+        if tie_band is not None and tie_band < 0:
+            raise ValueError(f"tie_band must be >= 0, got {tie_band}")
         self.q, self.noise, self.mu, self.sigma, self.seed, self.cell_m = q, noise, mu, sigma, seed, cell_m
+        self.tie_band = tie_band
         self.truth: list[np.ndarray] = []
         self.estimate: list[np.ndarray] = []
         self._rng = np.random.default_rng(seed)
@@ -82,13 +89,17 @@ class CalibratedReadout:
         iy = np.clip((points[:, 1] // self._cell).astype(int), 0, self._field.shape[0] - 1)
         return self._field[iy, ix]
 
-    def ratios_given_truth(self, true_ratio: np.ndarray, points: np.ndarray, env) -> np.ndarray:
+    def ratios_given_truth(self, true_ratio: np.ndarray, through: np.ndarray, points: np.ndarray, env) -> np.ndarray:
+        """``r`` of candidates with true ratio ``true_ratio``, belief cost ``through`` (``d + h``) at ``points``."""
         L = M.log_ratio(true_ratio)
         eps = self.errors(points)
         estimate = self.q * L + (1.0 - self.q) * self.mu + np.sqrt(self.q * (1.0 - self.q)) * self.sigma * eps
         self.truth.append(L)
         self.estimate.append(estimate)
-        return np.exp(estimate)
+        r = np.exp(estimate)
+        if self.tie_band is not None:
+            r = np.where(through <= (1.0 + self.tie_band) * through.min(), r, np.inf)
+        return r
 
     def realised_r2(self) -> float | None:
         if not self.truth:
@@ -115,6 +126,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="target R² values in [0, 1]; 1 (the true ratio, which sets μ and σ) always runs first")
     parser.add_argument("--noise", default="fresh,persistent", help=f"comma-separated, from {NOISE_KINDS}")
     parser.add_argument("--cell-m", type=float, default=2.0, help="the persistent error's square, metres")
+    parser.add_argument("--tie-band", type=float, default=None,
+                        help="re-rank only the candidates within this share of the best d + h (default: all)")
     parser.add_argument("--out", required=True, help="one evaluation folder per planner: OUT/NAME-LIST/")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
@@ -131,6 +144,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--spread must be >= 1, got {args.spread}")
     if not args.cell_m > 0:
         parser.error(f"--cell-m must be > 0, got {args.cell_m}")
+    if args.tie_band is not None and not args.tie_band >= 0:
+        parser.error(f"--tie-band must be >= 0, got {args.tie_band}")
 
     from macronav.baselines.policies import OptimisticPolicy  # noqa: PLC0415
     from macronav.envs import NavEnv  # noqa: PLC0415
@@ -155,7 +170,7 @@ def main(argv: list[str] | None = None) -> int:
         indices = [pool[int(round(x))] for x in np.linspace(0, len(pool) - 1, min(args.spread, len(pool)))]
         indices = sorted(set(indices))
         summary = {"episodes": path, "level": args.level, "indices": indices, "noise_cell_m": args.cell_m,
-                   "seed": args.seed, "planners": {}}
+                   "tie_band": args.tie_band, "seed": args.seed, "planners": {}}
 
         def run(name: str, policy, readout: CalibratedReadout | None = None):
             t0 = time.perf_counter()
@@ -174,7 +189,7 @@ def main(argv: list[str] | None = None) -> int:
             return results
 
         base = run("optimistic", OptimisticPolicy())
-        exact = CalibratedReadout(1.0, "fresh", seed=args.seed)
+        exact = CalibratedReadout(1.0, "fresh", seed=args.seed, tie_band=args.tie_band)
         runs = {"r2-1": run("r2-1", M.make_planner("calibrated", exact), exact)}
         every = np.concatenate(exact.truth)
         mu, sigma = float(every.mean()), float(every.std())
@@ -183,7 +198,8 @@ def main(argv: list[str] | None = None) -> int:
         for noise in noises:
             for q in graded:
                 name = f"r2-{q:g}-{noise}"
-                readout = CalibratedReadout(q, noise, mu, sigma, seed=args.seed, cell_m=args.cell_m)
+                readout = CalibratedReadout(q, noise, mu, sigma, seed=args.seed, cell_m=args.cell_m,
+                                            tie_band=args.tie_band)
                 runs[name] = run(name, M.make_planner("calibrated", readout), readout)
         for name, results in runs.items():
             d = paired_difference(results, base)

@@ -298,7 +298,8 @@ class CnnReadout(FittedReadout):
 def make_planner(kind: str, readout: FittedReadout | None = None, excess: float = 0.0):
     """The `optimistic` planner with ``kind``'s ratio on each candidate's belief cost (``readout`` for the fitted
     kinds, ``excess`` for ``dead-end-known``). A ``readout`` with ``needs_truth`` gets the true ratio instead of the
-    map (``readout.ratios_given_truth(true_ratio, points, env)``: a synthetic readout of known quality), and one with
+    map (``readout.ratios_given_truth(true_ratio, through, points, env)``, ``through`` being ``d + h``: a synthetic
+    readout of known quality), and one with
     a ``reset(env)`` method is reset at each episode's start."""
     from macronav.baselines.policies import OptimisticPolicy, _step_lengths  # noqa: PLC0415
     from macronav.envs.observation import field_at  # noqa: PLC0415
@@ -328,7 +329,7 @@ def make_planner(kind: str, readout: FittedReadout | None = None, excess: float 
                 truth = d[ok] + field_at(env.goal_field, points[ok])
                 if getattr(readout, "needs_truth", False):
                     true_ratio = np.where(through > 0, truth / np.maximum(through, 1e-9), 1.0)
-                    r = readout.ratios_given_truth(true_ratio, points[ok], env)
+                    r = readout.ratios_given_truth(true_ratio, through, points[ok], env)
                 elif kind == "ratio-known":
                     r = np.where(through > 0, truth / np.maximum(through, 1e-9), 1.0)
                 else:

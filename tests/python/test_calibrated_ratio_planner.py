@@ -38,7 +38,7 @@ def test_the_readout_has_the_target_r2_and_errors_uncorrelated_with_its_predicti
     readout = mod.CalibratedReadout(q, noise, mu, sigma, seed=3, cell_m=0.2)  # one cell per point: independent
     readout.reset(fake_env("ep", shape=(1000, 1000)))
     points = np.stack(np.divmod(np.random.default_rng(1).permutation(10**6)[:n], 1000), 1).astype(float)
-    estimate = np.log(readout.ratios_given_truth(ratio, points, None))
+    estimate = np.log(readout.ratios_given_truth(ratio, np.ones(len(ratio)), points, None))
     L = np.log(ratio)
     assert readout.realised_r2() == pytest.approx(q, abs=0.02)
     assert np.corrcoef(estimate, L - estimate)[0, 1] == pytest.approx(0.0, abs=0.03)
@@ -50,11 +50,11 @@ def test_r2_one_is_the_clipped_true_ratio_and_r2_zero_the_mean(mod):
     points = np.zeros((4, 2))
     exact = mod.CalibratedReadout(1.0)
     exact.reset(fake_env("a"))
-    np.testing.assert_allclose(exact.ratios_given_truth(ratio, points, None), [0.5, 1.0, 1.3, 10.0])
+    np.testing.assert_allclose(exact.ratios_given_truth(ratio, np.ones(len(ratio)), points, None), [0.5, 1.0, 1.3, 10.0])
     assert exact.realised_r2() == pytest.approx(1.0)
     flat = mod.CalibratedReadout(0.0, mu=0.1, sigma=2.0)
     flat.reset(fake_env("a"))
-    np.testing.assert_allclose(flat.ratios_given_truth(ratio, points, None), np.exp(0.1))
+    np.testing.assert_allclose(flat.ratios_given_truth(ratio, np.ones(len(ratio)), points, None), np.exp(0.1))
 
 
 def test_persistent_errors_repeat_at_a_place_and_fresh_ones_do_not(mod):
@@ -62,21 +62,34 @@ def test_persistent_errors_repeat_at_a_place_and_fresh_ones_do_not(mod):
     points = np.array([[10.0, 10.0], [14.0, 12.0], [150.0, 90.0]])  # the first two share a 2 m (10-cell) square
     persistent = mod.CalibratedReadout(0.5, "persistent", sigma=1.0, cell_m=2.0)
     persistent.reset(fake_env("a"))
-    first = persistent.ratios_given_truth(ratio, points, None)
-    again = persistent.ratios_given_truth(ratio, points, None)
+    first = persistent.ratios_given_truth(ratio, np.ones(len(ratio)), points, None)
+    again = persistent.ratios_given_truth(ratio, np.ones(len(ratio)), points, None)
     np.testing.assert_array_equal(first, again)
     assert first[0] == first[1] != first[2]
     persistent.reset(fake_env("b"))  # another episode: another error field
-    assert not np.array_equal(persistent.ratios_given_truth(ratio, points, None), first)
+    assert not np.array_equal(persistent.ratios_given_truth(ratio, np.ones(len(ratio)), points, None), first)
     persistent.reset(fake_env("a"))  # the same episode again: the same field (common random numbers)
-    np.testing.assert_array_equal(persistent.ratios_given_truth(ratio, points, None), first)
+    np.testing.assert_array_equal(persistent.ratios_given_truth(ratio, np.ones(len(ratio)), points, None), first)
     fresh = mod.CalibratedReadout(0.5, "fresh", sigma=1.0)
     fresh.reset(fake_env("a"))
-    assert not np.array_equal(fresh.ratios_given_truth(ratio, points, None), fresh.ratios_given_truth(ratio, points, None))
+    assert not np.array_equal(fresh.ratios_given_truth(ratio, np.ones(len(ratio)), points, None), fresh.ratios_given_truth(ratio, np.ones(len(ratio)), points, None))
     with pytest.raises(ValueError, match="q must be"):
         mod.CalibratedReadout(1.5)
     with pytest.raises(ValueError, match="noise"):
         mod.CalibratedReadout(0.5, "sticky")
+
+
+def test_the_tie_band_keeps_the_choice_among_near_ties(mod):
+    ratio = np.array([2.0, 1.0, 1.0, 1.0])
+    through = np.array([100.0, 104.0, 106.0, 150.0])
+    banded = mod.CalibratedReadout(1.0, tie_band=0.05)
+    banded.reset(fake_env("a"))
+    r = banded.ratios_given_truth(ratio, through, np.zeros((4, 2)), None)
+    np.testing.assert_allclose(r[:2], [2.0, 1.0])  # within 5 % of the best belief cost: ranked by the truth
+    assert np.isinf(r[2:]).all()  # beyond it: not chosen, however cheap the truth says they are
+    assert int(np.argmin(r * through)) == 1
+    with pytest.raises(ValueError, match="tie_band"):
+        mod.CalibratedReadout(1.0, tie_band=-0.1)
 
 
 def test_the_planner_with_the_exact_readout_ranks_by_the_true_cost(mod):
@@ -119,6 +132,7 @@ def test_the_script_writes_evaluation_folders_and_refuses_bad_arguments(tmp_path
     assert (tmp_path / "out" / "r2-0.5-persistent-procedural_val" / "episodes.csv").is_file()
     for extra, needle in ((["--r2", "0.5,2"], "--r2"), (["--r2", "a"], "--r2"), (["--noise", "sticky"], "sticky"),
                           (["--spread", "0"], "--spread"), (["--cell-m", "0"], "--cell-m"),
+                          (["--tie-band", "-1"], "--tie-band"),
                           (["--episodes", str(tmp_path / "missing.json")], "missing.json")):
         refused = subprocess.run([*cmd, *extra], capture_output=True, text=True, timeout=60)
         assert refused.returncode == 2 and needle in refused.stderr and "Traceback" not in refused.stderr, extra
