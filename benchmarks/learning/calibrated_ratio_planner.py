@@ -21,7 +21,8 @@ the best one's are ranked by their corrected cost, and the rest are not chosen (
 them): the form in which the oracle-teacher actor uses its map (docs/learning.md §7), and its ceiling at ``q = 1``.
 
 Both draw from the episode's id, so every ``q`` of one noise kind sees the same errors (common random numbers). The
-realised R² of each run (over the candidates it scored) is reported beside the target. Each planner writes an
+realised R² of each run (over the candidates it scored) is reported beside the target, and so is its R² within
+decisions (each decision's mean removed), which is what ranks one decision's candidates. Each planner writes an
 evaluation folder ``OUT/NAME-LIST/`` (``python -m macronav.evaluation.report`` reads it), and
 ``OUT/summary-LIST.json`` has each planner's SR / SPL and its paired SPL − `optimistic`'s on the same episodes.
 
@@ -102,9 +103,19 @@ class CalibratedReadout:
         return r
 
     def realised_r2(self) -> float | None:
+        """R² of ``L̂`` over every candidate scored so far."""
         if not self.truth:
             return None
         return M.r_squared(np.concatenate(self.truth), np.concatenate(self.estimate))
+
+    def realised_r2_within(self) -> float | None:
+        """R² of ``L̂`` within decisions (each decision's means removed from ``L`` and ``L̂``): how well it ranks the
+        candidates of one decision against each other, which is all that the planner's choice depends on."""
+        pairs = [(t - t.mean(), e - e.mean()) for t, e in zip(self.truth, self.estimate) if len(t) > 1]
+        if not pairs:
+            return None
+        truth, estimate = (np.concatenate(side) for side in zip(*pairs))
+        return float(1.0 - np.sum((truth - estimate) ** 2) / max(np.sum(truth ** 2), 1e-12))
 
 
 def parse_list(text: str, name: str, convert):
@@ -184,6 +195,7 @@ def main(argv: list[str] | None = None) -> int:
             if readout is not None:
                 entry["r2_target"] = readout.q
                 entry["r2_realised"] = readout.realised_r2()
+                entry["r2_realised_within_decisions"] = readout.realised_r2_within()
             print(markdown_table(summarize(results), options.title), flush=True)
             summary["planners"][name] = entry
             return results

@@ -79,6 +79,18 @@ def test_persistent_errors_repeat_at_a_place_and_fresh_ones_do_not(mod):
         mod.CalibratedReadout(0.5, "sticky")
 
 
+def test_within_decision_r2_ignores_an_error_common_to_one_decision(mod):
+    readout = mod.CalibratedReadout(1.0)
+    readout.truth = [np.array([0.0, 0.1, 0.4]), np.array([0.2, 0.3])]
+    readout.estimate = [t + offset for t, offset in zip(readout.truth, (0.5, -0.3))]  # one offset per decision
+    assert readout.realised_r2_within() == pytest.approx(1.0)
+    assert readout.realised_r2() < 0.0
+    readout.estimate = [np.full(3, 0.2), np.full(2, 0.1)]  # no ranking at all within a decision
+    assert readout.realised_r2_within() == pytest.approx(0.0)
+    readout.truth, readout.estimate = [np.array([0.3])], [np.array([0.1])]  # a lone candidate ranks nothing
+    assert readout.realised_r2_within() is None
+
+
 def test_the_tie_band_keeps_the_choice_among_near_ties(mod):
     ratio = np.array([2.0, 1.0, 1.0, 1.0])
     through = np.array([100.0, 104.0, 106.0, 150.0])
@@ -129,6 +141,7 @@ def test_the_script_writes_evaluation_folders_and_refuses_bad_arguments(tmp_path
     assert list(summary["planners"]) == ["optimistic", "r2-1", "r2-0.5-persistent"]
     assert len(summary["indices"]) == 2 and summary["sigma"] >= 0
     assert summary["planners"]["r2-1"]["r2_realised"] == pytest.approx(1.0)
+    assert summary["planners"]["r2-1"]["r2_realised_within_decisions"] == pytest.approx(1.0)
     assert (tmp_path / "out" / "r2-0.5-persistent-procedural_val" / "episodes.csv").is_file()
     for extra, needle in ((["--r2", "0.5,2"], "--r2"), (["--r2", "a"], "--r2"), (["--noise", "sticky"], "sticky"),
                           (["--spread", "0"], "--spread"), (["--cell-m", "0"], "--cell-m"),
