@@ -111,11 +111,10 @@ class CalibratedReadout:
     def realised_r2_within(self) -> float | None:
         """R² of ``L̂`` within decisions (each decision's means removed from ``L`` and ``L̂``): how well it ranks the
         candidates of one decision against each other, which is all that the planner's choice depends on."""
-        pairs = [(t - t.mean(), e - e.mean()) for t, e in zip(self.truth, self.estimate) if len(t) > 1]
-        if not pairs:
+        if not self.truth:
             return None
-        truth, estimate = (np.concatenate(side) for side in zip(*pairs))
-        return float(1.0 - np.sum((truth - estimate) ** 2) / max(np.sum(truth ** 2), 1e-12))
+        decision = np.repeat(np.arange(len(self.truth)), [len(t) for t in self.truth])
+        return M.r_squared_within(np.concatenate(self.truth), np.concatenate(self.estimate), decision)
 
 
 def parse_list(text: str, name: str, convert):

@@ -83,6 +83,22 @@ def r_squared(y: np.ndarray, pred: np.ndarray) -> float:
     return float(1.0 - np.sum((y - pred) ** 2) / max(np.sum((y - y.mean()) ** 2), 1e-12))
 
 
+def r_squared_within(y: np.ndarray, pred: np.ndarray, groups: np.ndarray) -> float | None:
+    """R² within groups: each group's mean removed from ``y`` and from ``pred`` first. With a snapshot (one decision's
+    candidates) as the group, it scores how well ``pred`` ranks one decision's candidates against each other, which
+    is all a planner's choice depends on; what varies only between decisions counts for nothing. None when no group
+    has two different values of ``y``."""
+    _, inverse, counts = np.unique(groups, return_inverse=True, return_counts=True)
+
+    def centred(v: np.ndarray) -> np.ndarray:
+        return v - (np.bincount(inverse, weights=v) / counts)[inverse]
+
+    total = float(np.sum(centred(y) ** 2))
+    if total <= 1e-12:
+        return None
+    return float(1.0 - np.sum((centred(y) - centred(pred)) ** 2) / total)
+
+
 def probe_split(data: dict) -> tuple[np.ndarray, np.ndarray]:
     """Per node: ``(test, inner)``, the probe's test maps (`macronav probe`'s split) and a fifth of its training
     maps, on which a readout's ridge weight or stopping point is chosen; it is fitted on the rest."""
@@ -279,7 +295,9 @@ class CnnReadout(FittedReadout):
                         best, self.epoch = score, at
                         best_state = {k: v.clone() for k, v in self.net.state_dict().items()}
         self.net.load_state_dict(best_state)
-        self.r2 = r_squared(y[test].numpy(), self._predict(crops[test], scalars[test]))
+        pred = self._predict(crops[test], scalars[test])
+        self.r2 = r_squared(y[test].numpy(), pred)
+        self.r2_within = r_squared_within(y[test].numpy(), pred, data["node_sample"][test])
 
     def crops(self, data: dict, contexts: np.ndarray) -> torch.Tensor:
         crops = goal_frame_crops(contexts, data["node_sample"], data["node_pix"], data["node_dir"])

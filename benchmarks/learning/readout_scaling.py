@@ -8,7 +8,9 @@ is fitted on that many maps, drawn at random (``--repeats`` draws; one at the wh
 its stopping point) chosen on the same inner fifth of the training maps as there, and scored on the same test maps.
 The ridge grid runs to 1e8, past `map_readout_planner.py`'s 1e5, and the table says which weight each fit chose, so
 that a choice at the grid's edge shows. A curve still rising at the whole set says more maps would help that
-readout; a flat one says the limit is what the partial map shows, not how much of it the readout saw.
+readout; a flat one says the limit is what the partial map shows, not how much of it the readout saw. Each fit also
+reports its R² within snapshots (each snapshot's mean removed: how well it ranks one decision's candidates, which
+is what a planner's choice depends on; `map_readout_planner.r_squared_within`).
 
     python benchmarks/learning/readout_scaling.py --data runs/probe/probe-data.npz \\
         --encoder checkpoints/encoder-small.pt --out results/learning/map-readout/scaling.json [--cnn]
@@ -107,12 +109,13 @@ def main(argv: list[str] | None = None) -> int:
         rows = []
         for f in fractions:
             for mask in subsets[f]:
-                weight, _, r2 = M.fit_ridge_readout(x, y, test, inner, fit=mask, weights=RIDGE_WIDE)
-                rows.append({"fraction": f, "maps": maps_drawn(f, n_maps), "r2": r2,
+                weight, model, r2 = M.fit_ridge_readout(x, y, test, inner, fit=mask, weights=RIDGE_WIDE)
+                within = M.r_squared_within(y[test], M.predict(model, x[test]), data["node_sample"][test])
+                rows.append({"fraction": f, "maps": maps_drawn(f, n_maps), "r2": r2, "r2_within": within,
                              "chosen": weight})
         results["readouts"][kind] = {"rows": rows, "seconds": round(time.perf_counter() - t0, 1)}
-        print(f"{kind}: " + "; ".join(f"{r['maps']} maps R² {r['r2']:.3f} (ridge {r['chosen']:g})" for r in rows),
-              flush=True)
+        print(f"{kind}: " + "; ".join(f"{r['maps']} maps R² {r['r2']:.3f}, within snapshots {r['r2_within']:.3f} "
+                                      f"(ridge {r['chosen']:g})" for r in rows), flush=True)
     if args.cnn:
         t0 = time.perf_counter()
         crops = M.goal_frame_crops(data["context"], data["node_sample"], data["node_pix"], data["node_dir"])
@@ -121,9 +124,10 @@ def main(argv: list[str] | None = None) -> int:
             for mask in subsets[f]:
                 cnn = M.CnnReadout(data, epochs=args.cnn_epochs, seed=args.seed, fit=mask, crops=crops,
                                    log=lambda line: None)
-                rows.append({"fraction": f, "maps": maps_drawn(f, n_maps), "r2": cnn.r2,
+                rows.append({"fraction": f, "maps": maps_drawn(f, n_maps), "r2": cnn.r2, "r2_within": cnn.r2_within,
                              "chosen": cnn.epoch})
-                print(f"cnn: {rows[-1]['maps']} maps R² {cnn.r2:.3f} (epoch {cnn.epoch:.2f})", flush=True)
+                print(f"cnn: {rows[-1]['maps']} maps R² {cnn.r2:.3f}, within snapshots {cnn.r2_within:.3f} "
+                      f"(epoch {cnn.epoch:.2f})", flush=True)
         results["readouts"]["cnn"] = {"rows": rows, "seconds": round(time.perf_counter() - t0, 1)}
 
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)

@@ -103,6 +103,17 @@ def test_ridge_recovers_a_linear_target_and_r_squared_is_one_minus_the_unexplain
                                np.log([0.5, 1.0, 1.0, 10.0]))
 
 
+def test_r_squared_within_scores_only_the_ranking_inside_each_group(mod):
+    y = np.array([0.0, 1.0, 2.0, 5.0, 7.0])
+    groups = np.array([4, 4, 4, 9, 9])
+    assert mod.r_squared_within(y, y + np.array([3, 3, 3, -2, -2]), groups) == pytest.approx(1.0)  # offsets only
+    # centred: y (-1, 0, 1 | -1, 1), pred (-1, -1, 2 | 0, 0); residuals 0, 1, -1 | -1, 1: 4 of 4 left
+    assert mod.r_squared_within(y, np.array([1.0, 1.0, 4.0, 0.0, 0.0]), groups) == pytest.approx(0.0)
+    assert mod.r_squared_within(y, np.array([0.0, 1.0, 2.0, 6.0, 6.0]), groups) == pytest.approx(1 - 2 / 4)
+    assert mod.r_squared(y, y + 1.0) < 1.0  # the pooled R² does count an offset
+    assert mod.r_squared_within(np.array([1.0, 2.0]), np.zeros(2), np.array([0, 1])) is None  # one node per group
+
+
 def synthetic_probe_data(path: Path, n: int = 40, size: int = 128) -> None:
     rng = np.random.default_rng(0)
     nodes = 6 * n
