@@ -108,6 +108,16 @@ class CalibratedReadout:
             return None
         return M.r_squared(np.concatenate(self.truth), np.concatenate(self.estimate))
 
+    def within_share(self) -> float | None:
+        """The share of ``L``'s variance (over every candidate scored) that lies within decisions: the part a
+        ranking of one decision's candidates can use."""
+        if not self.truth:
+            return None
+        every = np.concatenate(self.truth)
+        total = float(np.sum((every - every.mean()) ** 2))
+        within = sum(float(np.sum((t - t.mean()) ** 2)) for t in self.truth)
+        return within / total if total > 1e-12 else None
+
     def realised_r2_within(self) -> float | None:
         """R² of ``L̂`` within decisions (each decision's means removed from ``L`` and ``L̂``): how well it ranks the
         candidates of one decision against each other, which is all that the planner's choice depends on."""
@@ -204,8 +214,10 @@ def main(argv: list[str] | None = None) -> int:
         runs = {"r2-1": run("r2-1", M.make_planner("calibrated", exact), exact)}
         every = np.concatenate(exact.truth)
         mu, sigma = float(every.mean()), float(every.std())
-        summary.update(mu=mu, sigma=sigma)
-        print(f"{list_name}: log r over the true ratio's candidates: mean {mu:.3f}, sd {sigma:.3f}", flush=True)
+        share = exact.within_share()
+        summary.update(mu=mu, sigma=sigma, within_decision_share=share)
+        print(f"{list_name}: log r over the true ratio's candidates: mean {mu:.3f}, sd {sigma:.3f}, "
+              f"{100 * share:.2f} % of its variance within decisions", flush=True)
         for noise in noises:
             for q in graded:
                 name = f"r2-{q:g}-{noise}"

@@ -85,6 +85,11 @@ def test_within_decision_r2_ignores_an_error_common_to_one_decision(mod):
     readout.estimate = [t + offset for t, offset in zip(readout.truth, (0.5, -0.3))]  # one offset per decision
     assert readout.realised_r2_within() == pytest.approx(1.0)
     assert readout.realised_r2() < 0.0
+    # the second decision (0.2, 0.3) has a within sum of squares of 0.005
+    every = np.array([0.0, 0.1, 0.4, 0.2, 0.3])
+    expected = (np.sum((every[:3] - every[:3].mean()) ** 2) + 0.005) / np.sum((every - every.mean()) ** 2)
+    assert readout.within_share() == pytest.approx(expected)
+    assert 0.0 < readout.within_share() < 1.0
     readout.estimate = [np.full(3, 0.2), np.full(2, 0.1)]  # no ranking at all within a decision
     assert readout.realised_r2_within() == pytest.approx(0.0)
     readout.truth, readout.estimate = [np.array([0.3])], [np.array([0.1])]  # a lone candidate ranks nothing
@@ -139,7 +144,7 @@ def test_the_script_writes_evaluation_folders_and_refuses_bad_arguments(tmp_path
     assert done.returncode == 0, done.stderr
     summary = json.loads((tmp_path / "out" / "summary-procedural_val.json").read_text())
     assert list(summary["planners"]) == ["optimistic", "r2-1", "r2-0.5-persistent"]
-    assert len(summary["indices"]) == 2 and summary["sigma"] >= 0
+    assert len(summary["indices"]) == 2 and summary["sigma"] >= 0 and 0 <= summary["within_decision_share"] <= 1
     assert summary["planners"]["r2-1"]["r2_realised"] == pytest.approx(1.0)
     assert summary["planners"]["r2-1"]["r2_realised_within_decisions"] == pytest.approx(1.0)
     assert (tmp_path / "out" / "r2-0.5-persistent-procedural_val" / "episodes.csv").is_file()
