@@ -15,4 +15,7 @@ for list in dungeon_test procedural_test; do
   # re-ranking only the near-ties (within 5 % of the best belief cost), the oracle-teacher actor's form
   python benchmarks/learning/calibrated_ratio_planner.py --episodes benchmarks/episodes/$list.json --level hard \
     --spread 100 --r2 1,0.95,0.85,0.5,0.15 --noise fresh --tie-band 0.05 --out runs/calibrated-ratio/band5
+  # the exact readout alone: the share of log r's variance within decisions (summary-LIST.json in share/)
+  python benchmarks/learning/calibrated_ratio_planner.py --episodes benchmarks/episodes/$list.json --level hard \
+    --spread 100 --r2 1 --out runs/calibrated-ratio/share
 done

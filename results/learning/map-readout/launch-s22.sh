@@ -22,4 +22,24 @@ print(f"wrote runs/probe2/probe-data.npz: {len(data['context'])} snapshots, {len
 PY
 [ -f $D/within-s22.json ] || $PY $S/readout_scaling.py --data $D/probe-data.npz --encoder checkpoints/encoder-small.pt \
   --fractions 1 --repeats 1 --cnn --out $D/within-s22.json
+# the share of log r's variance that lies within snapshots (all nodes, and the probe's test maps)
+[ -f $D/within-share-s22.json ] || $PY - <<'PY'
+import importlib.util, json
+import numpy as np
+from macronav.ssl.probe import load_probe_data
+spec = importlib.util.spec_from_file_location("m", "benchmarks/learning/map_readout_planner.py")
+M = importlib.util.module_from_spec(spec); spec.loader.exec_module(M)
+data = load_probe_data("runs/probe2/probe-data.npz")
+y, snapshot = M.log_ratio(data["node_ratio"]), data["node_sample"]
+test, _ = M.probe_split(data)
+out = {}
+for name, mask in (("all", np.ones(len(y), bool)), ("test", test)):
+    # R² of the per-snapshot means = the between-snapshot share; one minus it is the share within snapshots
+    means = np.zeros(len(y))
+    _, inverse, counts = np.unique(snapshot[mask], return_inverse=True, return_counts=True)
+    means[mask] = (np.bincount(inverse, weights=y[mask]) / counts)[inverse]
+    out[name] = {"nodes": int(mask.sum()), "within_share": 1.0 - M.r_squared(y[mask], means[mask])}
+json.dump(out, open("runs/probe2/within-share-s22.json", "w"), indent=2)
+print(out)
+PY
 echo done-s22
