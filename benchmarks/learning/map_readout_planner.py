@@ -83,20 +83,24 @@ def r_squared(y: np.ndarray, pred: np.ndarray) -> float:
     return float(1.0 - np.sum((y - pred) ** 2) / max(np.sum((y - y.mean()) ** 2), 1e-12))
 
 
+def centred_within(v: np.ndarray, groups: np.ndarray) -> np.ndarray:
+    """``v`` (rows, or rows x columns) less the mean of its group, row by row."""
+    _, inverse, counts = np.unique(groups, return_inverse=True, return_counts=True)
+    sums = np.zeros((len(counts),) + v.shape[1:])
+    np.add.at(sums, inverse, v)
+    return v - (sums / counts.reshape((-1,) + (1,) * (v.ndim - 1)))[inverse]
+
+
 def r_squared_within(y: np.ndarray, pred: np.ndarray, groups: np.ndarray) -> float | None:
     """R² within groups: each group's mean removed from ``y`` and from ``pred`` first. With a snapshot (one decision's
     candidates) as the group, it scores how well ``pred`` ranks one decision's candidates against each other, which
     is all a planner's choice depends on; what varies only between decisions counts for nothing. None when no group
     has two different values of ``y``."""
-    _, inverse, counts = np.unique(groups, return_inverse=True, return_counts=True)
-
-    def centred(v: np.ndarray) -> np.ndarray:
-        return v - (np.bincount(inverse, weights=v) / counts)[inverse]
-
-    total = float(np.sum(centred(y) ** 2))
+    y_c, pred_c = centred_within(y, groups), centred_within(pred, groups)
+    total = float(np.sum(y_c ** 2))
     if total <= 1e-12:
         return None
-    return float(1.0 - np.sum((centred(y) - centred(pred)) ** 2) / total)
+    return float(1.0 - np.sum((y_c - pred_c) ** 2) / total)
 
 
 def probe_split(data: dict) -> tuple[np.ndarray, np.ndarray]:

@@ -71,6 +71,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="comma-separated shares of the fitting maps, each in (0, 1]")
     parser.add_argument("--repeats", type=int, default=3, help="random draws of maps per fraction below 1")
     parser.add_argument("--kinds", default=",".join(RIDGE_KINDS), help=f"ridge readouts, from {sorted(RIDGE_KINDS)}")
+    parser.add_argument("--within", action="store_true",
+                        help="fit the ridge readouts on snapshot-centred features and log r (each snapshot's mean "
+                             "removed): trained to rank one decision's candidates, not to predict log r")
     parser.add_argument("--cnn", action="store_true", help="also the supervised CNN readout (~15 min per fit at 1)")
     parser.add_argument("--cnn-epochs", type=int, default=3)
     parser.add_argument("--out", required=True, help="JSON file for the results (a Markdown table goes to stdout)")
@@ -100,22 +103,28 @@ def main(argv: list[str] | None = None) -> int:
     n_maps = len(np.unique(data["group"][data["node_sample"]][~test & ~inner]))
     subsets = {f: map_subsets(data, f, args.repeats, args.seed) for f in fractions}
     results: dict = {"data": args.data, "fitting_maps": n_maps, "fractions": fractions, "ridge_grid": RIDGE_WIDE,
-                     "readouts": {}}
+                     "within": args.within, "readouts": {}}
     for kind in kinds:
         t0 = time.perf_counter()
         spec = RIDGE_KINDS[kind]
         readout = M.Readout(f"ssl:{args.encoder}" if spec == "ssl" else spec, data, seed=args.seed, fit=False)
         x = readout.features(data, data["context"])
+        target = y
+        if args.within:
+            x, target = M.centred_within(x, data["node_sample"]), M.centred_within(y, data["node_sample"])
         rows = []
         for f in fractions:
             for mask in subsets[f]:
-                weight, model, r2 = M.fit_ridge_readout(x, y, test, inner, fit=mask, weights=RIDGE_WIDE)
+                weight, model, r2 = M.fit_ridge_readout(x, target, test, inner, fit=mask, weights=RIDGE_WIDE)
                 within = M.r_squared_within(y[test], M.predict(model, x[test]), data["node_sample"][test])
+                if args.within:  # the fit's own R² is on centred log r already: the pooled one does not apply
+                    r2 = None
                 rows.append({"fraction": f, "maps": maps_drawn(f, n_maps), "r2": r2, "r2_within": within,
                              "chosen": weight})
         results["readouts"][kind] = {"rows": rows, "seconds": round(time.perf_counter() - t0, 1)}
-        print(f"{kind}: " + "; ".join(f"{r['maps']} maps R² {r['r2']:.3f}, within snapshots {r['r2_within']:.3f} "
-                                      f"(ridge {r['chosen']:g})" for r in rows), flush=True)
+        print(f"{kind}: " + "; ".join(f"{r['maps']} maps R² {'–' if r['r2'] is None else format(r['r2'], '.3f')}, "
+                                      f"within snapshots {r['r2_within']:.3f} (ridge {r['chosen']:g})" for r in rows),
+              flush=True)
     if args.cnn:
         t0 = time.perf_counter()
         crops = M.goal_frame_crops(data["context"], data["node_sample"], data["node_pix"], data["node_dir"])
@@ -133,7 +142,8 @@ def main(argv: list[str] | None = None) -> int:
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(results, indent=2))
     maps = [maps_drawn(f, n_maps) for f in fractions]
-    print(f"\nR² of log r on the probe's test maps, by fitting maps (mean [min, max] over {args.repeats} draws; "
+    score = "r2_within" if args.within else "r2"
+    print(f"\nR² of log r{' within snapshots' if args.within else ''} on the probe's test maps, by fitting maps (mean [min, max] over {args.repeats} draws; "
           "chosen ridge weights or CNN epochs in brackets)\n")
     print("| readout | " + " | ".join(f"{m} maps" for m in maps) + " |")
     print("|---|" + "---:|" * len(maps))
@@ -142,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
         for f in fractions:
             rows = [r for r in entry["rows"] if r["fraction"] == f]
             chosen = sorted({f"{r['chosen']:g}" for r in rows})
-            cells.append(f"{interval([r['r2'] for r in rows])} ({', '.join(chosen)})")
+            cells.append(f"{interval([r[score] for r in rows])} ({', '.join(chosen)})")
         print(f"| {kind} | " + " | ".join(cells) + " |")
     return 0
 

@@ -72,6 +72,23 @@ def test_ridge_readout_picks_its_weight_on_the_inner_maps_and_reads_only_its_own
     assert w1 == w2 and np.allclose(M.predict(m1, x), M.predict(m2, x))
 
 
+def test_a_within_snapshot_fit_learns_the_ranking_that_a_pooled_fit_misses(mod):
+    """log r = a snapshot-wide offset (unpredictable from x) + 0.1 x1 within it: the pooled fit of x explains
+    little of log r, the centred fit ranks the candidates exactly."""
+    M = mod.M
+    rng = np.random.default_rng(5)
+    snapshots, per = 400, 5
+    groups = np.repeat(np.arange(snapshots), per)
+    x = rng.normal(size=(snapshots * per, 2))
+    y = np.repeat(rng.normal(0.0, 1.0, snapshots), per) + 0.1 * x[:, 0]
+    centred = M.centred_within(x, groups)
+    np.testing.assert_allclose(centred.reshape(snapshots, per, 2).mean(1), 0.0, atol=1e-12)
+    np.testing.assert_allclose(M.centred_within(y, groups).reshape(snapshots, per).mean(1), 0.0, atol=1e-12)
+    model = M.fit_ridge(centred, M.centred_within(y, groups), 1e-6)
+    assert M.r_squared_within(y, M.predict(model, x), groups) == pytest.approx(1.0, abs=1e-6)
+    assert M.r_squared(y, M.predict(M.fit_ridge(x, y, 1e-6), x)) < 0.05
+
+
 def test_the_script_writes_its_curve_and_refuses_bad_arguments(tmp_path):
     data = tmp_path / "probe.npz"
     synthetic_probe_data(data, n=80)
@@ -86,6 +103,14 @@ def test_the_script_writes_its_curve_and_refuses_bad_arguments(tmp_path):
     assert [r["fraction"] for r in rows] == [0.5, 0.5, 1.0]  # two draws below the whole set, one at it
     assert all(np.isfinite(r["r2"]) and r["chosen"] in result["ridge_grid"] for r in rows)
     assert rows[-1]["maps"] == result["fitting_maps"] and "| nomap |" in done.stdout
+    assert all(r["r2_within"] is None or r["r2_within"] <= 1.0 for r in rows) and result["within"] is False
+    # --within: fitted on snapshot-centred log r, scored within snapshots only
+    within = subprocess.run([*cmd, "--fractions", "1", "--within"], capture_output=True, text=True, timeout=300)
+    assert within.returncode == 0, within.stderr
+    result = json.loads(out.read_text())
+    (row,) = result["readouts"]["nomap"]["rows"]
+    assert result["within"] is True and row["r2"] is None and np.isfinite(row["r2_within"])
+    assert "within snapshots" in within.stdout
     for extra, needle in ((["--fractions", "0,1"], "--fractions"), (["--fractions", "a"], "--fractions"),
                           (["--kinds", "magic"], "magic"), (["--repeats", "0"], "--repeats"),
                           (["--data", str(tmp_path / "missing.npz")], "missing.npz")):

@@ -22,6 +22,9 @@ print(f"wrote runs/probe2/probe-data.npz: {len(data['context'])} snapshots, {len
 PY
 [ -f $D/within-s22.json ] || $PY $S/readout_scaling.py --data $D/probe-data.npz --encoder checkpoints/encoder-small.pt \
   --fractions 1 --repeats 1 --cnn --out $D/within-s22.json
+# the ridge readouts fitted within snapshots (snapshot-centred features and log r): trained to rank the candidates
+[ -f $D/within-fit-s22.json ] || $PY $S/readout_scaling.py --data $D/probe-data.npz \
+  --encoder checkpoints/encoder-small.pt --fractions 1 --repeats 1 --within --out $D/within-fit-s22.json
 # the share of log r's variance that lies within snapshots (all nodes, and the probe's test maps)
 [ -f $D/within-share-s22.json ] || $PY - <<'PY'
 import importlib.util, json
