@@ -153,8 +153,11 @@ class Readout(FittedReadout):
     """``log r`` from an encoder's tokens (``spec``: ``ssl:PATH``, ``vit-scratch``, ``none`` = raw pixels) or, with
     ``spec=None``, from the no-map inputs alone; fitted on the probe data's training maps."""
 
-    def __init__(self, spec: str | None, data: dict, seed: int = 0, fit: bool = True) -> None:
-        """``fit=False``: load the encoder only (for :meth:`features`), fit nothing."""
+    def __init__(self, spec: str | None, data: dict, seed: int = 0, fit: bool = True, within: bool = False) -> None:
+        """``fit=False``: load the encoder only (for :meth:`features`), fit nothing. ``within``: fit on
+        snapshot-centred features and ``log r`` (trained to rank one decision's candidates; the ratios it gives
+        then carry an arbitrary per-decision factor, which no ranking depends on); ``r2`` is then within
+        snapshots."""
         from macronav.ssl import probe as P  # noqa: PLC0415
 
         self.P = P
@@ -163,9 +166,12 @@ class Readout(FittedReadout):
         self.px_per_m = float(data["px_per_m"])
         self.encoder = None if spec is None else P.load_probe_encoder(spec, seed=seed)
         self.patch = 8 if self.encoder is None else self.encoder.patch_size
+        self.within = within
         if fit:
-            x = self.features(data, data["context"])
-            self.weight, self.model, self.r2 = fit_ridge_readout(x, log_ratio(data["node_ratio"]), *probe_split(data))
+            x, y = self.features(data, data["context"]), log_ratio(data["node_ratio"])
+            if within:
+                x, y = centred_within(x, data["node_sample"]), centred_within(y, data["node_sample"])
+            self.weight, self.model, self.r2 = fit_ridge_readout(x, y, *probe_split(data))
 
     def features(self, data: dict, contexts: np.ndarray) -> np.ndarray:
         """The probe's node features (map samples and goal token; the goal token alone without a map), then
@@ -177,7 +183,8 @@ class Readout(FittedReadout):
         return np.concatenate([probe, position(data, self.size)], axis=1).astype(np.float64)
 
     def log_ratios(self, rows: dict, contexts: np.ndarray) -> np.ndarray:
-        return predict(self.model, self.features(rows, contexts))
+        x = self.features(rows, contexts)
+        return predict(self.model, centred_within(x, rows["node_sample"]) if self.within else x)
 
 
 CROP_PX = 64  # side of each crop of the CNN readout
@@ -377,6 +384,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--planners", default=",".join(PLANNERS), help=f"comma-separated, from {PLANNERS}")
     parser.add_argument("--cnn-epochs", type=int, default=3,
                         help="most training epochs of the CNN readouts (they stop early, on held-out training maps)")
+    parser.add_argument("--within", action="store_true",
+                        help="fit the ridge readouts within snapshots (to rank one decision's candidates); their "
+                             "planners are named PLANNER-within")
     parser.add_argument("--out", required=True, help="one evaluation folder per planner: OUT/PLANNER-LIST/")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
@@ -413,8 +423,9 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         if kind in READOUTS:
             spec = READOUTS[kind]
-            readouts[kind] = Readout(f"ssl:{args.encoder}" if spec == "ssl" else spec, data, seed=args.seed)
-            chosen = f"ridge {readouts[kind].weight:g}"
+            readouts[kind] = Readout(f"ssl:{args.encoder}" if spec == "ssl" else spec, data, seed=args.seed,
+                                     within=args.within)
+            chosen = f"ridge {readouts[kind].weight:g}" + (", fitted within snapshots" if args.within else "")
         elif kind in CNN_READOUTS:
             readouts[kind] = CnnReadout(data, use_map=CNN_READOUTS[kind], epochs=args.cnn_epochs, seed=args.seed,
                                         log=lambda line: print(line, flush=True))
@@ -431,12 +442,13 @@ def main(argv: list[str] | None = None) -> int:
             t0 = time.perf_counter()
             policy = make_planner(kind, readouts.get(kind), excess)
             results = [run_episode(env, policy, i, args.seed + i)[0] for i in indices]
-            out = Path(args.out) / f"{kind}-{list_name}"
-            options = EvalOptions(policy=kind, nav_config=nav, episode_indices=indices, out_dir=out,
-                                  title=f"{kind} on {list_name}")
+            name = f"{kind}-within" if args.within and kind in READOUTS else kind
+            out = Path(args.out) / f"{name}-{list_name}"
+            options = EvalOptions(policy=name, nav_config=nav, episode_indices=indices, out_dir=out,
+                                  title=f"{name} on {list_name}")
             write_outputs(results, indices, out, options)
             print(markdown_table(summarize(results), options.title), flush=True)
-            summary["planners"][kind] = {"seconds": round(time.perf_counter() - t0, 1), **fitted.get(kind, {})}
+            summary["planners"][name] = {"seconds": round(time.perf_counter() - t0, 1), **fitted.get(kind, {})}
         (Path(args.out) / f"summary-{list_name}.json").write_text(json.dumps(summary, indent=2))
     return 0
 

@@ -114,6 +114,20 @@ def test_r_squared_within_scores_only_the_ranking_inside_each_group(mod):
     assert mod.r_squared_within(np.array([1.0, 2.0]), np.zeros(2), np.array([0, 1])) is None  # one node per group
 
 
+def test_a_readout_fitted_within_snapshots_gives_ratios_with_no_per_decision_level(mod, tmp_path):
+    synthetic_probe_data(tmp_path / "probe.npz")
+    from macronav.ssl.probe import load_probe_data
+
+    data = load_probe_data(tmp_path / "probe.npz")
+    within = mod.Readout(None, data, within=True)
+    pooled = mod.Readout(None, data)
+    goal = data["node_goal"][0]
+    pix, unit = data["node_pix"][:5].astype(np.float64), data["node_dir"][:5].astype(np.float64)
+    r = within.ratios(np.zeros((128, 128), np.float32), goal, pix, unit)
+    assert np.mean(np.log(r)) == pytest.approx(0.0, abs=1e-9)  # centred per decision: only the ranking is fitted
+    assert not np.allclose(np.log(pooled.ratios(np.zeros((128, 128), np.float32), goal, pix, unit)).mean(), 0.0)
+
+
 def synthetic_probe_data(path: Path, n: int = 40, size: int = 128) -> None:
     rng = np.random.default_rng(0)
     nodes = 6 * n
