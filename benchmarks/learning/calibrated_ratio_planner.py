@@ -42,7 +42,8 @@ from pathlib import Path
 
 import numpy as np
 
-_spec = importlib.util.spec_from_file_location("map_readout_planner", Path(__file__).with_name("map_readout_planner.py"))
+_spec = importlib.util.spec_from_file_location("map_readout_planner",
+                                               Path(__file__).with_name("map_readout_planner.py"))
 M = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(M)
 
@@ -139,7 +140,8 @@ def parse_list(text: str, name: str, convert):
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--episodes", required=True, nargs="+", help="one or more episode lists, as for `macronav eval`")
+    parser.add_argument("--episodes", required=True, nargs="+",
+                        help="one or more episode lists, as for `macronav eval`")
     parser.add_argument("--level", default="hard", choices=LEVELS, help="the episodes' level (all: every level)")
     parser.add_argument("--spread", type=int, default=40, help="episodes spread over the chosen level of each list")
     parser.add_argument("--r2", default="1,0.85,0.5,0.15",
@@ -212,12 +214,15 @@ def main(argv: list[str] | None = None) -> int:
         base = run("optimistic", OptimisticPolicy())
         exact = CalibratedReadout(1.0, "fresh", seed=args.seed, tie_band=args.tie_band)
         runs = {"r2-1": run("r2-1", M.make_planner("calibrated", exact), exact)}
+        if not exact.truth:  # no decision had a candidate to score: nothing to degrade
+            parser.error(f"--episodes: no decision of {path}'s chosen episodes had two candidates to rank")
         every = np.concatenate(exact.truth)
         mu, sigma = float(every.mean()), float(every.std())
         share = exact.within_share()
         summary.update(mu=mu, sigma=sigma, within_decision_share=share)
+        within = "–" if share is None else format(100 * share, ".2f")
         print(f"{list_name}: log r over the true ratio's candidates: mean {mu:.3f}, sd {sigma:.3f}, "
-              f"{100 * share:.2f} % of its variance within decisions", flush=True)
+              f"{within} % of its variance within decisions", flush=True)
         for noise in noises:
             for q in graded:
                 name = f"r2-{q:g}-{noise}"
