@@ -103,29 +103,32 @@ class CalibratedReadout:
             r = np.where(through <= (1.0 + self.tie_band) * through.min(), r, np.inf)
         return r
 
+    def _scored(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Every ``L`` and ``L̂`` produced so far, and the decision each came from."""
+        decision = np.repeat(np.arange(len(self.truth)), [len(t) for t in self.truth])
+        return np.concatenate(self.truth), np.concatenate(self.estimate), decision
+
     def realised_r2(self) -> float | None:
         """R² of ``L̂`` over every candidate scored so far."""
         if not self.truth:
             return None
-        return M.r_squared(np.concatenate(self.truth), np.concatenate(self.estimate))
+        truth, estimate, _ = self._scored()
+        return M.r_squared(truth, estimate)
 
     def within_share(self) -> float | None:
         """The share of ``L``'s variance (over every candidate scored) that lies within decisions: the part a
         ranking of one decision's candidates can use."""
         if not self.truth:
             return None
-        every = np.concatenate(self.truth)
-        total = float(np.sum((every - every.mean()) ** 2))
-        within = sum(float(np.sum((t - t.mean()) ** 2)) for t in self.truth)
-        return within / total if total > 1e-12 else None
+        truth, _, decision = self._scored()
+        return M.within_share(truth, decision)
 
     def realised_r2_within(self) -> float | None:
         """R² of ``L̂`` within decisions (each decision's means removed from ``L`` and ``L̂``): how well it ranks the
         candidates of one decision against each other, which is all that the planner's choice depends on."""
         if not self.truth:
             return None
-        decision = np.repeat(np.arange(len(self.truth)), [len(t) for t in self.truth])
-        return M.r_squared_within(np.concatenate(self.truth), np.concatenate(self.estimate), decision)
+        return M.r_squared_within(*self._scored())
 
 
 def parse_list(text: str, name: str, convert):
@@ -175,6 +178,7 @@ def main(argv: list[str] | None = None) -> int:
     from macronav.evaluation.metrics import markdown_table, summarize  # noqa: PLC0415
     from macronav.evaluation.report import paired_difference  # noqa: PLC0415
     from macronav.evaluation.runner import EvalOptions, run_episode, write_outputs  # noqa: PLC0415
+    from macronav.maps.episodes import load_episodes  # noqa: PLC0415
 
     try:
         sources = [_episode_source(argparse.Namespace(episodes=path), {}) for path in args.episodes]
@@ -184,8 +188,7 @@ def main(argv: list[str] | None = None) -> int:
     out_root = Path(args.out)
     for path, (nav, n, list_name) in zip(args.episodes, sources):
         env = NavEnv(nav)
-        level_of = [ep.get("level") for ep in json.loads(Path(path).read_text())["episodes"]] \
-            if nav.map_source == "episodes" else [None] * n
+        level_of = [ep.level for ep in load_episodes(path)] if nav.map_source == "episodes" else [None] * n
         pool = [i for i in range(n) if args.level == "all" or level_of[i] == args.level]
         if not pool:
             parser.error(f"--level: {path} has no {args.level} episodes")

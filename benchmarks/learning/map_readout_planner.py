@@ -91,6 +91,12 @@ def centred_within(v: np.ndarray, groups: np.ndarray) -> np.ndarray:
     return v - (sums / counts.reshape((-1,) + (1,) * (v.ndim - 1)))[inverse]
 
 
+def within_share(y: np.ndarray, groups: np.ndarray) -> float | None:
+    """The share of ``y``'s variance that lies within groups (None when ``y`` does not vary)."""
+    total = float(np.sum((y - y.mean()) ** 2))
+    return float(np.sum(centred_within(y, groups) ** 2)) / total if total > 1e-12 else None
+
+
 def r_squared_within(y: np.ndarray, pred: np.ndarray, groups: np.ndarray) -> float | None:
     """R² within groups: each group's mean removed from ``y`` and from ``pred`` first. With a snapshot (one decision's
     candidates) as the group, it scores how well ``pred`` ranks one decision's candidates against each other, which
@@ -328,8 +334,7 @@ def make_planner(kind: str, readout: FittedReadout | None = None, excess: float 
     """The `optimistic` planner with ``kind``'s ratio on each candidate's belief cost (``readout`` for the fitted
     kinds, ``excess`` for ``dead-end-known``). A ``readout`` with ``needs_truth`` gets the true ratio instead of the
     map (``readout.ratios_given_truth(true_ratio, through, points, env)``, ``through`` being ``d + h``: a synthetic
-    readout of known quality), and one with
-    a ``reset(env)`` method is reset at each episode's start."""
+    readout of known quality), and one with a ``reset(env)`` method is reset at each episode's start."""
     from macronav.baselines.policies import OptimisticPolicy, _step_lengths  # noqa: PLC0415
     from macronav.envs.observation import field_at  # noqa: PLC0415
     from macronav.ssl.probe import DEAD_END_FACTOR, node_geometry  # noqa: PLC0415
@@ -354,13 +359,14 @@ def make_planner(kind: str, readout: FittedReadout | None = None, excess: float 
             if not ok.any():
                 return h
             through = d[ok] + h[ok]
-            if kind in ("ratio-known", "dead-end-known") or getattr(readout, "needs_truth", False):
+            needs_truth = getattr(readout, "needs_truth", False)
+            if kind in ("ratio-known", "dead-end-known") or needs_truth:
                 truth = d[ok] + field_at(env.goal_field, points[ok])
-                if getattr(readout, "needs_truth", False):
-                    true_ratio = np.where(through > 0, truth / np.maximum(through, 1e-9), 1.0)
+                true_ratio = np.where(through > 0, truth / np.maximum(through, 1e-9), 1.0)
+                if needs_truth:
                     r = readout.ratios_given_truth(true_ratio, through, points[ok], env)
                 elif kind == "ratio-known":
-                    r = np.where(through > 0, truth / np.maximum(through, 1e-9), 1.0)
+                    r = true_ratio
                 else:
                     r = np.where(truth > DEAD_END_FACTOR * through, 1.0 + excess, 1.0)
             else:

@@ -143,8 +143,8 @@ def main(argv: list[str] | None = None) -> int:
     Path(args.out).write_text(json.dumps(results, indent=2))
     maps = [maps_drawn(f, n_maps) for f in fractions]
     score = "r2_within" if args.within else "r2"
-    print(f"\nR² of log r{' within snapshots' if args.within else ''} on the probe's test maps, by fitting maps (mean [min, max] over {args.repeats} draws; "
-          "chosen ridge weights or CNN epochs in brackets)\n")
+    print(f"\nR² of log r{' within snapshots' if args.within else ''} on the probe's test maps, by fitting maps "
+          f"(mean [min, max] over {args.repeats} draws; chosen ridge weights or CNN epochs in brackets)\n")
     print("| readout | " + " | ".join(f"{m} maps" for m in maps) + " |")
     print("|---|" + "---:|" * len(maps))
     for kind, entry in results["readouts"].items():

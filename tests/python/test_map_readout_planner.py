@@ -112,6 +112,9 @@ def test_r_squared_within_scores_only_the_ranking_inside_each_group(mod):
     assert mod.r_squared_within(y, np.array([0.0, 1.0, 2.0, 6.0, 6.0]), groups) == pytest.approx(1 - 2 / 4)
     assert mod.r_squared(y, y + 1.0) < 1.0  # the pooled R² does count an offset
     assert mod.r_squared_within(np.array([1.0, 2.0]), np.zeros(2), np.array([0, 1])) is None  # one node per group
+    # within-group sums of squares: 2 (0, 1, 2) and 2 (5, 7)
+    assert mod.within_share(y, groups) == pytest.approx(4.0 / np.sum((y - y.mean()) ** 2))
+    assert mod.within_share(np.ones(4), np.array([0, 0, 1, 1])) is None
 
 
 def test_a_readout_fitted_within_snapshots_gives_ratios_with_no_per_decision_level(mod, tmp_path):

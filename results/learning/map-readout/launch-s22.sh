@@ -37,11 +37,7 @@ y, snapshot = M.log_ratio(data["node_ratio"]), data["node_sample"]
 test, _ = M.probe_split(data)
 out = {}
 for name, mask in (("all", np.ones(len(y), bool)), ("test", test)):
-    # R² of the per-snapshot means = the between-snapshot share; one minus it is the share within snapshots
-    means = np.zeros(len(y))
-    _, inverse, counts = np.unique(snapshot[mask], return_inverse=True, return_counts=True)
-    means[mask] = (np.bincount(inverse, weights=y[mask]) / counts)[inverse]
-    out[name] = {"nodes": int(mask.sum()), "within_share": 1.0 - M.r_squared(y[mask], means[mask])}
+    out[name] = {"nodes": int(mask.sum()), "within_share": M.within_share(y[mask], snapshot[mask])}
 json.dump(out, open("runs/probe2/within-share-s22.json", "w"), indent=2)
 print(out)
 PY
