@@ -16,7 +16,9 @@
 #      encoder's (results/ssl-keep/ssl-data.sh, 86,016 training and 4,096 validation samples from dungeon-nav train
 #      maps, $DUNGEON, and procedural maps; procedural maps only when $DUNGEON is not a folder);
 #   2. pre-training: the shipped encoder's schedule (results/ssl-dec128/pretrain-dec128.sh: 10,000 steps, batch 32,
-#      lr 1e-3, 500 warm-up steps, the 2 x 128 MAE decoder) on TASKS only, into runs/ssl-sub-LABEL;
+#      lr 1e-3, 500 warm-up steps, the 2 x 128 MAE decoder) on TASKS only, into runs/ssl-sub-LABEL, and its
+#      compact record (summary.json with the training time and validation MSEs, config.json, val.csv,
+#      metrics.json; not the weights) in results/learning/ssl-sub-LABEL/, shared by the subset's seeds;
 #   3. the policy: run_arms.sh ssl-frozen extended-planner-oracle SEED with that encoder, into runs/table3-LABEL/;
 #   4. eval_run.sh and gather_run.sh: results/learning/rl-ssl-LABEL-frozen-extended-planner-oracle-sSEED/,
 #      which benchmarks/learning/seed_tables.py reads as the arm "sac ssl-LABEL-frozen extended-planner-oracle".
@@ -67,6 +69,11 @@ if ! grep -q '"finished": true' "$encoder_run/summary.json" 2>/dev/null; then
     --val-every 1000 --val-samples 2048 --ckpt-every 250 --seed 17 \
     --task-config decoder_dim=128,decoder_heads=4 --no-figures >> "$encoder_run.log" 2>&1
 fi
+encoder_record=results/learning/ssl-sub-$label
+mkdir -p "$encoder_record"
+for f in summary.json config.json val.csv metrics.json; do
+  [ ! -f "$encoder_run/$f" ] || cp "$encoder_run/$f" "$encoder_record/$f"
+done
 
 runs=runs/table3-$label
 run=rl-ssl-frozen-extended-planner-oracle-s$seed
@@ -80,5 +87,4 @@ name=table3-$label-s$seed-best
 MACRONAV=$macronav RUNS=$runs bash "$here/eval_run.sh" "$run" "$name"
 record=rl-ssl-$label-frozen-extended-planner-oracle-s$seed
 RUNS=$runs bash "$here/gather_run.sh" "$run" "$name" "$record"
-cp "$encoder_run/metrics.json" "results/learning/$record/encoder-metrics.json"
-echo "table3.sh: done: results/learning/$record/"
+echo "table3.sh: done: results/learning/$record/ (encoder: $encoder_record/)"

@@ -531,8 +531,10 @@ def test_table3_script_runs_each_step_once_and_records_the_row(tmp_path):
     assert train[train.index("--out") + 1] == "runs/table3-fov-spm/rl-ssl-frozen-extended-planner-oracle-s1"
     record = tmp_path / "results" / "learning" / "rl-ssl-fov-spm-frozen-extended-planner-oracle-s1"
     assert (record / "eval" / "best-dungeon_test" / "summary.json").is_file()
-    assert (record / "encoder-metrics.json").read_text().strip() == '{"fov": 1}'
-    assert not list(record.rglob("*.pt"))
+    encoder_record = tmp_path / "results" / "learning" / "ssl-sub-fov-spm"
+    assert (encoder_record / "metrics.json").read_text().strip() == '{"fov": 1}'
+    assert json.loads((encoder_record / "summary.json").read_text()) == {"finished": True}
+    assert not list(record.rglob("*.pt")) and not list(encoder_record.rglob("*.pt"))
     for tasks, message in (("fov,spm,mae", "Table I's ssl-frozen row"), ("fov,xyz", "subset of fov,spm,mae"),
                            ("", "subset of fov,spm,mae")):
         done = subprocess.run(["bash", str(script), tasks, "0"], capture_output=True, text=True, timeout=60,
