@@ -7,7 +7,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 MAX_FILE = 5 * 2**20  # bytes, for every tracked file but the shipped checkpoints
-MAX_CHECKPOINTS = 10 * 2**20  # bytes, the shipped checkpoints together (a handful of ~1-2 MiB policies and encoders)
+# bytes, the shipped checkpoints together: a handful of ~1-2 MiB policies and encoders, and Table III's six 0.6 MiB
+# task-subset encoders (each 1-2 h of pre-training, kept so that a lost runs/ folder does not cost it again)
+MAX_CHECKPOINTS = 14 * 2**20
 MAX_REST = 7 * 2**20  # bytes, everything else tracked: sources, docs and compact results
 
 
@@ -20,6 +22,8 @@ def tracked_files():
 
 
 def shipped_checkpoint(path: Path) -> bool:
+    if path.parent.parent == ROOT / "results" / "learning" and path.parent.name.startswith("ssl-sub-"):
+        return path.name == "encoder.pt"  # a Table III encoder (benchmarks/learning/table3.sh)
     return path.parent == ROOT / "checkpoints" and path.suffix == ".pt"
 
 

@@ -504,7 +504,9 @@ esac
 
 def test_table3_script_runs_each_step_once_and_records_the_row(tmp_path):
     """table3.sh: data, pre-training on the subset only, the frozen-encoder policy on that encoder, evaluation and the
-    compact record, each once (a second call repeats none); bad TASKS refused with one error."""
+    compact record, each once (a second call repeats none); the record's encoder serves a later seed without runs/;
+    bad TASKS refused with one error."""
+    import shutil
     import subprocess
     from pathlib import Path
 
@@ -525,7 +527,8 @@ def test_table3_script_runs_each_step_once_and_records_the_row(tmp_path):
     assert data[data.index("--n") + 1] == "86016" and data[data.index("--seed") + 1] == "16"
     assert pretrain[pretrain.index("--tasks") + 1] == "fov,spm" and pretrain[pretrain.index("--steps") + 1] == "10000"
     assert pretrain[pretrain.index("--out") + 1] == "runs/ssl-sub-fov-spm"
-    assert train[train.index("--encoder") + 1] == "ssl:runs/ssl-sub-fov-spm/encoder.pt" and "--freeze-encoder" in train
+    assert train[train.index("--encoder") + 1] == "ssl:results/learning/ssl-sub-fov-spm/encoder.pt"
+    assert "--freeze-encoder" in train
     assert train[train.index("--oracle-imitation") + 1] == "1" and train[train.index("--seed") + 1] == "1"
     assert train[train.index("--total-steps") + 1] == "500"
     assert train[train.index("--out") + 1] == "runs/table3-fov-spm/rl-ssl-frozen-extended-planner-oracle-s1"
@@ -534,7 +537,23 @@ def test_table3_script_runs_each_step_once_and_records_the_row(tmp_path):
     encoder_record = tmp_path / "results" / "learning" / "ssl-sub-fov-spm"
     assert (encoder_record / "metrics.json").read_text().strip() == '{"fov": 1}'
     assert json.loads((encoder_record / "summary.json").read_text()) == {"finished": True}
-    assert not list(record.rglob("*.pt")) and not list(encoder_record.rglob("*.pt"))
+    assert (encoder_record / "encoder.pt").read_text().strip() == "enc"  # the weights, not the run's checkpoints
+    assert not list(record.rglob("*.pt")) and [p.name for p in encoder_record.rglob("*.pt")] == ["encoder.pt"]
+    for _ in range(2):  # --encoder-only: the data and the pre-training, once, and no policy
+        done = subprocess.run(["bash", str(script), "--encoder-only", "mae"], capture_output=True, text=True,
+                              timeout=60, env=env, cwd=tmp_path)
+        assert done.returncode == 0 and done.stdout.strip().endswith("results/learning/ssl-sub-mae/encoder.pt")
+    calls += [line.split() for line in (tmp_path / "calls").read_text().splitlines()][len(calls):]
+    assert [c[0] for c in calls[7:]] == ["pretrain"] and calls[7][calls[7].index("--tasks") + 1] == "mae"
+    assert (tmp_path / "results" / "learning" / "ssl-sub-mae" / "encoder.pt").is_file()
+    assert not (tmp_path / "runs" / "table3-mae").exists()
+    shutil.rmtree(tmp_path / "runs")  # a lost runs/ folder: another seed needs neither the data nor a pre-training
+    done = subprocess.run(["bash", str(script), "fov,spm", "2", "500"], capture_output=True, text=True, timeout=60,
+                          env=env, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    calls = [line.split() for line in (tmp_path / "calls").read_text().splitlines()][len(calls):]
+    assert [c[0] for c in calls] == ["train", "eval", "eval", "diagnose", "diagnose"]
+    assert calls[0][calls[0].index("--encoder") + 1] == "ssl:results/learning/ssl-sub-fov-spm/encoder.pt"
     for tasks, message in (("fov,spm,mae", "Table I's ssl-frozen row"), ("fov,xyz", "subset of fov,spm,mae"),
                            ("", "subset of fov,spm,mae")):
         done = subprocess.run(["bash", str(script), tasks, "0"], capture_output=True, text=True, timeout=60,
@@ -543,6 +562,9 @@ def test_table3_script_runs_each_step_once_and_records_the_row(tmp_path):
     done = subprocess.run(["bash", str(script), "mae", "-1"], capture_output=True, text=True, timeout=60, env=env,
                           cwd=tmp_path)
     assert done.returncode == 2 and "SEED must be" in done.stderr
+    done = subprocess.run(["bash", str(script), "--encoder-only", "mae", "0"], capture_output=True, text=True,
+                          timeout=60, env=env, cwd=tmp_path)
+    assert done.returncode == 2 and "--encoder-only takes TASKS alone" in done.stderr
 
 
 def test_table1_script_trains_evaluates_and_records_each_row_once(tmp_path):
