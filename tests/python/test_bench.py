@@ -75,3 +75,15 @@ def test_bench_train_measures_each_learner_thread_count(tmp_path):
     for row in rows:  # a run this short may end before its first complete episode, and so before any update
         assert row["env_steps_per_s"] > 0 and row["rounds"] >= 1 and 0 <= row["learner_share"] <= 1
         assert row["updates_per_step"] == 0.125 and row["updates_per_s"] >= 0
+
+
+def test_token_encoding_benchmark_prints_a_row_per_encoder_and_rejects_a_bad_one():
+    script = Path(__file__).resolve().parents[2] / "benchmarks" / "learning" / "token_encoding.py"
+    proc = subprocess.run([sys.executable, str(script), "--rounds", "1", "--envs", "2", "--encoders", "resnet18"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    row = [line for line in proc.stdout.splitlines() if line.startswith("| resnet18 |")]
+    assert len(row) == 1 and len(row[0].split("|")) == 8  # 6 cells: three timings, two speed-ups
+    for args, named in ((["--encoders", "bogus"], "--encoders"), (["--rounds", "0"], "--rounds")):
+        proc = subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 2 and named in proc.stderr and "Traceback" not in proc.stderr, proc.stderr[-2000:]

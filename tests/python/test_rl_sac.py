@@ -346,6 +346,44 @@ def test_rollout_worker_caches_pooled_frozen_tokens_equal_to_a_fresh_pass():
         torch.testing.assert_close(torch.as_tensor(obs["context_tokens"]).float(), fresh, rtol=1e-2, atol=1e-2)
 
 
+@pytest.mark.parametrize("encoder,size", [("resnet18", 64), ("vit-scratch", 128)])
+def test_rollout_worker_batches_cached_tokens_and_a_restored_worker_recomputes_them_bit_for_bit(encoder, size):
+    """Tokens are encoded in one zero-padded batch of num_envs rows (a ResNet's on channels-last input): each one is
+    the same with any company in the batch, and a restored worker, replaying the unfinished episodes one observation
+    at a time, recomputes every cached token exactly."""
+    from macronav.rl.rollout import EnvSpec, RolloutWorker
+    from macronav.rl.toy_env import ToyNavConfig
+
+    torch.manual_seed(0)
+    branch = build_context_branch(encoder, preset="small", context_size=size, freeze=True)
+    pc = policy_config("small", embed_dim=16, num_layers=1, num_heads=2, token_pool=1)
+    model = PolicyModel(pc, 7, 22, size, branch)
+    spec = EnvSpec("toy", ToyNavConfig(context_size=size, max_steps=30).to_dict())
+    worker = RolloutWorker(spec, model.metadata(), 0, (0, 0, 0), cache_tokens=True, num_envs=3)
+    weights = model.numpy_weights()
+    worker.collect(weights, 24, random_actions=False)
+    convs = [m for m in worker.model.branch.encoder.modules() if isinstance(m, torch.nn.Conv2d)]
+    assert worker._channels_last == (encoder == "resnet18")
+    assert all(c.weight.is_contiguous(memory_format=torch.channels_last) == worker._channels_last for c in convs)
+    live = [obs for obs in worker._obs if obs is not None]
+    assert live and all(obs["context_tokens"].dtype == np.float16 for obs in live)
+    alone = worker._with_tokens([{"context": live[0]["context"]}])[0]["context_tokens"]
+    np.testing.assert_array_equal(alone, live[0]["context_tokens"])  # the same in a batch of three and alone
+    with pytest.raises(ValueError, match="expected 1 to 3 observations"):
+        worker._with_tokens([live[0]] * 4)
+    restored = RolloutWorker(spec, model.metadata(), 0, (9, 9, 9), cache_tokens=True, num_envs=3)
+    assert restored.load_state(worker.state(), weights)
+    for before, after in zip(worker._episodes, restored._episodes):
+        assert len(before["observations"]) == len(after["observations"]) > 0
+        for a, b in zip(before["observations"], after["observations"]):
+            np.testing.assert_array_equal(a["context_tokens"], b["context_tokens"])
+    assert worker.collect(None, 9, False).steps == restored.collect(None, 9, False).steps == 9
+    for a, b in zip(worker._obs, restored._obs):
+        assert (a is None) == (b is None)
+        if a is not None:
+            np.testing.assert_array_equal(a["context_tokens"], b["context_tokens"])
+
+
 @pytest.mark.parametrize("shared,context,trunks", [(True, False, 2), (False, False, 2), (True, True, 2),
                                                    (False, False, 1)])
 def test_tail_without_autograd_gives_the_full_unroll_losses_and_gradients(shared, context, trunks):

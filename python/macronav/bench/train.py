@@ -7,8 +7,9 @@ round time, and the paper's ~23 env steps/s (RTX 4090) beside them. ``--learner-
 threads (the rollout workers keep one each); ``--learner-threads 1,2`` measures each arm at each count in turn.
 
 Arms: ``none`` (graph only), ``frozen`` (a small ViT, frozen, its tokens cached in the replay buffer) and
-``finetuned`` (the same ViT trained through the critic). The ViT is randomly initialised here: throughput does not
-depend on the weights.
+``finetuned`` (the same ViT trained through the critic); ``frozen-resnet18`` and ``frozen-resnet34`` (Table I's
+frozen ResNets, tokens cached). The encoders are randomly initialised here: throughput does not depend on the
+weights.
 """
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ ARMS = {
     "none": {"encoder": "none"},
     "frozen": {"encoder": "vit-scratch", "freeze_encoder": True},
     "finetuned": {"encoder": "vit-scratch"},
+    "frozen-resnet18": {"encoder": "resnet18", "freeze_encoder": True},
+    "frozen-resnet34": {"encoder": "resnet34", "freeze_encoder": True},
 }
 
 

@@ -129,8 +129,9 @@ class RolloutWorker:
     ``(seed, worker_id, generation)``, so restarted or resumed workers never repeat a stream. cache_tokens: store the
     (frozen) encoder's tokens of every observation instead of its context map, so the learner never runs the encoder.
     The environments advance in lockstep: one batched policy call per step of all of them, which amortises the
-    per-call overhead of small networks (cached tokens are encoded per observation, so a restored worker replaying an
-    episode computes bit-identical ones).
+    per-call overhead of small networks. Cached tokens are encoded in batches of exactly ``num_envs`` rows (see
+    :meth:`_with_tokens`), and a frozen ResNet runs on NHWC (channels-last) input, which together make its encoding
+    about twice as fast on one CPU core (``benchmarks/learning/token_encoding.py``).
     """
 
     def __init__(
@@ -147,6 +148,9 @@ class RolloutWorker:
         if cache_tokens and not (self.model.branch is not None and self.model.branch.frozen):
             raise ValueError("cache_tokens needs a frozen context encoder")
         self.cache_tokens = cache_tokens
+        self._channels_last = bool(cache_tokens and self.model.branch.recipe.get("kind") == "resnet")
+        if self._channels_last:  # load_state_dict copies into these tensors and keeps their layout
+            self.model.branch.encoder.to(memory_format=torch.channels_last)
         fields = self.model.observation_fields
         self.fields = tuple("context_tokens" if f == "context" and cache_tokens else f for f in fields)
         self.model_fields = fields if not cache_tokens else self.fields
@@ -163,11 +167,27 @@ class RolloutWorker:
         self._seeds: list[int | None] = [None] * num_envs  # reset seed of each unfinished episode
         self._log_probs: list[float] = []  # behaviour log-probs of the last _act
 
-    def _start_episode(self, i: int, seed: int | None = None) -> None:
+    def _with_tokens(self, observations: list[dict[str, Any]]) -> list[dict[str, Any]]:
+        """The observations (at most ``num_envs``) with their cached ``context_tokens`` added, encoded in one batch
+        of exactly ``num_envs`` rows, zero-padded. One shape on every call makes each observation's tokens
+        independent of what was encoded beside it, so a restored worker, replaying an episode one observation at a
+        time, computes bit-identical ones (a batch of one can take other kernels than a batch of several)."""
+        n = len(self.envs)
+        if not 1 <= len(observations) <= n:
+            raise ValueError(f"expected 1 to {n} observations, got {len(observations)}")
+        first = np.asarray(observations[0]["context"])
+        contexts = np.zeros((n, *first.shape), np.float32)
+        for row, obs in enumerate(observations):
+            contexts[row] = obs["context"]
+        tokens = self.model.batch_tokens(contexts, channels_last=self._channels_last)
+        return [{**obs, "context_tokens": tokens[row]} for row, obs in enumerate(observations)]
+
+    def _start_episode(self, i: int, seed: int | None = None, tokens: bool = True) -> None:
+        """Reset environment ``i``; ``tokens=False`` leaves the first observation's cached tokens to the caller."""
         seed = int(self.rng.integers(0, 2**31 - 1)) if seed is None else int(seed)
         obs, _ = self.envs[i].reset(seed=seed)
-        if self.cache_tokens:
-            obs = {**obs, "context_tokens": self.model.single_tokens(obs["context"])}
+        if self.cache_tokens and tokens:
+            obs = self._with_tokens([obs])[0]
         self._obs[i] = obs
         self._seeds[i] = seed
         self._h[:, i] = 0.0
@@ -212,9 +232,13 @@ class RolloutWorker:
         rounds = -(-steps // n)
         for _ in range(rounds):
             t0 = time.perf_counter()
+            starting = [i for i in range(n) if self._obs[i] is None]
+            for i in starting:
+                self._start_episode(i, tokens=False)
+            if self.cache_tokens and starting:  # the new episodes' first observations in one batch
+                for i, obs in zip(starting, self._with_tokens([self._obs[i] for i in starting])):
+                    self._obs[i] = self._episodes[i]["observations"][0] = obs
             for i in range(n):
-                if self._obs[i] is None:
-                    self._start_episode(i)
                 if segments and pieces[i] is None:
                     pieces[i] = {"observations": [self._obs[i]], "actions": [], "log_probs": [], "rewards": [],
                                  "h0": self._h[0, i].numpy().copy(), "c0": self._c[0, i].numpy().copy()}
@@ -226,14 +250,15 @@ class RolloutWorker:
             else:
                 actions = self._act(sample=True, action_noise=action_noise)
             policy_s += time.perf_counter() - t1
-            for i, (env, action) in enumerate(zip(self.envs, actions)):
-                t2 = time.perf_counter()
-                obs, reward, terminated, truncated, info = env.step(action)
-                t3 = time.perf_counter()
-                env_s += t3 - t2
-                if self.cache_tokens:
-                    obs = {**obs, "context_tokens": self.model.single_tokens(obs["context"])}
-                    policy_s += time.perf_counter() - t3
+            t2 = time.perf_counter()
+            steps_out = [env.step(action) for env, action in zip(self.envs, actions)]
+            t3 = time.perf_counter()
+            env_s += t3 - t2
+            if self.cache_tokens:  # one batch for all the environments' new observations
+                for i, obs in enumerate(self._with_tokens([out[0] for out in steps_out])):
+                    steps_out[i] = (obs, *steps_out[i][1:])
+                policy_s += time.perf_counter() - t3
+            for i, (action, (obs, reward, terminated, truncated, info)) in enumerate(zip(actions, steps_out)):
                 for stage, seconds in (info.get("timings") or {}).items():
                     stages[stage] = stages.get(stage, 0.0) + float(seconds)
                 record = self._episodes[i]
@@ -317,7 +342,7 @@ class RolloutWorker:
                     break
                 obs, reward, terminated, truncated, _ = self.envs[i].step(action)
                 if self.cache_tokens:
-                    obs = {**obs, "context_tokens": self.model.single_tokens(obs["context"])}
+                    obs = self._with_tokens([obs])[0]
                 record["actions"].append(action)
                 record["rewards"].append(float(reward))
                 record["observations"].append(obs)

@@ -326,10 +326,18 @@ class PolicyModel(nn.Module):
         return branch_tokens(self.branch, obs, self.policy_config.token_pool)
 
     @torch.no_grad()
+    def batch_tokens(self, contexts: np.ndarray, *, channels_last: bool = False) -> np.ndarray:
+        """(M, 1, S, S) contexts -> their (M, N, C) pooled tokens as float16 (what the replay stores for frozen
+        encoders). channels_last: feed the encoder NHWC input (for a convolutional encoder whose weights were
+        converted with ``.to(memory_format=torch.channels_last)``)."""
+        x = torch.as_tensor(np.asarray(contexts, np.float32))
+        if channels_last:
+            x = x.contiguous(memory_format=torch.channels_last)
+        return pool_tokens(self.branch(x), self.policy_config.token_pool).numpy().astype(np.float16)
+
     def single_tokens(self, context: np.ndarray) -> np.ndarray:
-        """One (1, S, S) context -> its (N, C) tokens as float16 (what the replay stores for frozen encoders)."""
-        tokens = self.branch(torch.as_tensor(np.asarray(context, np.float32))[None])
-        return pool_tokens(tokens, self.policy_config.token_pool)[0].numpy().astype(np.float16)
+        """One (1, S, S) context -> its (N, C) tokens as float16."""
+        return self.batch_tokens(np.asarray(context, np.float32)[None])[0]
 
     def forward(
         self, obs: dict[str, torch.Tensor], state: LSTMState | None = None
