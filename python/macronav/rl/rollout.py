@@ -1,8 +1,8 @@
 """Rollout workers and the backends that run them.
 
-A :class:`RolloutWorker` owns one environment and a CPU copy of the policy. Each *round* the learner broadcasts the
-current policy weights and every worker runs ``steps`` environment steps, sampling actions from the policy (or
-uniformly among valid actions during warm-up). Episodes continue across rounds (the LSTM state too); a round returns
+A :class:`RolloutWorker` owns ``num_envs`` environments, stepped in lockstep, and a CPU copy of the policy. Each
+*round* the learner broadcasts the current policy weights and every worker runs ``steps`` environment steps,
+sampling actions from the policy (or uniformly among valid actions during warm-up). Episodes continue across rounds (the LSTM state too); a round returns
 the episodes that *finished* in it, whole, so the replay buffer only ever sees complete episodes.
 
 Backends:
