@@ -15,7 +15,8 @@
 # Steps:
 #   1. the pre-training data set, shared by every subset: $DATA (default runs/ssl-data), the recipe of the shipped
 #      encoder's (results/ssl-keep/ssl-data.sh, 86,016 training and 4,096 validation samples from dungeon-nav train
-#      maps, $DUNGEON, and procedural maps; procedural maps only when $DUNGEON is not a folder);
+#      maps, $DUNGEON, and procedural maps; procedural maps only when $DUNGEON is not a folder), written once:
+#      table3.sh calls for other subsets started meanwhile wait for it (flock on $DATA.lock);
 #   2. pre-training: the shipped encoder's schedule (results/ssl-dec128/pretrain-dec128.sh: 10,000 steps, batch 32,
 #      lr 1e-3, 500 warm-up steps, the 2 x 128 MAE decoder) on TASKS only, into runs/ssl-sub-LABEL, and its
 #      record (summary.json with the training time and validation MSEs, config.json, val.csv, metrics.json, and
@@ -68,11 +69,18 @@ encoder=$encoder_record/encoder.pt
 if [ ! -f "$encoder" ] || ! grep -q '"finished": true' "$encoder_record/summary.json" 2>/dev/null; then
   if ! grep -q '"finished": true' "$encoder_run/summary.json" 2>/dev/null; then
     if [ ! -f "$data/manifest.json" ]; then
-      maps=(procedural)
-      if [ -d "$dungeon" ]; then maps=("$dungeon" procedural); fi
-      echo "table3.sh: pre-training data into $data (maps: ${maps[*]})"
-      nice -n 5 "$macronav" ssl-data --maps "${maps[@]}" --n 86016 --n-val 4096 --out "$data" --workers "$workers" \
-        --seed 16 --no-progress >> "$data.log" 2>&1
+      # one writer: a second table3.sh (another subset) waits here, then finds the manifest
+      mkdir -p "$(dirname "$data")"
+      exec 9> "$data.lock"
+      flock 9
+      if [ ! -f "$data/manifest.json" ]; then
+        maps=(procedural)
+        if [ -d "$dungeon" ]; then maps=("$dungeon" procedural); fi
+        echo "table3.sh: pre-training data into $data (maps: ${maps[*]})"
+        nice -n 5 "$macronav" ssl-data --maps "${maps[@]}" --n 86016 --n-val 4096 --out "$data" \
+          --workers "$workers" --seed 16 --no-progress >> "$data.log" 2>&1
+      fi
+      flock -u 9
     fi
     echo "table3.sh: pre-training $task_list into $encoder_run"
     nice -n 5 "$macronav" pretrain --preset small --tasks "$task_list" --mode sample --data "$data" \

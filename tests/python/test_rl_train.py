@@ -493,13 +493,33 @@ echo "$*" >> "$CALLS"
 cmd=$1; while [ $# -gt 0 ]; do [ "$1" = --out ] && out=$2; shift; done
 mkdir -p "$out"
 case "$cmd" in
-  ssl-data) echo '{}' > "$out/manifest.json" ;;
+  ssl-data) sleep "${DATA_SECONDS:-0}"; echo '{}' > "$out/manifest.json" ;;
   pretrain) echo '{"finished": true}' > "$out/summary.json"; echo enc > "$out/encoder.pt"; echo '{"fov": 1}' > "$out/metrics.json" ;;
   train) for f in best.pt final.pt last.pt commands.txt config.json validation.csv; do echo x > "$out/$f"; done
          printf 'env_steps\n1\n' > "$out/train.csv" ;;
   *) for f in summary.json summary.md diagnose.json diagnose.md; do echo x > "$out/$f"; done ;;
 esac
 """
+
+
+def test_table3_scripts_started_together_write_the_shared_data_set_once(tmp_path):
+    """Two subsets' table3.sh started at once: one writes the data set, the other waits for it, both pre-train."""
+    import subprocess
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[2] / "benchmarks" / "learning" / "table3.sh"
+    fake = tmp_path / "fake-macronav"
+    fake.write_text(TABLE3_FAKE)
+    fake.chmod(0o755)
+    env = {"PATH": "/usr/bin:/bin", "MACRONAV": str(fake), "CALLS": str(tmp_path / "calls"),
+           "DUNGEON": str(tmp_path / "no-dungeon"), "DATA_SECONDS": "2"}
+    procs = [subprocess.Popen(["bash", str(script), "--encoder-only", tasks], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path) for tasks in ("fov", "spm")]
+    for proc in procs:
+        _, err = proc.communicate(timeout=60)
+        assert proc.returncode == 0, err
+    calls = sorted(line.split()[0] for line in (tmp_path / "calls").read_text().splitlines())
+    assert calls == ["pretrain", "pretrain", "ssl-data"]
 
 
 def test_table3_script_runs_each_step_once_and_records_the_row(tmp_path):
