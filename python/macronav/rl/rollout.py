@@ -2,8 +2,9 @@
 
 A :class:`RolloutWorker` owns ``num_envs`` environments, stepped in lockstep, and a CPU copy of the policy. Each
 *round* the learner broadcasts the current policy weights and every worker runs ``steps`` environment steps,
-sampling actions from the policy (or uniformly among valid actions during warm-up). Episodes continue across rounds (the LSTM state too); a round returns
-the episodes that *finished* in it, whole, so the replay buffer only ever sees complete episodes.
+sampling actions from the policy (or uniformly among valid actions during warm-up). Episodes continue across rounds
+(the LSTM state too); a round returns the episodes that *finished* in it, whole, so the replay buffer only ever sees
+complete episodes.
 
 Backends:
 - ``inline``: the worker runs in the learner's process (``--workers 0``; tests, debugging).
@@ -254,11 +255,12 @@ class RolloutWorker:
             steps_out = [env.step(action) for env, action in zip(self.envs, actions)]
             t3 = time.perf_counter()
             env_s += t3 - t2
+            observations = [out[0] for out in steps_out]
             if self.cache_tokens:  # one batch for all the environments' new observations
-                for i, obs in enumerate(self._with_tokens([out[0] for out in steps_out])):
-                    steps_out[i] = (obs, *steps_out[i][1:])
+                observations = self._with_tokens(observations)
                 policy_s += time.perf_counter() - t3
-            for i, (action, (obs, reward, terminated, truncated, info)) in enumerate(zip(actions, steps_out)):
+            for i, (action, obs, (_, reward, terminated, truncated, info)) in enumerate(
+                    zip(actions, observations, steps_out)):
                 for stage, seconds in (info.get("timings") or {}).items():
                     stages[stage] = stages.get(stage, 0.0) + float(seconds)
                 record = self._episodes[i]
