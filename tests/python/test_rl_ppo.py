@@ -309,7 +309,9 @@ def test_checkpoints_load_as_policies_and_the_command_line_runs(tmp_path, capsys
     assert '"env_steps": 48' in capsys.readouterr().out
 
 
-LEARN_STEPS = 2048
+# 2048 steps left seed 0 at SR 0.325 on another CPU (float noise changes a tiny run's course): twice that learns
+# clearly (0.675 and 0.725 on seeds 0 and 1 against the random policy's 0.175).
+LEARN_STEPS = 4096
 
 
 def test_a_tiny_run_learns_above_the_random_policy(tmp_path):
